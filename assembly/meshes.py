@@ -317,17 +317,26 @@ class MeshPlanner:
         return etree.tostring(root, xml_declaration=True, encoding="utf-8")
 
     # -- writing --------------------------------------------------------------------------------
+    @staticmethod
+    def _check_inside(real_out: Path, folder: Path, dest: Path) -> None:
+        real = Path(os.path.realpath(folder))
+        if real != real_out and real_out not in real.parents:
+            raise AssemblyError(
+                f"refusing to write '{dest}': its folder resolves to '{real}', outside the output "
+                f"folder '{real_out}' (a symlink?); remove the link."
+            )
+
     def write_all(self) -> None:
         """Write every planned file (temp file then rename), refusing any path outside ``out_dir``."""
         real_out = Path(os.path.realpath(self.out_dir))
         for planned in self.files.values():
+            # check the deepest existing folder before creating anything, then the result
+            existing = planned.dest.parent
+            while not existing.exists() and existing != existing.parent:
+                existing = existing.parent
+            self._check_inside(real_out, existing, planned.dest)
             planned.dest.parent.mkdir(parents=True, exist_ok=True)
-            real_parent = Path(os.path.realpath(planned.dest.parent))
-            if real_parent != real_out and real_out not in real_parent.parents:
-                raise AssemblyError(
-                    f"refusing to write '{planned.dest}': its folder resolves to '{real_parent}', "
-                    f"outside the output folder '{real_out}' (a symlink?); remove the link."
-                )
+            self._check_inside(real_out, planned.dest.parent, planned.dest)
             fd, tmp = tempfile.mkstemp(dir=planned.dest.parent, prefix=f".{planned.dest.name}.", suffix=".tmp")
             try:
                 with os.fdopen(fd, "wb") as fh:

@@ -33,4 +33,4 @@ def resolve_input_path(path: str | os.PathLike[str], base_dir: Path | None = Non
     p = Path(text).expanduser()
     if not p.is_absolute():
         p = (base_dir or Path.cwd()) / p
-    return p.absolute()
+    return Path(os.path.normpath(p.absolute()))

@@ -1,0 +1,130 @@
+"""The `graspkit assemble` hook (assembly.cli) and the MuJoCo-ready copy helper."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+from pathlib import Path
+
+import mujoco
+import pybullet_data
+import pytest
+import yaml
+
+from assembly import AssemblyError, write_mujoco_urdf
+from assembly.cli import add_arguments, run
+from assembly.spec import load_assembly_spec
+from conftest import DATA, MOUNT, files_under, load_checked
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="graspkit assemble")
+    add_arguments(p)
+    return p
+
+
+def write_spec(path: Path, **extra) -> Path:
+    spec = {
+        "robot_name": "floating_franka",
+        "output": "franka.urdf",
+        "components": [
+            {"type": "arm", "urdf": "../mounts/floating_6dof.urdf",  # relative to the spec
+             "transform": {"xyz": [0, 0, 0.3]}, "params": {"attach_link": "flange"}},
+            {"type": "hand", "urdf": "pybullet_data://franka_panda/panda.urdf",
+             "transform": {"rpy": [0, 0, -0.785398]}, "params": {"root_link": "panda_hand"}},
+        ],
+        "sensors": [
+            {"name": "wrist_cam", "type": "camera", "urdf": str(DATA / "camera.urdf"),
+             "parent_component": "hand", "parent_link": "panda_hand",
+             "transform": {"xyz": [0.05, 0, 0.02]}},
+        ],
+    }
+    spec.update(extra)
+    path.write_text(yaml.safe_dump(spec))
+    return path
+
+
+def test_cli_assembles_a_spec(tmp_path, capsys):
+    spec_dir = tmp_path / "specs"
+    spec_dir.mkdir()
+    (tmp_path / "mounts").mkdir()
+    (tmp_path / "mounts" / MOUNT.name).write_bytes(MOUNT.read_bytes())
+    spec = write_spec(spec_dir / "robot.yaml")
+    out = tmp_path / "out"
+    assert run(parser().parse_args([str(spec), "--out", str(out)])) == 0
+    urdf = out / "franka.urdf"
+    assert capsys.readouterr().out.strip() == str(urdf)
+    robot = load_checked(urdf)
+    assert robot.robot.name == "floating_franka"
+    assert "wrist_cam_camera_link" in robot.link_map
+    assert robot.joint_map["ARM_ATTACH_JOINT"].origin[2, 3] == pytest.approx(0.3)
+    mujoco.MjModel.from_xml_path(str(urdf))
+    assert run(parser().parse_args([str(spec), "--out", str(out), "--force", "--quiet"])) == 0
+    assert capsys.readouterr().out == ""
+
+
+@pytest.mark.parametrize(
+    "mutate, reason",
+    [
+        (lambda s: s["components"][0].update(type="gripper"), "rejected"),
+        (lambda s: s["components"][1].update(transform={"xyz": [0, 0]}), "three numbers"),
+        (lambda s: s.update(output="../escape.urdf"), "plain file name"),
+        (lambda s: s.update(name_case={"joint": "upper"}), "exactly the keys"),
+        (lambda s: s.update(prefixes={"arm": "bad prefix"}), "malformed"),
+        (lambda s: s.update(extra_key=1), "unknown keys"),
+        (lambda s: s["sensors"][0].update(parent_link="nope"), "rejected"),
+    ],
+)
+def test_cli_reports_bad_specs(tmp_path, caplog, mutate, reason):
+    spec = {
+        "components": [{"type": "arm", "urdf": str(MOUNT)}, {"type": "hand", "urdf": str(DATA / "torso.urdf")}],
+        "sensors": [{"name": "cam", "urdf": str(DATA / "camera.urdf"), "parent_component": "hand",
+                     "parent_link": "shoulder"}],
+    }
+    mutate(spec)
+    path = tmp_path / "spec.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    out = tmp_path / "out"
+    with caplog.at_level(logging.ERROR, logger="assembly"):
+        assert run(parser().parse_args([str(path), "--out", str(out)])) == 1
+    assert any(reason in r.getMessage() for r in caplog.records)
+    assert not out.exists()
+
+
+def test_missing_spec_file(tmp_path):
+    with pytest.raises(AssemblyError, match="not found"):
+        load_assembly_spec(tmp_path / "nope.yaml")
+
+
+def test_mujoco_copy_resolves_packages_and_drops_unreadable_visuals(tmp_path):
+    # a URDF using package:// paths and a COLLADA visual, which MuJoCo cannot read
+    data = Path(pybullet_data.getDataPath())
+    urdf = tmp_path / "duck.urdf"
+    urdf.write_text(
+        "<robot name='duck'><link name='duck'>"
+        "<inertial><mass value='0.1'/><inertia ixx='1e-4' ixy='0' ixz='0' iyy='1e-4' iyz='0' izz='1e-4'/></inertial>"
+        "<visual><geometry><mesh filename='package://pybullet_data/duck.dae'/></geometry></visual>"
+        "<visual><geometry><mesh filename='package://pybullet_data/duck.obj'/></geometry></visual>"
+        "<collision><geometry><mesh filename='package://pybullet_data/duck_vhacd.obj'/></geometry></collision>"
+        "</link></robot>"
+    )
+    with pytest.raises(ValueError):  # MuJoCo alone cannot read package:// paths
+        mujoco.MjModel.from_xml_path(str(urdf))
+    before = files_under(tmp_path)
+    ready = write_mujoco_urdf(urdf, discard_visual=False, package_dirs=[data])
+    assert files_under(tmp_path) - before == {ready}
+    assert ready == tmp_path / "duck.mujoco.urdf"
+    text = ready.read_text()
+    assert "duck.dae" not in text and "duck.obj" in text and "package://" not in text
+    model = mujoco.MjModel.from_xml_path(str(ready))
+    assert model.nmesh == 2  # the OBJ visual and the collision mesh
+
+
+def test_mujoco_copy_rejects_unreadable_collision_mesh(tmp_path):
+    urdf = tmp_path / "d.urdf"
+    urdf.write_text("<robot name='d'><link name='d'><collision><geometry>"
+                    f"<mesh filename='{Path(pybullet_data.getDataPath()) / 'duck.dae'}'/>"
+                    "</geometry></collision></link></robot>")
+    with pytest.raises(AssemblyError, match="MuJoCo cannot read"):
+        write_mujoco_urdf(urdf)
+    assert not (tmp_path / "d.mujoco.urdf").exists()

@@ -82,9 +82,9 @@ class GripperActuation:
     speed: float
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class GripperDescription:
-    """Everything the pipeline needs to know about one gripper."""
+    """Everything the pipeline needs to know about one gripper (compared by identity)."""
 
     name: str
     source: Path  # the gripper.yaml

@@ -1,0 +1,203 @@
+"""gripper.yaml loader: both shipped grippers, their URDFs, box models and opening maps."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+import yaml
+import yourdfpy
+
+from graspkit.collision import GripperCollisionCfg
+from graspkit.errors import GripperError
+from graspkit.gripper import GRIPPERS_DIR, list_grippers, load_gripper
+
+NAMES = ["franka_hand", "parallel_jaw"]
+
+
+def urdf_of(g) -> yourdfpy.URDF:
+    return yourdfpy.URDF.load(str(g.urdf_path), build_scene_graph=True, load_meshes=False,
+                              build_collision_scene_graph=False)
+
+
+def grasp_frame_pose(robot: yourdfpy.URDF, g, link: str, opening: float) -> np.ndarray:
+    """Pose of ``link`` in the grasp frame with the jaws at ``opening``."""
+    robot.update_cfg({name: q for name, q in g.joint_values(opening).items()})
+    root_to_link = robot.get_transform(frame_to=link, frame_from=g.root_link)
+    return np.linalg.inv(g.tcp) @ root_to_link
+
+
+def test_shipped_grippers_are_listed_and_load():
+    assert set(NAMES) <= set(list_grippers())
+    for name in NAMES:
+        g = load_gripper(name)
+        assert g.name == name and g.urdf_path.is_file()
+        assert g.source == GRIPPERS_DIR / name / "gripper.yaml"
+        cfg = g.collision_cfg()
+        assert isinstance(cfg, GripperCollisionCfg)
+        assert cfg.max_open_length == g.max_opening == g.box_model.max_open_length
+        assert cfg.finger_length == g.box_model.finger_length
+        assert isinstance(cfg.max_decomposition_hulls, int)
+        np.testing.assert_allclose(g.tcp[:3, :3].T @ g.tcp[:3, :3], np.eye(3), atol=1e-12)
+        assert g.actuation.max_finger_force > 0 and g.actuation.speed > 0
+
+
+def test_load_by_folder_and_by_yaml_path():
+    a = load_gripper(GRIPPERS_DIR / "parallel_jaw")
+    b = load_gripper(GRIPPERS_DIR / "parallel_jaw" / "gripper.yaml")
+    assert a.source == b.source and a.box_model == b.box_model and np.array_equal(a.tcp, b.tcp)
+
+
+def test_franka_hand_comes_from_the_installed_pybullet_package():
+    import pybullet_data
+
+    g = load_gripper("franka_hand")
+    assert g.urdf_path == (Path(pybullet_data.getDataPath()) / "franka_panda" / "panda.urdf").absolute()
+    assert g.root_link == "panda_hand" and g.max_opening == pytest.approx(0.08)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_urdf_has_root_link_and_finger_joints_consistent_with_opening(name):
+    g = load_gripper(name)
+    robot = urdf_of(g)
+    assert g.root_link in robot.link_map
+    upper = 0.0
+    for fj in g.finger_joints:
+        joint = robot.joint_map[fj.name]
+        assert joint.type == "prismatic"
+        upper += fj.gain * joint.limit.upper
+    # the URDF's joint limits give exactly the advertised opening range
+    assert g.opening_offset + upper == pytest.approx(g.opening_range[1])
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_opening_maps_round_trip(name):
+    g = load_gripper(name)
+    for opening in np.linspace(*g.opening_range, 5):
+        q = g.joint_values(float(opening))
+        assert g.opening_from_joints(q) == pytest.approx(opening)
+        assert g.opening_from_joints([q[j.name] for j in g.finger_joints]) == pytest.approx(opening)
+    with pytest.raises(GripperError, match="outside its range"):
+        g.joint_values(g.max_opening + 0.01)
+    with pytest.raises(GripperError, match="expected 2 joint values"):
+        g.opening_from_joints([0.01])
+    with pytest.raises(GripperError, match="missing"):
+        g.opening_from_joints({})
+
+
+def _design_boxes(cfg: GripperCollisionCfg, open_length: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """DESIGN.md box model: (centre, size) of the left finger, right finger and palm."""
+    w = open_length + cfg.open_check_margin
+    fx = w / 2 + cfg.x_thickness / 2
+    finger = np.array([cfg.x_thickness, cfg.y_thickness, cfg.finger_length])
+    palm = np.array([cfg.max_open_length + 2 * cfg.x_thickness, cfg.y_thickness, cfg.root_z_width])
+    return [(np.array([-fx, 0, 0]), finger), (np.array([fx, 0, 0]), finger),
+            (np.array([0, 0, -(cfg.finger_length + cfg.root_z_width) / 2]), palm)]
+
+
+@pytest.mark.parametrize("open_length", [0.0, 0.03, 0.09])
+def test_parallel_jaw_urdf_is_exactly_the_box_model(open_length):
+    g = load_gripper("parallel_jaw")
+    cfg = g.collision_cfg()
+    robot = urdf_of(g)
+    # the box model at open_length has its fingers where the URDF puts them at open_length + margin
+    opening = open_length + cfg.open_check_margin
+    for link, (centre, size) in zip(("left_finger", "right_finger", "palm"), _design_boxes(cfg, open_length)):
+        (coll,) = robot.link_map[link].collisions
+        T = grasp_frame_pose(robot, g, link, opening) @ coll.origin
+        np.testing.assert_allclose(T[:3, :3], np.eye(3), atol=1e-12)
+        np.testing.assert_allclose(T[:3, 3], centre, atol=1e-12)
+        np.testing.assert_allclose(coll.geometry.box.size, size, atol=1e-12)
+    # and the tcp link of the URDF is the grasp frame
+    np.testing.assert_allclose(robot.get_transform("tcp", "palm"), g.tcp, atol=1e-12)
+
+
+def test_franka_tcp_and_box_model_match_the_real_finger_meshes():
+    g = load_gripper("franka_hand")
+    cfg = g.collision_cfg()
+    robot = urdf_of(g)
+    opening = 0.05
+    pads = {}
+    for link in ("panda_leftfinger", "panda_rightfinger"):
+        (coll,) = robot.link_map[link].collisions
+        mesh = trimesh.load(str(g.urdf_path.parent / coll.geometry.mesh.filename.replace("package://", "")),
+                            force="mesh")
+        origin = coll.origin if coll.origin is not None else np.eye(4)
+        T = grasp_frame_pose(robot, g, link, opening) @ origin
+        pads[link] = trimesh.transform_points(mesh.vertices, T)
+    left, right = pads["panda_leftfinger"], pads["panda_rightfinger"]
+    # x is the closing axis: the fingers sit on either side, the pads' inner faces at -+opening/2
+    inner_left = left[:, 0].max() if left[:, 0].mean() < 0 else left[:, 0].min()
+    inner_right = right[:, 0].max() if right[:, 0].mean() < 0 else right[:, 0].min()
+    assert sorted([inner_left, inner_right]) == pytest.approx([-opening / 2, opening / 2], abs=2e-4)
+    # the pad (vertices on the inner face) is centred on the origin along z and y
+    for verts in (left, right):
+        pad = verts[np.abs(np.abs(verts[:, 0]) - opening / 2) < 5e-4]
+        assert (pad[:, 2].min() + pad[:, 2].max()) / 2 == pytest.approx(0.0, abs=1e-3)
+        assert (pad[:, 1].min() + pad[:, 1].max()) / 2 == pytest.approx(0.0, abs=1e-3)
+        # the box model's finger box covers the pad, and the fingertip is its far end
+        assert pad[:, 2].max() - pad[:, 2].min() <= cfg.finger_length + 1e-3
+        assert np.ptp(pad[:, 1]) <= cfg.y_thickness
+        assert verts[:, 2].max() == pytest.approx(cfg.finger_length / 2, abs=1e-3)
+    # the palm box reaches back to the hand's back face
+    (coll,) = robot.link_map["panda_hand"].collisions
+    hand = trimesh.load(str(g.urdf_path.parent / coll.geometry.mesh.filename.replace("package://", "")), force="mesh")
+    hand_pts = trimesh.transform_points(hand.vertices, np.linalg.inv(g.tcp))
+    assert hand_pts[:, 2].min() == pytest.approx(-(cfg.finger_length / 2 + cfg.root_z_width), abs=1.5e-3)
+
+
+def _write(tmp_path: Path, mutate) -> Path:
+    data = yaml.safe_load((GRIPPERS_DIR / "parallel_jaw" / "gripper.yaml").read_text())
+    mutate(data)
+    folder = tmp_path / "g"
+    folder.mkdir(exist_ok=True)
+    (folder / "parallel_jaw.urdf").write_bytes((GRIPPERS_DIR / "parallel_jaw" / "parallel_jaw.urdf").read_bytes())
+    path = folder / "gripper.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+@pytest.mark.parametrize(
+    "mutate, reason",
+    [
+        (lambda d: d.pop("root_link"), "root_link"),
+        (lambda d: d.update(urdf="missing.urdf"), "does not exist"),
+        (lambda d: d.update(urdf="pybullet_data://no/such.urdf"), "does not exist"),
+        (lambda d: d["box_model"].pop("finger_length"), "missing \\['finger_length'\\]"),
+        (lambda d: d["box_model"].update(colour=1), "unknown \\['colour'\\]"),
+        (lambda d: d["box_model"].update(x_thickness=-0.01), "must be > 0"),
+        (lambda d: d["box_model"].update(max_decomposition_hulls=2.5), "integer"),
+        (lambda d: d["box_model"].update(max_open_length=0.2), "must equal"),
+        (lambda d: d["fingers"].update(opening_range=[0.1, 0.0]), "opening_range"),
+        (lambda d: d["fingers"].update(joints=[]), "non-empty list"),
+        (lambda d: d["fingers"].update(joints=[{"name": "j", "gain": 0.0}]), "sum to 0"),
+        (lambda d: d["tcp"].update(xyz=[0, 0]), "three finite numbers"),
+        (lambda d: d.pop("actuation"), "actuation"),
+        (lambda d: d["actuation"].update(speed="fast"), "finite number"),
+    ],
+)
+def test_malformed_descriptions_raise_gripper_error(tmp_path, mutate, reason):
+    with pytest.raises(GripperError, match=reason):
+        load_gripper(_write(tmp_path, mutate))
+
+
+def test_unknown_gripper_and_missing_file(tmp_path):
+    with pytest.raises(GripperError, match="unknown gripper 'robotiq'"):
+        load_gripper("robotiq")
+    with pytest.raises(GripperError, match="not found"):
+        load_gripper(tmp_path / "nothing.yaml")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: [unclosed")
+    with pytest.raises(GripperError, match="cannot read"):
+        load_gripper(bad)
+
+
+def test_loader_does_not_import_assembly_or_sim_eval():
+    code = ("import sys, graspkit.gripper as g; g.load_gripper('parallel_jaw').collision_cfg(); "
+            "bad = [m for m in ('assembly', 'sim_eval') if m in sys.modules]; "
+            "assert not bad, bad")
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=Path(__file__).resolve().parents[2])

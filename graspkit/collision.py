@@ -1,0 +1,235 @@
+"""Gripper-vs-object collision with the box model of DESIGN.md.
+
+In the grasp frame, with ``w = open_length + open_check_margin``: two finger boxes
+``(x_thickness, y_thickness, finger_length)`` centred at ``x = ±(w/2 + x_thickness/2)``,
+``z = 0``; a palm box ``(max_open_length + 2·x_thickness, y_thickness, root_z_width)`` centred
+at ``z = -(finger_length + root_z_width)/2``.
+
+Each box is tested against each convex hull of the object with the separating-axis test on
+the box's 3 face normals and the hull's face normals (a bounding-sphere broad phase first).
+Both shapes are convex, so any overlap — a hull vertex, an edge or a face inside a box, a
+box corner inside a hull — is found; the edge×edge axes are left out, which can only report
+a near miss as a collision (never a collision as free).  The largest separation over the
+tested axes is a signed distance: negative = penetration depth along the best axis.
+"""
+from __future__ import annotations
+
+import logging
+import math
+from typing import Any, Sequence
+
+import numpy as np
+import torch
+
+from .arrays import as_pose, as_tensor, check_rigid, device_of
+from .config import check_int, check_positive, configclass
+from .convex import ConvexCollisionChecker, HullSet, points_signed_distance
+from .errors import ConfigError, InputError
+
+log = logging.getLogger(__name__)
+
+__all__ = [
+    "GripperCollisionCfg",
+    "GripperCollisionChecker",
+    "gripper_boxes",
+    "box_hull_separation",
+    "gripper_box_points",
+    "ground_clearance",
+]
+
+
+@configclass
+class GripperCollisionCfg:
+    """Box model of a parallel-jaw gripper (metres), see the module doc."""
+
+    max_open_length: float = 0.1
+    finger_length: float = 0.08
+    y_thickness: float = 0.03
+    x_thickness: float = 0.01
+    root_z_width: float = 0.08
+    point_sample_dense: float = 0.01
+    """Spacing of the surface points of the dense (reference) point check."""
+    max_decomposition_hulls: int = 16
+    open_check_margin: float = 0.01
+    """Added to the contact distance so the open fingers clear the object."""
+
+    def __post_init__(self):
+        check_positive(
+            self, "max_open_length", "finger_length", "y_thickness", "x_thickness", "root_z_width", "point_sample_dense"
+        )
+        check_positive(self, "open_check_margin", allow_zero=True)
+        check_int(self, "max_decomposition_hulls", minimum=1)
+
+
+def gripper_boxes(open_lengths: torch.Tensor, cfg: GripperCollisionCfg) -> tuple[torch.Tensor, torch.Tensor]:
+    """Centres ``(B, 3, 3)`` (grasp frame; boxes: left finger, right finger, palm) and
+    half-extents ``(3, 3)`` of the box model for each opening ``(B,)``."""
+    w = open_lengths + cfg.open_check_margin
+    B = w.shape[0]
+    c = torch.zeros((B, 3, 3), dtype=w.dtype, device=w.device)
+    fx = w / 2 + cfg.x_thickness / 2
+    c[:, 0, 0] = -fx
+    c[:, 1, 0] = fx
+    c[:, 2, 2] = -(cfg.finger_length + cfg.root_z_width) / 2
+    half = torch.tensor(
+        [
+            [cfg.x_thickness / 2, cfg.y_thickness / 2, cfg.finger_length / 2],
+            [cfg.x_thickness / 2, cfg.y_thickness / 2, cfg.finger_length / 2],
+            [cfg.max_open_length / 2 + cfg.x_thickness, cfg.y_thickness / 2, cfg.root_z_width / 2],
+        ],
+        dtype=w.dtype,
+        device=w.device,
+    )
+    return c, half
+
+
+def box_hull_separation(
+    R: torch.Tensor, c: torch.Tensor, half: torch.Tensor,
+    verts: torch.Tensor, normals: torch.Tensor, offsets: torch.Tensor, pmin: torch.Tensor,
+) -> torch.Tensor:
+    """Largest separation ``(T,)`` of oriented boxes (rotation ``R (T, 3, 3)``, centre ``c (T, 3)``,
+    half-extents ``half (T, 3)``) from one convex hull (vertices ``(V, 3)``, planes ``(F, 3)``,
+    ``(F,)``, ``pmin (F,)``) over the box axes and the hull's face normals.  > 0: separated
+    (a lower bound of the distance); <= 0: overlapping by at least ``-value`` on every tested axis.
+    """
+    local = torch.einsum("vj,tjk->tvk", verts, R) - torch.einsum("tj,tjk->tk", c, R).unsqueeze(1)
+    sep_box = torch.maximum(local.amin(dim=1) - half, -half - local.amax(dim=1)).amax(dim=1)
+    nR = torch.einsum("fj,tjk->tfk", normals, R).abs()
+    r = (nR * half.unsqueeze(1)).sum(dim=2)
+    s = c @ normals.T
+    sep_hull = torch.maximum(s - r - offsets, pmin - s - r).amax(dim=1)
+    return torch.maximum(sep_box, sep_hull)
+
+
+def ground_clearance(grasp_poses: torch.Tensor, centres: torch.Tensor, half: torch.Tensor, ground_z: float) -> torch.Tensor:
+    """Height ``(B,)`` of the lowest box corner above the plane ``z = ground_z`` (world frame)."""
+    rz = grasp_poses[:, 2, :3]  # (B, 3): world z of the grasp frame's axes
+    cz = torch.einsum("bj,bkj->bk", rz, centres) + grasp_poses[:, 2, 3:4]  # (B, 3 boxes)
+    extent = torch.einsum("bj,kj->bk", rz.abs(), half)
+    return (cz - extent).amin(dim=1) - ground_z
+
+
+def gripper_box_points(open_lengths: torch.Tensor, cfg: GripperCollisionCfg) -> torch.Tensor:
+    """Points ``(B, P, 3)`` (grasp frame) on the surfaces of the three boxes, spaced about
+    ``point_sample_dense`` apart (the reference's dense point model)."""
+    centres, half = gripper_boxes(open_lengths, cfg)
+    parts = []
+    for k in range(3):
+        h = half[k].cpu().numpy().astype(np.float64)
+        axes = [np.linspace(-h[i], h[i], max(2, int(math.ceil(2 * h[i] / cfg.point_sample_dense)) + 1)) for i in range(3)]
+        g = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+        on_surface = (np.isclose(np.abs(g), h).any(axis=1))
+        parts.append((k, torch.as_tensor(g[on_surface], dtype=open_lengths.dtype, device=open_lengths.device)))
+    return torch.cat([centres[:, k].unsqueeze(1) + p.unsqueeze(0) for k, p in parts], dim=1)
+
+
+class GripperCollisionChecker:
+    """Collision of the gripper box model, placed at grasp poses, with an object's convex hulls
+    (and, optionally, the ground under the object).
+
+    ``hulls`` (list of ``(vertices, faces)``, object frame) skips the decomposition.
+    """
+
+    def __init__(
+        self,
+        object_mesh_verts: Any,
+        object_mesh_faces: Any,
+        cfg: GripperCollisionCfg | None = None,
+        hulls: Sequence[tuple[Any, Any]] | None = None,
+        **convex_kwargs: Any,
+    ):
+        self.cfg = GripperCollisionCfg() if cfg is None else cfg
+        if not isinstance(self.cfg, GripperCollisionCfg):
+            raise TypeError(f"cfg must be a GripperCollisionCfg, got {type(self.cfg).__name__}")
+        self.device = device_of(object_mesh_verts)
+        self.convex = ConvexCollisionChecker(
+            object_mesh_verts, object_mesh_faces, self.cfg.max_decomposition_hulls, hulls=hulls, **convex_kwargs
+        )
+        self.vertices = as_tensor(object_mesh_verts, "object_mesh_verts", (None, 3), device=self.device)
+        self.hull_set: HullSet = self.convex.hull_set
+
+    @property
+    def hulls(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        return self.convex.hulls
+
+    def _prepare(self, obj_pose, grasp_poses, open_lengths):
+        T_obj = as_pose(obj_pose, "obj_pose", device=self.device)
+        G = as_tensor(grasp_poses, "grasp_poses", (None, 4, 4), device=self.device)
+        check_rigid(G, "grasp_poses")
+        w = as_tensor(open_lengths, "open_lengths", (G.shape[0],), device=self.device)
+        if bool((w < 0).any()):
+            raise InputError("open_lengths must be >= 0")
+        return T_obj, G, w
+
+    def query(
+        self,
+        obj_pose: Any,
+        grasp_poses: Any,
+        open_lengths: Any,
+        collision_threshold: float = 0.0,
+        is_filter_ground_collision: bool = True,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Collision of the box model at ``grasp_poses (B, 4, 4)`` (world) opened to
+        ``open_lengths (B,)`` with the object at ``obj_pose (4, 4)``.
+
+        Returns ``(is_colliding (B,) bool, min_distance (B,))``: the smallest signed distance
+        over boxes and hulls (negative: penetration), and, when filtering the ground, the
+        lowest box corner's height above ``z = lowest point of the object``.  A pose collides
+        when ``min_distance < collision_threshold``.
+        """
+        T_obj, G, w = self._prepare(obj_pose, grasp_poses, open_lengths)
+        B = G.shape[0]
+        centres, half = gripper_boxes(w, self.cfg)
+        dist = self._object_distance(T_obj, G, centres, half, collision_threshold)
+        if is_filter_ground_collision and B:
+            world = self.vertices @ T_obj[:3, :3].T + T_obj[:3, 3]
+            ground_z = float(world[:, 2].min())
+            dist = torch.minimum(dist, ground_clearance(G, centres, half, ground_z))
+        return dist < collision_threshold, dist
+
+    def _object_distance(self, T_obj, G, centres, half, threshold, chunk: int = 16384) -> torch.Tensor:
+        B = G.shape[0]
+        hs = self.hull_set
+        inv_R = T_obj[:3, :3].T
+        R = inv_R @ G[:, :3, :3]  # (B, 3, 3) grasp axes in the object frame
+        t = (G[:, :3, 3] - T_obj[:3, 3]) @ inv_R.T  # (B, 3)
+        c_obj = torch.einsum("bij,bkj->bki", R, centres) + t.unsqueeze(1)  # (B, 3, 3) box centres
+        # broad phase: distance from each hull's bounding sphere to each box
+        rel = torch.einsum("bkhj,bji->bkhi", hs.centres.view(1, 1, -1, 3) - c_obj.unsqueeze(2), R)
+        outside = (rel.abs() - half.view(1, 3, 1, 3)).clamp_min(0).norm(dim=3)
+        lower = outside - hs.radii.view(1, 1, -1)  # (B, 3, H) lower bound of box-hull distance
+        # boxes whose sphere test already shows a clearance above the threshold need no more
+        # work: their bound is their distance; the others get the separating-axis value
+        active = lower < max(threshold, 0.0) + 1e-6
+        bound = torch.where(active, torch.full_like(lower, float("inf")), lower)
+        dist = bound.reshape(B, -1).amin(dim=1) if B else torch.zeros(0, device=G.device)
+        for h in range(len(hs)):  # loop over hulls (<= max_decomposition_hulls), not poses
+            b, k = torch.nonzero(active[:, :, h], as_tuple=True)
+            for i in range(0, b.numel(), chunk):
+                bb, kk = b[i: i + chunk], k[i: i + chunk]
+                sep = box_hull_separation(
+                    R[bb], c_obj[bb, kk], half[kk], hs.verts[h], hs.normals[h], hs.offsets[h], hs.pmin[h]
+                )
+                dist.scatter_reduce_(0, bb, sep, reduce="amin")
+        return dist
+
+    def query_dense(
+        self,
+        obj_pose: Any,
+        grasp_poses: Any,
+        open_lengths: Any,
+        collision_threshold: float = 0.0,
+        is_filter_ground_collision: bool = True,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The reference's method, kept as a baseline: every box surface point (spacing
+        ``point_sample_dense``) against every hull plane.  Misses geometry between points."""
+        T_obj, G, w = self._prepare(obj_pose, grasp_poses, open_lengths)
+        pts = gripper_box_points(w, self.cfg)  # (B, P, 3) grasp frame
+        world = torch.einsum("bij,bpj->bpi", G[:, :3, :3], pts) + G[:, None, :3, 3]
+        local = (world - T_obj[:3, 3]) @ T_obj[:3, :3]
+        sd = points_signed_distance(local, self.convex._normals, self.convex._offsets)
+        dist = sd.amin(dim=1)
+        if is_filter_ground_collision:
+            ground_z = float((self.vertices @ T_obj[:3, :3].T + T_obj[:3, 3])[:, 2].min())
+            dist = torch.minimum(dist, world[..., 2].amin(dim=1) - ground_z)
+        return dist < collision_threshold, dist

@@ -1,0 +1,122 @@
+"""The ``graspkit`` console script: ``generate``, ``assemble`` (more commands in later issues).
+
+Outputs go under ``--out`` (default ``./out/<command>/``); ``--quiet`` silences progress.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import sys
+import time
+from pathlib import Path
+
+log = logging.getLogger("graspkit.cli")
+
+DEFAULT_OBJECT = Path(__file__).resolve().parent.parent / "data" / "objects" / "mug.obj"
+
+
+def _add_generate(sub) -> None:
+    p = sub.add_parser("generate", help="sample antipodal pairs and rank collision-free grasps for a mesh")
+    p.add_argument("mesh", nargs="?", default=str(DEFAULT_OBJECT), help="mesh file (default: the project mug)")
+    p.add_argument("--scale", type=float, default=1.0, help="multiply vertices (e.g. 0.001 for mm)")
+    p.add_argument("--approach", type=float, nargs=3, default=[0.0, 0.0, -1.0], metavar=("X", "Y", "Z"))
+    p.add_argument("--n-sample", type=int, default=20000, help="rays cast by the antipodal sampler")
+    p.add_argument("--top-k", type=int, default=50, help="grasps kept after suppression of duplicates")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default=None, help="output folder (default ./out/generate)")
+    p.add_argument("--quiet", action="store_true", help="no table, only errors")
+
+
+def run_generate(args) -> int:
+    import numpy as np
+    import torch
+
+    from graspkit import AntipodalSamplerCfg, GraspGenerator, GraspGeneratorCfg, load_mesh
+
+    out = Path(args.out or "out/generate")
+    t0 = time.perf_counter()
+    v, f = load_mesh(args.mesh, scale=args.scale)
+    cfg = GraspGeneratorCfg(
+        antipodal_sampler_cfg=AntipodalSamplerCfg(n_sample=args.n_sample, seed=args.seed), n_top_grasps=args.top_k
+    )
+    gen = GraspGenerator(v, f, cfg)
+    pairs = gen.generate()
+    pose = torch.eye(4)
+    ok, poses, widths, costs = gen.get_valid_grasp_poses(pose, args.approach)
+    elapsed = time.perf_counter() - t0
+    out.mkdir(parents=True, exist_ok=True)
+    np.savez(out / "grasps.npz", poses=poses.cpu().numpy(), open_lengths=widths.cpu().numpy(), costs=costs.cpu().numpy(), pairs=pairs.cpu().numpy())
+    summary = {
+        "mesh": str(Path(args.mesh).resolve()),
+        "scale": args.scale,
+        "approach": list(args.approach),
+        "settings": cfg.to_dict(),
+        "n_pairs": int(pairs.shape[0]),
+        "n_candidates_checked": int(getattr(gen, "last_n_checked", 0)),
+        "n_grasps": int(poses.shape[0]),
+        "success": bool(ok),
+        "seconds": round(elapsed, 3),
+        "timings": {k: round(v_, 4) for k, v_ in gen.timings.items()},
+        "grasps": [
+            {"rank": i, "pose": poses[i].cpu().tolist(), "open_length": float(widths[i]), "cost": float(costs[i])}
+            for i in range(poses.shape[0])
+        ],
+    }
+    tmp = out / "grasps.json.tmp"
+    tmp.write_text(json.dumps(summary, indent=1))
+    tmp.replace(out / "grasps.json")
+    if not args.quiet:
+        print(f"{Path(args.mesh).name}: {pairs.shape[0]} antipodal pairs, {summary['n_candidates_checked']} poses checked, "
+              f"{poses.shape[0]} grasps in {elapsed:.2f} s")
+        if ok:
+            print(f"{'rank':>4} {'cost':>7} {'width[m]':>9}  {'centre [m]':<26} approach")
+            for i in range(min(10, poses.shape[0])):
+                c = poses[i, :3, 3].tolist()
+                z = poses[i, :3, 2].tolist()
+                print(f"{i:>4} {float(costs[i]):7.3f} {float(widths[i]):9.4f}  "
+                      f"({c[0]:+.3f}, {c[1]:+.3f}, {c[2]:+.3f})     ({z[0]:+.2f}, {z[1]:+.2f}, {z[2]:+.2f})")
+        else:
+            print("no collision-free grasp for this approach direction")
+        print(f"wrote {out / 'grasps.npz'} and {out / 'grasps.json'}")
+    return 0 if ok else 1
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="graspkit", description="grasp generation, URDF assembly and MuJoCo confirmation")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log at info level")
+    sub = parser.add_subparsers(dest="command", required=True)
+    _add_generate(sub)
+    try:
+        from assembly import cli as assembly_cli
+
+        p = sub.add_parser("assemble", help="merge component URDFs from a spec file into one robot URDF")
+        assembly_cli.add_arguments(p)
+    except ImportError:  # pragma: no cover - assembly is part of the same distribution
+        pass
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    from graspkit.errors import GraspkitError
+
+    try:
+        if args.command == "generate":
+            return run_generate(args)
+        if args.command == "assemble":
+            from assembly import cli as assembly_cli
+
+            return assembly_cli.run(args)
+    except (GraspkitError, ValueError, FileNotFoundError) as exc:
+        print(f"graspkit {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    parser.error(f"unknown command {args.command}")
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

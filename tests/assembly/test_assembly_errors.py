@@ -14,7 +14,7 @@ from lxml import etree
 
 from assembly import AssemblyError, URDFAssemblyManager, URDFError, validate_robot
 from assembly.xmlio import parse_xml_file
-from conftest import DATA, MOUNT, PARALLEL_JAW, files_under
+from assembly_testlib import DATA, MOUNT, PARALLEL_JAW, files_under
 
 LINK = '<link name="{0}"><inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>'
 

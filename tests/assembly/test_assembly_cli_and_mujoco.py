@@ -14,7 +14,7 @@ import yaml
 from assembly import AssemblyError, write_mujoco_urdf
 from assembly.cli import add_arguments, run
 from assembly.spec import load_assembly_spec
-from conftest import DATA, MOUNT, files_under, load_checked
+from assembly_testlib import DATA, MOUNT, files_under, load_checked
 
 
 def parser() -> argparse.ArgumentParser:

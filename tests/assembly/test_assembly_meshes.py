@@ -15,7 +15,7 @@ from lxml import etree
 from PIL import Image
 
 from assembly import AssemblyError, URDFAssemblyManager
-from conftest import MOUNT, files_under, load_checked
+from assembly_testlib import MOUNT, files_under, load_checked
 
 
 def write_box(path: Path, size: float = 0.05) -> Path:

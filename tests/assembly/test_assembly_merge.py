@@ -3,15 +3,13 @@ kinematics, and compiles in MuJoCo (whose own kinematics must agree)."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import mujoco
 import numpy as np
 import yourdfpy
 from lxml import etree
 
 from assembly import URDFAssemblyManager, matrix_from_xyz_rpy
-from conftest import DATA, MOUNT, PANDA, PARALLEL_JAW, files_under, fk, load_checked, rot, trans
+from assembly_testlib import DATA, MOUNT, PANDA, PARALLEL_JAW, files_under, fk, load_checked, rot, trans
 
 MOUNT_Q = {"MOUNT_X_JOINT": 0.1, "MOUNT_Y_JOINT": -0.2, "MOUNT_Z_JOINT": 0.3,
            "MOUNT_ROLL_JOINT": 0.4, "MOUNT_PITCH_JOINT": -0.5, "MOUNT_YAW_JOINT": 0.6}

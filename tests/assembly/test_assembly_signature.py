@@ -10,10 +10,10 @@ import numpy as np
 import trimesh
 
 from assembly import URDFAssemblyManager, matrix_from_xyz_rpy, signature_path
-from conftest import MOUNT
+from assembly_testlib import MOUNT
 
 
-def setup(tmp_path: Path) -> tuple[URDFAssemblyManager, Path, Path]:
+def make_assembly(tmp_path: Path) -> tuple[URDFAssemblyManager, Path, Path]:
     mesh = tmp_path / "inputs" / "palm.stl"
     mesh.parent.mkdir()
     trimesh.creation.box(extents=(0.05, 0.05, 0.02)).export(str(mesh))
@@ -32,7 +32,7 @@ def built(out: Path, caplog) -> bool:
 
 
 def test_unchanged_is_reused_and_changes_rebuild(tmp_path, caplog):
-    mgr, mesh, out = setup(tmp_path)
+    mgr, mesh, out = make_assembly(tmp_path)
     caplog.set_level(logging.INFO, logger="assembly")
     mgr.merge_urdfs(out)
     assert built(out, caplog)
@@ -71,7 +71,7 @@ def test_unchanged_is_reused_and_changes_rebuild(tmp_path, caplog):
 
 
 def test_output_name_edits_and_missing_files_rebuild(tmp_path, caplog):
-    mgr, _, out = setup(tmp_path)
+    mgr, _, out = make_assembly(tmp_path)
     caplog.set_level(logging.INFO, logger="assembly")
     mgr.merge_urdfs(out)
     first = signature_path(out).read_text()
@@ -103,7 +103,7 @@ def test_output_name_edits_and_missing_files_rebuild(tmp_path, caplog):
 
 
 def test_changed_urdf_file_rebuilds(tmp_path, caplog):
-    mgr, _, out = setup(tmp_path)
+    mgr, _, out = make_assembly(tmp_path)
     caplog.set_level(logging.INFO, logger="assembly")
     mgr.merge_urdfs(out)
     urdf = mgr.get_component("hand").urdf_path

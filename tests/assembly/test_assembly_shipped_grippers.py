@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from assembly import URDFAssemblyManager, matrix_from_xyz_rpy
-from conftest import MOUNT, fk, load_checked
+from assembly_testlib import MOUNT, fk, load_checked
 from graspkit.gripper import load_gripper
 
 

@@ -8,7 +8,7 @@ import yourdfpy
 from scipy.spatial.transform import Rotation
 
 from assembly import URDFAssemblyManager, matrix_from_xyz_rpy, xyz_rpy_from_matrix
-from conftest import MOUNT, PARALLEL_JAW, rot
+from assembly_testlib import MOUNT, PARALLEL_JAW, rot
 
 
 def test_rpy_convention_is_fixed_axis_xyz():

@@ -7,7 +7,7 @@ import logging
 import pytest
 
 from assembly import URDFAssemblyManager
-from conftest import MOUNT, PARALLEL_JAW, load_checked
+from assembly_testlib import MOUNT, PARALLEL_JAW, load_checked
 
 
 def test_default_prefixes_and_case():

@@ -387,8 +387,7 @@ class URDFAssemblyManager:
             raise AssemblyError(f"output folder '{out_dir}' exists and is not a folder.")
         robot, planner, inputs = self._build(out_dir)
         mesh_files = {p.relative_to(planner.out_dir).as_posix() for p in planner.files}
-        planned = {m for m in mesh_files}
-        validate_robot(robot, str(out_path), mesh_exists=lambda f: f in planned)
+        validate_robot(robot, str(out_path), mesh_exists=lambda f: f in mesh_files)
 
         signature = self._signature(out_path, inputs, planner)
         sig_file = signature_path(out_path)
@@ -484,7 +483,13 @@ class URDFAssemblyManager:
             link_map = ctx.insert(src, tree, links, joints, tag=name, prefix=f"{name}_",
                                   folder=f"meshes/sensors/{name}", urdf_dir=urdf_dir,
                                   package_dirs=sensor.package_dirs, source=where)
-            parent_link = maps[sensor.parent_component][sensor.parent_link]
+            parent_map = maps[sensor.parent_component]
+            if sensor.parent_link not in parent_map:
+                raise AssemblyError(
+                    f"sensor '{name}': link '{sensor.parent_link}' is no longer part of component "
+                    f"'{sensor.parent_component}' (was it replaced?); attach the sensor again."
+                )
+            parent_link = parent_map[sensor.parent_link]
             ctx.attach_joint(f"{name}_attach_joint", parent_link, link_map[root], sensor.transform)
             inputs.append({
                 "sensor": name, "type": sensor.sensor_type, "source_sha256": digest,

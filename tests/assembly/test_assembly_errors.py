@@ -257,3 +257,14 @@ def test_validate_robot_catches_two_roots_and_cycles_and_missing_meshes():
     validate_robot(with_mesh)
     with pytest.raises(AssemblyError, match="m.stl"):
         validate_robot(with_mesh, mesh_exists=lambda f: False)
+
+
+def test_sensor_on_a_link_that_a_replaced_component_no_longer_has(layout):
+    _, out = layout
+    mgr = URDFAssemblyManager()
+    assert mgr.add_component("hand", PARALLEL_JAW)
+    assert mgr.attach_sensor("cam", DATA / "camera.urdf", "hand", "left_finger")
+    assert mgr.add_component("hand", DATA / "torso.urdf")
+    with pytest.raises(AssemblyError, match="no longer part of component"):
+        mgr.merge_urdfs(out / "r.urdf")
+    assert not out.exists()

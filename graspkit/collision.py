@@ -11,6 +11,12 @@ Both shapes are convex, so any overlap — a hull vertex, an edge or a face insi
 box corner inside a hull — is found; the edge×edge axes are left out, which can only report
 a near miss as a collision (never a collision as free).  The largest separation over the
 tested axes is a signed distance: negative = penetration depth along the best axis.
+
+Speed: the box-axis test (hull vertices in the box frame, one GEMM) runs first; the hull
+face test only where it did not separate; a pose found colliding skips the remaining hulls.
+So ``min_distance`` is exact in its sign (collision decision), a lower bound of the
+clearance for free poses, and for colliding poses the penetration of the first overlapping
+hull found (not necessarily the deepest).
 """
 from __future__ import annotations
 
@@ -83,6 +89,29 @@ def gripper_boxes(open_lengths: torch.Tensor, cfg: GripperCollisionCfg) -> tuple
     return c, half
 
 
+def box_axes_separation(R: torch.Tensor, c: torch.Tensor, half: torch.Tensor, verts: torch.Tensor) -> torch.Tensor:
+    """Separation ``(T,)`` of oriented boxes (``R (T, 3, 3)``, centre ``c (T, 3)``, half-extents
+    ``half (T, 3)``) from a convex hull with vertices ``verts (V, 3)`` along the 3 box axes:
+    the hull's extent in the box frame against the box.  > 0 proves separation."""
+    T = R.shape[0]
+    R2 = R.permute(1, 0, 2).reshape(3, T * 3)  # one GEMM for all boxes: [j, t*3+k] = R[t, j, k]
+    loc = (verts @ R2).view(-1, T, 3)
+    cR = torch.einsum("tj,tjk->tk", c, R)
+    return torch.maximum(loc.amin(dim=0) - cR - half, -half - loc.amax(dim=0) + cR).amax(dim=1)
+
+
+def hull_axes_separation(
+    R: torch.Tensor, c: torch.Tensor, half: torch.Tensor, normals: torch.Tensor, offsets: torch.Tensor, pmin: torch.Tensor
+) -> torch.Tensor:
+    """Separation ``(T,)`` of oriented boxes from a convex hull along the hull's face normals
+    ``(F, 3)`` (hull extent along ``n``: ``[pmin, offset]``)."""
+    T = R.shape[0]
+    R2 = R.permute(1, 0, 2).reshape(3, T * 3)
+    r = ((normals @ R2).view(-1, T, 3).abs_() * half.unsqueeze(0)).sum(dim=2)  # (F, T) box radius
+    s = normals @ c.T  # (F, T) box centre
+    return torch.maximum(s - r - offsets[:, None], pmin[:, None] - s - r).amax(dim=0)
+
+
 def box_hull_separation(
     R: torch.Tensor, c: torch.Tensor, half: torch.Tensor,
     verts: torch.Tensor, normals: torch.Tensor, offsets: torch.Tensor, pmin: torch.Tensor,
@@ -92,13 +121,9 @@ def box_hull_separation(
     ``(F,)``, ``pmin (F,)``) over the box axes and the hull's face normals.  > 0: separated
     (a lower bound of the distance); <= 0: overlapping by at least ``-value`` on every tested axis.
     """
-    local = torch.einsum("vj,tjk->tvk", verts, R) - torch.einsum("tj,tjk->tk", c, R).unsqueeze(1)
-    sep_box = torch.maximum(local.amin(dim=1) - half, -half - local.amax(dim=1)).amax(dim=1)
-    nR = torch.einsum("fj,tjk->tfk", normals, R).abs()
-    r = (nR * half.unsqueeze(1)).sum(dim=2)
-    s = c @ normals.T
-    sep_hull = torch.maximum(s - r - offsets, pmin - s - r).amax(dim=1)
-    return torch.maximum(sep_box, sep_hull)
+    return torch.maximum(
+        box_axes_separation(R, c, half, verts), hull_axes_separation(R, c, half, normals, offsets, pmin)
+    )
 
 
 def ground_clearance(grasp_poses: torch.Tensor, centres: torch.Tensor, half: torch.Tensor, ground_z: float) -> torch.Tensor:
@@ -203,14 +228,21 @@ class GripperCollisionChecker:
         active = lower < max(threshold, 0.0) + 1e-6
         bound = torch.where(active, torch.full_like(lower, float("inf")), lower)
         dist = bound.reshape(B, -1).amin(dim=1) if B else torch.zeros(0, device=G.device)
+        undecided = torch.ones(B, dtype=torch.bool, device=G.device)
         for h in range(len(hs)):  # loop over hulls (<= max_decomposition_hulls), not poses
-            b, k = torch.nonzero(active[:, :, h], as_tuple=True)
+            b, k = torch.nonzero(active[:, :, h] & undecided[:, None], as_tuple=True)
             for i in range(0, b.numel(), chunk):
                 bb, kk = b[i: i + chunk], k[i: i + chunk]
-                sep = box_hull_separation(
-                    R[bb], c_obj[bb, kk], half[kk], hs.verts[h], hs.normals[h], hs.offsets[h], hs.pmin[h]
-                )
+                Rb, cb, hb = R[bb], c_obj[bb, kk], half[kk]
+                sep = box_axes_separation(Rb, cb, hb, hs.verts[h])
+                need = sep < threshold  # the box axes did not separate them: try the hull's faces
+                if bool(need.any()):
+                    sep[need] = torch.maximum(
+                        sep[need], hull_axes_separation(Rb[need], cb[need], hb[need], hs.normals[h], hs.offsets[h], hs.pmin[h])
+                    )
                 dist.scatter_reduce_(0, bb, sep, reduce="amin")
+            # a pose found colliding stays colliding: later hulls skip it (early exit)
+            undecided = dist >= threshold
         return dist
 
     def query_dense(

@@ -40,7 +40,8 @@ HULL_CACHE_VERSION = 1
 #: (preprocessing on, resolution 2000, 150 MCTS iterations, depth 3) take ~47 s on pybullet's
 #: mug; these take ~2 s with the same hull count and full surface coverage:
 COACD_PARAMS: dict[str, Any] = {
-    "threshold": 0.05,  # concavity tolerance: CoACD's default
+    "threshold": 0.03,  # concavity tolerance (default 0.05): with 32 hulls the project mug's hulls
+    #   are within 5 % of its volume (0.05: +15 %); 16 hulls stay ~+20 % on thin walls either way
     "preprocess_mode": "off",  # CoACD's voxel remesh thickens thin walls (pybullet's mug: +70 %
     #   hull volume at resolution 20) and costs 8-14 s; the cutter works on its open handle as is
     "preprocess_resolution": 30,  # used only if a caller turns preprocessing on

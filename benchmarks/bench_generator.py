@@ -94,21 +94,29 @@ def main() -> dict:
         cover[f"max_hulls_{nh}"] = {"hulls": len(hulls), "seconds": round(dt, 2), "hull_volume_over_mesh_volume": round(vol / mesh.volume, 3)}
     out["project_mug_hull_coverage"] = cover
 
-    # agreement with the exact reference (python-fcl)
-    rng = np.random.default_rng(0)
-    agree = {}
+    # agreement with the exact reference (python-fcl), default and full edge-axis refinement
     objects = [("pybullet mug (thin handle)", data / "objects" / "mug.obj", 1.0),
                ("pybullet duck", data / "duck_vhacd.obj", 0.05),
                ("project mug", ROOT / "data" / "objects" / "mug.obj", 1.0),
                ("project l_bracket", ROOT / "data" / "objects" / "l_bracket.obj", 1.0)]
-    for name, path, scale in objects:
-        ov, of = load_mesh(path, scale=scale)
-        agree[name] = agreement(GripperCollisionChecker(ov, of), 2000, rng)
-    tot = {k: sum(a[k] for a in agree.values()) for k in ("n_poses", "n_deep_truth", "n_free_truth", "false_free", "false_collision")}
-    tot["false_free_rate"] = tot["false_free"] / max(1, tot["n_deep_truth"])
-    tot["false_collision_rate"] = tot["false_collision"] / max(1, tot["n_free_truth"])
-    agree["total"] = tot
-    out["exact_agreement_fcl"] = agree
+    keys = ("n_poses", "n_deep_truth", "n_free_truth", "false_free", "false_collision")
+    for mode, depth in (("default_edge_refine_depth_0.003", None), ("edge_refine_depth_inf", float("inf"))):
+        rng = np.random.default_rng(0)
+        agree = {}
+        for name, path, scale in objects:
+            ov, of = load_mesh(path, scale=scale)
+            agree[name] = agreement(GripperCollisionChecker(ov, of, edge_refine_depth=depth), 2000, rng)
+        tot = {k: sum(a[k] for a in agree.values()) for k in keys}
+        tot["false_free_rate"] = tot["false_free"] / max(1, tot["n_deep_truth"])
+        tot["false_collision_rate"] = tot["false_collision"] / max(1, tot["n_free_truth"])
+        agree["total"] = tot
+        out.setdefault("exact_agreement_fcl", {})[mode] = agree
+    exact = GripperCollisionChecker(v, f, edge_refine_depth=float("inf"))  # its speed, same candidates
+    exact.query(torch.eye(4), poses, widths)
+    (exact_col, _), dt = _t(lambda: exact.query(torch.eye(4), poses, widths))
+    out["collision_poses_per_s_edge_refine_inf"] = round(poses.shape[0] / dt)
+    out["free_candidates_default_vs_inf"] = [int((~fast_col).sum()), int((~exact_col).sum())]
+    tot = out["exact_agreement_fcl"]["default_edge_refine_depth_0.003"]["total"]
     for k, x in list(out.items()):
         if isinstance(x, float):
             out[k] = round(x, 4)

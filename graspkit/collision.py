@@ -6,17 +6,19 @@ In the grasp frame, with ``w = open_length + open_check_margin``: two finger box
 at ``z = -(finger_length + root_z_width)/2``.
 
 Each box is tested against each convex hull of the object with the separating-axis test on
-the box's 3 face normals and the hull's face normals (a bounding-sphere broad phase first).
-Both shapes are convex, so any overlap — a hull vertex, an edge or a face inside a box, a
-box corner inside a hull — is found; the edge×edge axes are left out, which can only report
-a near miss as a collision (never a collision as free).  The largest separation over the
+the box's 3 face normals and the hull's face normals (a bounding-sphere broad phase first),
+and, where those show an overlap shallower than ``edge_refine_depth``, on the edge×edge
+axes.  Both shapes are convex, so any overlap — a hull vertex, an edge or a face inside a
+box, a box corner inside a hull — is found; leaving edge axes out for deeper overlaps can
+only report a near miss as a collision (never a collision as free).  The largest separation over the
 tested axes is a signed distance: negative = penetration depth along the best axis.
 
 Speed: the box-axis test (hull vertices in the box frame, one GEMM) runs first; the hull
-face test only where it did not separate; a pose found colliding skips the remaining hulls.
-So ``min_distance`` is exact in its sign (collision decision), a lower bound of the
-clearance for free poses, and for colliding poses the penetration of the first overlapping
-hull found (not necessarily the deepest).
+face test only where it did not separate; a pose found overlapping deeper than
+``edge_refine_depth`` skips the remaining hulls, and edge axes are tested last, only for
+poses that have no deeper overlap.  So ``min_distance`` decides collisions like the full
+test, is a lower bound of the clearance for free poses, and for colliding poses is the
+penetration of an overlapping hull found (not necessarily the deepest).
 """
 from __future__ import annotations
 
@@ -112,6 +114,31 @@ def hull_axes_separation(
     return torch.maximum(s - r - offsets[:, None], pmin[:, None] - s - r).amax(dim=0)
 
 
+def edge_axes_separation(R: torch.Tensor, c: torch.Tensor, half: torch.Tensor, verts: torch.Tensor, edge_dirs: torch.Tensor) -> torch.Tensor:
+    """Separation ``(T,)`` of oriented boxes from a convex hull along the cross products
+    ``L = R_k × e`` of the box's axes with the hull's edge directions ``e (E, 3)`` (the
+    edge×edge axes of the SAT).  Uses ``L·v = R_k·(e × v)`` so the hull's projections are one
+    GEMM, and ``|L·R_i| = |e·R_m|`` for the box's radius (right-handed ``R``)."""
+    T, E = R.shape[0], edge_dirs.shape[0]
+    if E == 0 or T == 0:
+        return torch.full((T,), -float("inf"), dtype=R.dtype, device=R.device)
+    V = verts.shape[0]
+    ev = torch.linalg.cross(edge_dirs[:, None, :].expand(E, V, 3), verts[None].expand(E, V, 3))  # (E, V, 3)
+    proj = (R.transpose(1, 2).reshape(T * 3, 3) @ ev.reshape(E * V, 3).T).view(T, 3, E, V)
+    ec = torch.linalg.cross(edge_dirs[None].expand(T, E, 3), c[:, None].expand(T, E, 3))
+    s = torch.einsum("tjk,tej->tke", R, ec)  # (T, 3, E) box centre along L
+    qe = torch.einsum("tjk,ej->tek", R, edge_dirs)  # (T, E, 3) e in the box frame
+    q = qe.abs()
+    h0, h1, h2 = half[:, 0:1], half[:, 1:2], half[:, 2:3]
+    r = torch.stack(
+        [q[..., 2] * h1 + q[..., 1] * h2, q[..., 2] * h0 + q[..., 0] * h2, q[..., 1] * h0 + q[..., 0] * h1], dim=1
+    )
+    norm = (1 - qe.transpose(1, 2) ** 2).clamp_min(0).sqrt()  # |R_k × e|
+    sep = torch.maximum(proj.amin(dim=3) - s - r, s - r - proj.amax(dim=3)) / norm.clamp_min(1e-6)
+    sep = torch.where(norm > 1e-4, sep, torch.full_like(sep, -float("inf")))  # parallel: no axis
+    return sep.reshape(T, -1).amax(dim=1)
+
+
 def box_hull_separation(
     R: torch.Tensor, c: torch.Tensor, half: torch.Tensor,
     verts: torch.Tensor, normals: torch.Tensor, offsets: torch.Tensor, pmin: torch.Tensor,
@@ -153,7 +180,12 @@ class GripperCollisionChecker:
     (and, optionally, the ground under the object).
 
     ``hulls`` (list of ``(vertices, faces)``, object frame) skips the decomposition.
+    ``edge_refine_depth`` (m): box-hull pairs that the face axes show overlapping by less
+    than this are also tested on the edge×edge axes (exact SAT for them); 0 turns it off,
+    ``inf`` makes the whole test exact at some cost in speed.
     """
+
+    edge_refine_depth: float = 0.003
 
     def __init__(
         self,
@@ -161,8 +193,13 @@ class GripperCollisionChecker:
         object_mesh_faces: Any,
         cfg: GripperCollisionCfg | None = None,
         hulls: Sequence[tuple[Any, Any]] | None = None,
+        edge_refine_depth: float | None = None,
         **convex_kwargs: Any,
     ):
+        if edge_refine_depth is not None:
+            if not isinstance(edge_refine_depth, (int, float)) or edge_refine_depth < 0:
+                raise InputError(f"edge_refine_depth must be a number >= 0, got {edge_refine_depth!r}")
+            self.edge_refine_depth = float(edge_refine_depth)
         self.cfg = GripperCollisionCfg() if cfg is None else cfg
         if not isinstance(self.cfg, GripperCollisionCfg):
             raise TypeError(f"cfg must be a GripperCollisionCfg, got {type(self.cfg).__name__}")
@@ -228,9 +265,11 @@ class GripperCollisionChecker:
         active = lower < max(threshold, 0.0) + 1e-6
         bound = torch.where(active, torch.full_like(lower, float("inf")), lower)
         dist = bound.reshape(B, -1).amin(dim=1) if B else torch.zeros(0, device=G.device)
-        undecided = torch.ones(B, dtype=torch.bool, device=G.device)
+        deep = torch.zeros(B, dtype=torch.bool, device=G.device)  # overlap beyond edge refinement
+        pending = []  # shallow overlaps: (poses, boxes, hull, separation so far)
+        refine = self.edge_refine_depth
         for h in range(len(hs)):  # loop over hulls (<= max_decomposition_hulls), not poses
-            b, k = torch.nonzero(active[:, :, h] & undecided[:, None], as_tuple=True)
+            b, k = torch.nonzero(active[:, :, h] & ~deep[:, None], as_tuple=True)
             for i in range(0, b.numel(), chunk):
                 bb, kk = b[i: i + chunk], k[i: i + chunk]
                 Rb, cb, hb = R[bb], c_obj[bb, kk], half[kk]
@@ -240,9 +279,25 @@ class GripperCollisionChecker:
                     sep[need] = torch.maximum(
                         sep[need], hull_axes_separation(Rb[need], cb[need], hb[need], hs.normals[h], hs.offsets[h], hs.pmin[h])
                     )
-                dist.scatter_reduce_(0, bb, sep, reduce="amin")
-            # a pose found colliding stays colliding: later hulls skip it (early exit)
-            undecided = dist >= threshold
+                shallow = (sep < threshold) & (sep > threshold - refine) if refine > 0 else torch.zeros_like(need)
+                done = ~shallow
+                dist.scatter_reduce_(0, bb[done], sep[done], reduce="amin")
+                deep[bb[done & (sep < threshold)]] = True
+                if bool(shallow.any()):
+                    pending.append((bb[shallow], kk[shallow], h, sep[shallow]))
+        # shallow overlaps of poses with no deeper one: may be near misses that only an
+        # edge×edge axis separates (poses that collide deeply elsewhere skip this)
+        for bb, kk, h, sep in pending:
+            todo = ~deep[bb]
+            if bool(todo.any()):
+                bt, kt = bb[todo], kk[todo]
+                for i in range(0, bt.numel(), 4096):
+                    s_, k_ = bt[i: i + 4096], kt[i: i + 4096]
+                    sep_i = sep[todo][i: i + 4096]
+                    sep_i = torch.maximum(sep_i, edge_axes_separation(R[s_], c_obj[s_, k_], half[k_], hs.verts[h], hs.edge_dirs[h]))
+                    dist.scatter_reduce_(0, s_, sep_i, reduce="amin")
+            if bool((~todo).any()):
+                dist.scatter_reduce_(0, bb[~todo], sep[~todo], reduce="amin")
         return dist
 
     def query_dense(

@@ -8,6 +8,7 @@ hulls takes the minimum over hulls.
 from __future__ import annotations
 
 import logging
+import math
 import time
 from dataclasses import dataclass
 from typing import Any, Sequence
@@ -192,6 +193,36 @@ def hull_planes(verts: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.nd
     return n[first], d[first]
 
 
+def edge_directions(verts: np.ndarray, faces: np.ndarray, max_dirs: int = 12, angle_tol: float = math.radians(5)) -> np.ndarray:
+    """Up to ``max_dirs`` unit edge directions ``(E, 3)`` of a convex hull: the longest real
+    edges first (diagonals of coplanar triangles ignored), skipping directions within
+    ``angle_tol`` of one already taken.  Any axis is a sound separating-axis candidate, so
+    keeping a few representative edge directions only costs missed separations, never a
+    false "free"."""
+    e = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    fidx = np.repeat(np.arange(len(faces)), 3)
+    order = np.lexsort((e[:, 1], e[:, 0]))
+    e, fidx = e[order], fidx[order]
+    tri = verts[faces]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30)
+    same = np.all(e[1:] == e[:-1], axis=1)
+    first = np.nonzero(same)[0]  # rows i and i+1 are the two faces of one edge
+    real = np.abs(np.einsum("ij,ij->i", n[fidx[first]], n[fidx[first + 1]])) < 1 - 1e-6
+    edges = e[first[real]]
+    d = verts[edges[:, 1]] - verts[edges[:, 0]]
+    length = np.linalg.norm(d, axis=1)
+    d = d[np.argsort(-length)] / np.maximum(np.sort(length)[::-1], 1e-30)[:, None]
+    chosen: list[np.ndarray] = []
+    cos_tol = math.cos(angle_tol)
+    for u in d:  # a few hundred edges per hull at most, once per hull
+        if all(abs(float(u @ c)) < cos_tol for c in chosen):
+            chosen.append(u)
+            if len(chosen) == max_dirs:
+                break
+    return np.array(chosen).reshape(-1, 3)
+
+
 @dataclass
 class HullSet:
     """Convex hulls as tensors, one entry per hull (lists, no padding)."""
@@ -202,13 +233,15 @@ class HullSet:
     pmin: list[torch.Tensor]  # (F_h,)  min over the hull's vertices of n·v
     centres: torch.Tensor  # (H, 3) bounding-sphere centres
     radii: torch.Tensor  # (H,)
+    edge_dirs: list[torch.Tensor] | None = None  # (E_h, 3) distinct unit edge directions
 
     @classmethod
     def from_hulls(cls, hulls: Sequence[tuple[np.ndarray, np.ndarray]], device) -> "HullSet":
-        verts, normals, offsets, pmin, centres, radii = [], [], [], [], [], []
+        verts, normals, offsets, pmin, centres, radii, edges = [], [], [], [], [], [], []
         for v, f in hulls:
             v = np.asarray(v, np.float64)
             n, d = hull_planes(v, np.asarray(f, np.int64))
+            edges.append(torch.as_tensor(edge_directions(v, np.asarray(f, np.int64)), dtype=torch.float32, device=device))
             lo, hi = v.min(0), v.max(0)
             c = 0.5 * (lo + hi)
             verts.append(torch.as_tensor(v, dtype=torch.float32, device=device))
@@ -221,6 +254,7 @@ class HullSet:
             verts, normals, offsets, pmin,
             torch.as_tensor(np.array(centres), dtype=torch.float32, device=device),
             torch.as_tensor(np.array(radii), dtype=torch.float32, device=device),
+            edges,
         )
 
     def __len__(self) -> int:

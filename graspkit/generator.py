@@ -303,8 +303,10 @@ class GraspGenerator:
         if poses.shape[0] == 0:
             empty = torch.zeros((0, 4, 4), device=self.device)
             return False, empty, torch.zeros(0, device=self.device), torch.zeros(0, device=self.device)
-        keep = fast_nms(poses, costs, self.cfg.nms_distance, self.cfg.nms_angle, max_candidates=max(2000, 20 * self.cfg.n_top_grasps))
-        keep = keep[: self.cfg.n_top_grasps]
+        keep = fast_nms(
+            poses, costs, self.cfg.nms_distance, self.cfg.nms_angle,
+            max_candidates=max(2000, 20 * self.cfg.n_top_grasps), max_keep=self.cfg.n_top_grasps,
+        )
         return True, poses[keep], widths[keep], costs[keep]
 
     def get_valid_grasp_poses(

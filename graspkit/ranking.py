@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import torch
 
 __all__ = ["grasp_cost", "rotation_distance", "fast_nms"]
@@ -45,18 +46,33 @@ def rotation_distance(Ra: torch.Tensor, Rb: torch.Tensor, symmetric: bool = True
     return torch.arccos(((tr - 1) / 2).clamp(-1.0, 1.0))
 
 
-def fast_nms(poses: torch.Tensor, costs: torch.Tensor, distance: float, angle: float, max_candidates: int = 2000) -> torch.Tensor:
-    """Indices (best first) of the poses that no better pose duplicates: a pose is dropped when a
-    lower-cost one lies within ``distance`` (metres, centres) and ``angle`` (radians).
+def fast_nms(
+    poses: torch.Tensor, costs: torch.Tensor, distance: float, angle: float, max_candidates: int = 2000,
+    max_keep: int | None = None,
+) -> torch.Tensor:
+    """Indices (best first) of the poses kept by greedy non-maximum suppression: a pose is
+    dropped when a better *kept* pose lies within ``distance`` (metres, centres) and ``angle``
+    (radians).
 
-    Vectorised "fast NMS": one (M, M) comparison of the ``max_candidates`` best poses; a pose
-    suppressed by a pose that is itself suppressed still counts as a duplicate.
+    The similarity of the ``max_candidates`` best poses is one vectorised (M, M) comparison;
+    the greedy pass over it stops after ``max_keep`` poses.  (Suppressing a pose because a
+    pose that was itself suppressed is close to it, as "fast NMS" does, would wipe out whole
+    chains of distinct grasps in densely sampled regions.)
     """
-    order = torch.argsort(costs)[:max_candidates]
+    order = torch.argsort(costs, stable=True)[:max_candidates]
     P = poses[order]
     c = P[:, :3, 3]
     close = torch.cdist(c, c) < distance
-    similar = close & (rotation_distance(P[:, :3, :3], P[:, :3, :3]) < angle)
-    similar = torch.triu(similar, diagonal=1)  # [j, i]: j better than i
-    dup = similar.any(dim=0)
-    return order[~dup]
+    similar = (close & (rotation_distance(P[:, :3, :3], P[:, :3, :3]) < angle)).cpu().numpy()
+    n = similar.shape[0]
+    limit = n if max_keep is None else max(0, int(max_keep))
+    suppressed = np.zeros(n, bool)
+    kept: list[int] = []
+    for i in range(n):  # visits only the kept poses' rows; stops after max_keep of them
+        if suppressed[i]:
+            continue
+        kept.append(i)
+        if len(kept) >= limit:
+            break
+        suppressed |= similar[i]
+    return order[torch.as_tensor(kept, dtype=torch.long, device=order.device)]

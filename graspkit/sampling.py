@@ -29,6 +29,11 @@ from .mesh import validate_mesh
 
 log = logging.getLogger(__name__)
 
+#: An exit and an entry of one ray closer than ``2 * TIE_TOL`` times the bounding-box diagonal are taken
+#: as simultaneous (entry first): a face shared by two touching pieces, or a slit a few
+#: micrometres wide between them, is inside the body, not outer surface.
+TIE_TOL = 1e-4
+
 __all__ = [
     "AntipodalSamplerCfg",
     "AntipodalSampler",
@@ -192,7 +197,10 @@ def antipodal_pairs(
     face = all_ids[offsets[gid] + pid]
     sign = np.where(np.einsum("ij,ij->i", d[ray], fn[face]) < 0, 1, -1)
 
-    o = np.lexsort((t, ray))
+    # crossings at (nearly) the same distance: entries before exits, so that a face shared by
+    # two touching pieces (leave one, enter the next) never reads as depth 0 (see TIE_TOL)
+    tie = TIE_TOL * reach + 1e-7
+    o = np.lexsort((t - sign * tie, ray))
     ray, t, gid, face, sign = ray[o], t[o], gid[o], face[o], sign[o]
     tol = 1e-6 * reach + 1e-7
     dup = np.zeros(ray.size, bool)

@@ -6,6 +6,7 @@ sampling → frames → collision → ranking.
 """
 from __future__ import annotations
 
+import hashlib
 import logging
 import math
 import time
@@ -154,7 +155,7 @@ class GraspGenerator:
     def pairs_cache_key(self, face_ids: np.ndarray | None) -> str:
         params = {
             "sampler": self.cfg.antipodal_sampler_cfg.to_dict(),
-            "faces": None if face_ids is None else mesh_hash(np.zeros((1, 3)), face_ids.reshape(-1, 1)),
+            "faces": None if face_ids is None else hashlib.sha256(np.ascontiguousarray(face_ids, np.int64).tobytes()).hexdigest(),
             "largest_cc": bool(self.cfg.use_largest_connected_component) if face_ids is not None else False,
         }
         return cache_key(self._mesh_hash, params, PAIRS_CACHE_VERSION)

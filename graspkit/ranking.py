@@ -66,13 +66,13 @@ def fast_nms(
     similar = (close & (rotation_distance(P[:, :3, :3], P[:, :3, :3]) < angle)).cpu().numpy()
     n = similar.shape[0]
     limit = n if max_keep is None else max(0, int(max_keep))
-    suppressed = np.zeros(n, bool)
+    alive = np.ones(n, bool)
     kept: list[int] = []
-    for i in range(n):  # visits only the kept poses' rows; stops after max_keep of them
-        if suppressed[i]:
-            continue
-        kept.append(i)
-        if len(kept) >= limit:
+    while len(kept) < limit:  # one pass per kept pose (<= max_keep), not per candidate
+        i = int(np.argmax(alive))
+        if not alive[i]:
             break
-        suppressed |= similar[i]
+        kept.append(i)
+        alive &= ~similar[i]  # similar[i, i] is True: i itself leaves too
+        alive[i] = False
     return order[torch.as_tensor(kept, dtype=torch.long, device=order.device)]

@@ -1,0 +1,92 @@
+"""``GraspTrialCfg``: physics, phases and success thresholds of one close-and-lift trial.
+
+Every default says why it is what it is.  Lengths in metres, times in seconds, forces in N.
+"""
+from __future__ import annotations
+
+import math
+
+from graspkit.config import check_int, check_positive, configclass
+from graspkit.errors import ConfigError
+
+__all__ = ["GraspTrialCfg", "OUTCOMES"]
+
+#: Trial outcomes, in the order they are decided.
+OUTCOMES = ("collision_at_start", "unstable", "missed", "dropped", "slipped", "success")
+
+
+@configclass
+class GraspTrialCfg:
+    """Settings of one trial (see DESIGN.md, "The trial")."""
+
+    # --- physics (top-level model options) ---
+    timestep: float = 0.002
+    """2 ms: stable for a 1 kg hand on stiff servos with implicitfast; 4x cheaper than 0.5 ms."""
+    cone: str = "elliptic"
+    """Elliptic friction cones: pyramidal ones under-estimate friction along diagonals."""
+    impratio: float = 10.0
+    """Frictional-to-normal impedance ratio: makes held objects stick instead of creeping."""
+    noslip_iterations: int = 5
+    """Post-solver no-slip passes: removes the residual slip of soft contacts under load."""
+    condim: int = 4
+    """Contact dimension on finger pads and object: 4 adds torsional friction (objects held
+    off-centre do not spin between the pads)."""
+    friction: float = 0.8
+    """Sliding friction between pads and object (rubber pad on plastic/wood: 0.6-1.0)."""
+    torsional_friction: float = 0.005
+    """Torsional friction (m): a pad contact patch of a few millimetres."""
+    floor_friction: float = 0.8
+    object_density: float = 400.0
+    """kg/m^3, used when ``object_mass`` is None: light plastic or wood (a 9 cm mug ~ 0.1 kg)."""
+    object_mass: float | None = None
+    """Total object mass (kg); overrides the density."""
+    finger_force: float | None = None
+    """Closing force per finger (N); None: the gripper description's ``max_finger_force``."""
+    # --- phases ---
+    pregrasp_distance: float = 0.05
+    """The approach from this far behind the grasp (along -z) is checked for collisions."""
+    approach_checks: int = 6
+    """Poses along the approach checked kinematically (pre-grasp ... grasp)."""
+    close_duration: float = 0.4
+    """Fingers close with the full force; 0.4 s covers 4 cm at the Franka's 0.1 m/s pace."""
+    lift_height: float = 0.10
+    lift_duration: float = 0.5
+    """Smooth (cosine) lift of ``lift_height`` along world +z."""
+    hold_duration: float = 0.4
+    """Hold at the top: objects that are slipping out fall during this."""
+    shake: bool = False
+    shake_amplitude: float = 0.02
+    shake_frequency: float = 2.0
+    shake_duration: float = 0.5
+    # --- success thresholds ---
+    penetration_tolerance: float = 0.002
+    """Gripper-object (or gripper-floor) penetration above this before closing is a collision."""
+    lift_fraction: float = 0.8
+    """The object must rise by at least this fraction of ``lift_height``."""
+    max_drift_position: float = 0.02
+    """Object motion relative to the gripper from end of close to end of trial (m)."""
+    max_drift_angle: float = math.radians(20)
+    """Object rotation relative to the gripper from end of close to end of trial (rad)."""
+    max_speed: float = 50.0
+    """Any generalised velocity above this (m/s or rad/s) means the simulation blew up."""
+
+    def __post_init__(self):
+        check_positive(self, "timestep", "impratio", "friction", "floor_friction", "object_density",
+                       "close_duration", "lift_height", "lift_duration", "max_speed",
+                       "lift_fraction", "max_drift_position", "max_drift_angle")
+        check_positive(self, "pregrasp_distance", "hold_duration", "shake_amplitude", "shake_frequency",
+                       "shake_duration", "penetration_tolerance", "torsional_friction", allow_zero=True)
+        check_int(self, "noslip_iterations", minimum=0)
+        check_int(self, "approach_checks", minimum=1)
+        if self.cone not in ("elliptic", "pyramidal"):
+            raise ConfigError(f"GraspTrialCfg.cone must be 'elliptic' or 'pyramidal', got {self.cone!r}")
+        if self.condim not in (1, 3, 4, 6):
+            raise ConfigError(f"GraspTrialCfg.condim must be 1, 3, 4 or 6, got {self.condim!r}")
+        if self.timestep > 0.01:
+            raise ConfigError(f"GraspTrialCfg.timestep {self.timestep} s is too coarse for contact (use <= 0.01)")
+        if self.lift_fraction > 1:
+            raise ConfigError("GraspTrialCfg.lift_fraction must be <= 1")
+        for name in ("object_mass", "finger_force"):
+            value = getattr(self, name)
+            if value is not None:
+                check_positive(self, name)

@@ -1,0 +1,146 @@
+"""``GraspEvaluator``: one compiled MuJoCo model per (object, gripper), trials in order,
+optionally over a process pool; ``confirm_best_grasp`` tries a generator's ranking in sim."""
+from __future__ import annotations
+
+import logging
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+
+from graspkit.arrays import as_pose, as_tensor, to_numpy
+from graspkit.gripper import GripperDescription, load_gripper
+from graspkit.mesh import validate_mesh
+
+from .config import GraspTrialCfg
+from .errors import SimulationError
+from .scene import build_scene
+from .trial import TrialResult, TrialRunner
+
+log = logging.getLogger(__name__)
+
+__all__ = ["GraspEvaluator", "ConfirmedGrasp", "confirm_best_grasp", "resting_pose"]
+
+
+def resting_pose(vertices: np.ndarray) -> np.ndarray:
+    """The object in its given orientation, lifted so its lowest point is on the floor (z = 0)."""
+    T = np.eye(4)
+    T[2, 3] = -float(np.min(vertices[:, 2]))
+    return T
+
+
+# --- process pool: each worker compiles nothing, it unpickles the model once -------------------
+_WORKER: TrialRunner | None = None
+
+
+def _init_worker(payload) -> None:
+    global _WORKER
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    _WORKER = TrialRunner(*payload)
+
+
+def _run_in_worker(args) -> TrialResult:
+    pose, width, record = args
+    return _WORKER.run(pose, width, record=record)
+
+
+class GraspEvaluator:
+    """Close-and-lift trials of grasps on one object with one gripper (see DESIGN.md).
+
+    ``vertices``/``triangles`` are the object mesh in its own frame; ``hulls`` (list of
+    ``(vertices, faces)``) are its collision geoms, by default the CoACD hulls that graspkit's
+    collision check uses (same cache).  ``object_pose`` None rests the object on the floor in
+    its given orientation; the pose used is :attr:`object_pose`.
+    """
+
+    def __init__(
+        self,
+        vertices: Any,
+        triangles: Any,
+        gripper: str | GripperDescription = "franka_hand",
+        object_pose: Any = None,
+        trial_cfg: GraspTrialCfg | None = None,
+        hulls: Sequence[tuple[Any, Any]] | None = None,
+    ):
+        t0 = time.perf_counter()
+        self.trial_cfg = GraspTrialCfg() if trial_cfg is None else trial_cfg
+        if not isinstance(self.trial_cfg, GraspTrialCfg):
+            raise TypeError(f"trial_cfg must be a GraspTrialCfg, got {type(self.trial_cfg).__name__}")
+        self.gripper = gripper if isinstance(gripper, GripperDescription) else load_gripper(gripper)
+        v, f = validate_mesh(vertices, triangles, warn=False)
+        self.vertices = v.cpu().double().numpy()
+        self.triangles = f.cpu().numpy()
+        if object_pose is None:
+            self.object_pose = resting_pose(self.vertices)
+        else:
+            self.object_pose = to_numpy(as_pose(object_pose, "object_pose")).astype(np.float64)
+        if hulls is None:
+            from graspkit.convex import ConvexCollisionChecker
+
+            hulls = ConvexCollisionChecker(self.vertices, self.triangles, self.gripper.collision_cfg().max_decomposition_hulls).hulls
+        self.hulls = [(np.asarray(to_numpy(hv), np.float64), np.asarray(to_numpy(hf), np.int64)) for hv, hf in hulls]
+        if not self.hulls:
+            raise SimulationError("hulls is empty: the object needs at least one convex hull")
+        t1 = time.perf_counter()
+        self.model, self.index = build_scene(self.gripper, self.hulls, self.object_pose, self.trial_cfg)
+        self.compile_time = time.perf_counter() - t1
+        self.setup_time = time.perf_counter() - t0
+        self._runner = TrialRunner(*self._payload())
+
+    def _payload(self):
+        g = self.gripper
+        return (self.model, self.index, self.trial_cfg, g.actuation.speed, tuple(g.opening_range), self.object_pose,
+                g.collision_cfg().open_check_margin)
+
+    def evaluate(self, poses: Any, open_lengths: Any, workers: int = 1, record: bool = False) -> list[TrialResult]:
+        """Run one trial per grasp (``poses (N, 4, 4)`` world, ``open_lengths (N,)``) and return
+        the results in input order.  ``workers > 1`` uses a process pool; every trial starts
+        from a reset state, so results do not depend on the number of workers."""
+        P = to_numpy(as_tensor(poses, "poses", (None, 4, 4))).astype(np.float64)
+        W = to_numpy(as_tensor(open_lengths, "open_lengths", (P.shape[0],))).astype(np.float64)
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+            raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
+        if workers == 1 or P.shape[0] <= 1:
+            return [self._runner.run(p, w, record=record) for p, w in zip(P, W)]
+        with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(self._payload(),)) as pool:
+            chunk = max(1, P.shape[0] // (4 * workers))
+            return list(pool.map(_run_in_worker, [(p, w, record) for p, w in zip(P, W)], chunksize=chunk))
+
+
+@dataclass
+class ConfirmedGrasp:
+    """The first grasp of a ranking that held in simulation (or none)."""
+
+    success: bool
+    pose: np.ndarray | None  # (4, 4) world
+    open_length: float
+    rank: int  # in the generator's list; -1 when none held
+    result: TrialResult | None
+    tried: list[TrialResult] = field(default_factory=list)
+    costs: np.ndarray | None = None
+    reason: str = ""
+
+
+def confirm_best_grasp(generator, evaluator: GraspEvaluator, object_pose: Any, approach_direction: Any,
+                       max_trials: int = 10) -> ConfirmedGrasp:
+    """Try ``generator``'s ranked grasps in order in ``evaluator`` and return the first success,
+    or a result that says none held (never raises for "no grasp")."""
+    if isinstance(max_trials, bool) or not isinstance(max_trials, int) or max_trials < 1:
+        raise ValueError(f"max_trials must be an integer >= 1, got {max_trials!r}")
+    if generator.antipodal_pairs is None:
+        generator.generate()
+    ok, poses, widths, costs = generator.get_valid_grasp_poses(object_pose, approach_direction)
+    if not ok:
+        return ConfirmedGrasp(False, None, 0.0, -1, None, [], None, "the generator found no collision-free grasp")
+    P, W, C = to_numpy(poses), to_numpy(widths), to_numpy(costs)
+    tried: list[TrialResult] = []
+    for i in range(min(max_trials, P.shape[0])):
+        r = evaluator.evaluate(P[i: i + 1], W[i: i + 1])[0]
+        tried.append(r)
+        if r.success:
+            return ConfirmedGrasp(True, P[i], float(W[i]), i, r, tried, C)
+    outcomes = ", ".join(r.outcome for r in tried)
+    return ConfirmedGrasp(False, None, 0.0, -1, None, tried, C, f"none of the top {len(tried)} held ({outcomes})")

@@ -1,0 +1,226 @@
+"""One close-and-lift trial on a compiled scene: phases and outcome (DESIGN.md, "The trial").
+
+Phases: the approach from ``pregrasp_distance`` behind the grasp is swept kinematically (any
+penetration of gripper and object or floor → ``collision_at_start``); then, in physics, the
+fingers close with a force limit, the mount lifts along world +z, holds, and optionally shakes.
+``mjData`` is reset for every trial; nothing is recompiled.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field
+
+import mujoco
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from .config import GraspTrialCfg
+from .scene import SceneIndex
+
+__all__ = ["TrialResult", "TrialRunner", "mount_joint_values"]
+
+CHUNK = 10  # physics steps between control updates and checks (20 ms at 2 ms)
+
+
+@dataclass
+class TrialResult:
+    """What one trial measured."""
+
+    outcome: str
+    success: bool
+    lift_height: float = 0.0  # rise of the object (m)
+    drift_position: float = 0.0  # object motion relative to the gripper after closing (m)
+    drift_angle: float = 0.0  # object rotation relative to the gripper after closing (rad)
+    left_contact: bool = False  # finger 0 touches the object at the end
+    right_contact: bool = False  # finger 1 touches the object at the end
+    start_penetration: float = 0.0  # deepest gripper penetration on the approach (m)
+    sim_time: float = 0.0
+    wall_time: float = 0.0
+    steps: int = 0
+    detail: str = ""
+    trajectory: dict | None = field(default=None, repr=False)
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d.pop("trajectory", None)
+        return d
+
+
+def mount_joint_values(pose: np.ndarray) -> np.ndarray:
+    """Mount joints (x, y, z, roll, pitch, yaw) putting the flange (= grasp frame) at ``pose``:
+    ``pose = Trans(x, y, z) Rx(roll) Ry(pitch) Rz(yaw)``."""
+    q = np.zeros(6)
+    q[:3] = pose[:3, 3]
+    q[3:] = Rotation.from_matrix(pose[:3, :3]).as_euler("XYZ")
+    return q
+
+
+class TrialRunner:
+    """Runs trials on one compiled model (one ``mjData``, reset per trial)."""
+
+    def __init__(self, model: mujoco.MjModel, index: SceneIndex, cfg: GraspTrialCfg, finger_speed: float,
+                 opening_range: tuple[float, float], object_pose: np.ndarray, open_check_margin: float):
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self.idx = index
+        self.cfg = cfg
+        self.finger_speed = float(finger_speed)
+        self.opening_range = opening_range
+        self.object_pose = np.asarray(object_pose, dtype=np.float64)
+        self.margin = float(open_check_margin)
+        self._robot = np.zeros(model.ngeom, bool)
+        self._robot[index.robot_geoms] = True
+        self._object = np.zeros(model.ngeom, bool)
+        self._object[index.object_geoms] = True
+        self._finger_of = np.full(model.ngeom, -1)
+        for k, geoms in enumerate(index.finger_geoms):
+            self._finger_of[geoms] = k
+
+    # --- state helpers -------------------------------------------------------------------
+
+    def _finger_q(self, opening: float) -> np.ndarray:
+        g = self.idx.finger_gain
+        return np.full(len(g), opening / g.sum())  # each finger the same share (symmetric jaws)
+
+    def _set_mount(self, q: np.ndarray) -> None:
+        self.data.qpos[self.idx.mount_qpos] = q
+        self.data.ctrl[self.idx.mount_act] = q
+
+    def _contacts(self):
+        """(deepest robot-object penetration, deepest robot-floor penetration, touching fingers)."""
+        d = self.data
+        n = d.ncon
+        if n == 0:
+            return 0.0, 0.0, set()
+        g1 = d.contact.geom1[:n]
+        g2 = d.contact.geom2[:n]
+        dist = d.contact.dist[:n]
+        robot_obj = (self._robot[g1] & self._object[g2]) | (self._robot[g2] & self._object[g1])
+        floor = self.idx.floor_geom
+        robot_floor = (self._robot[g1] & (g2 == floor)) | (self._robot[g2] & (g1 == floor))
+        pen_obj = float(max(0.0, -dist[robot_obj].min())) if robot_obj.any() else 0.0
+        pen_floor = float(max(0.0, -dist[robot_floor].min())) if robot_floor.any() else 0.0
+        fingers = set(self._finger_of[g1[robot_obj]]) | set(self._finger_of[g2[robot_obj]])
+        fingers.discard(-1)
+        return pen_obj, pen_floor, fingers
+
+    def _object_in_gripper(self) -> np.ndarray:
+        d = self.data
+        Tg = np.eye(4)
+        Tg[:3, :3] = d.xmat[self.idx.flange_body].reshape(3, 3)
+        Tg[:3, 3] = d.xpos[self.idx.flange_body]
+        To = np.eye(4)
+        To[:3, :3] = d.xmat[self.idx.object_body].reshape(3, 3)
+        To[:3, 3] = d.xpos[self.idx.object_body]
+        return np.linalg.inv(Tg) @ To
+
+    def _stable(self) -> bool:
+        d = self.data
+        return bool(np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all() and np.abs(d.qvel).max() < self.cfg.max_speed)
+
+    # --- the trial ------------------------------------------------------------------------
+
+    def run(self, pose: np.ndarray, open_length: float, record: bool = False) -> TrialResult:
+        """One trial of the grasp ``pose`` (4, 4, world; grasp frame) opened to ``open_length``."""
+        t_wall = time.perf_counter()
+        m, d, cfg, idx = self.model, self.data, self.cfg, self.idx
+        pose = np.asarray(pose, dtype=np.float64)
+        mujoco.mj_resetData(m, d)
+        op = self.object_pose
+        d.qpos[idx.object_qpos: idx.object_qpos + 3] = op[:3, 3]
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, op[:3, :3].reshape(9))
+        d.qpos[idx.object_qpos + 3: idx.object_qpos + 7] = quat
+        lo, hi = self.opening_range
+        opening = float(np.clip(open_length + self.margin, lo, hi))
+        qf = self._finger_q(opening)
+        d.qpos[idx.finger_qpos] = qf
+        d.ctrl[idx.finger_act] = qf
+        q_grasp = mount_joint_values(pose)
+
+        def result(outcome, **kw):
+            kw.setdefault("sim_time", d.time)
+            return TrialResult(outcome=outcome, success=outcome == "success", wall_time=time.perf_counter() - t_wall, **kw)
+
+        # kinematic sweep of the approach: pre-grasp → grasp
+        worst = 0.0
+        for s in np.linspace(cfg.pregrasp_distance, 0.0, cfg.approach_checks):
+            p = pose.copy()
+            p[:3, 3] -= s * pose[:3, 2]
+            self._set_mount(mount_joint_values(p))
+            mujoco.mj_forward(m, d)
+            pen_obj, pen_floor, _ = self._contacts()
+            worst = max(worst, pen_obj, pen_floor)
+        if worst > cfg.penetration_tolerance:
+            return result("collision_at_start", start_penetration=worst, detail=f"penetration {worst * 1000:.1f} mm on the approach")
+        self._set_mount(q_grasp)
+        mujoco.mj_forward(m, d)
+
+        traj = {"t": [], "object": [], "gripper": [], "opening": []} if record else None
+        steps = 0
+
+        def advance(duration, control=None):
+            nonlocal steps
+            n_chunks = max(1, int(round(duration / (cfg.timestep * CHUNK))))
+            for c in range(n_chunks):
+                if control is not None:
+                    control((c + 1) / n_chunks)
+                mujoco.mj_step(m, d, nstep=CHUNK)
+                steps += CHUNK
+                if not self._stable():
+                    return False
+                if traj is not None:
+                    traj["t"].append(d.time)
+                    traj["object"].append(np.concatenate([d.xpos[idx.object_body], d.xquat[idx.object_body]]))
+                    traj["gripper"].append(np.concatenate([d.xpos[idx.flange_body], d.xquat[idx.flange_body]]))
+                    traj["opening"].append(float(idx.finger_gain @ d.qpos[idx.finger_qpos]))
+            return True
+
+        # close: the finger target ramps past closed at the gripper's speed; force-limited servo
+        target_end = -0.05
+        def close(frac):
+            t = frac * cfg.close_duration
+            d.ctrl[idx.finger_act] = np.maximum(qf - self.finger_speed * t, target_end)
+
+        if not advance(cfg.close_duration, close):
+            return result("unstable", steps=steps, detail="simulation diverged while closing")
+        _, _, fingers = self._contacts()
+        if len(fingers) < len(idx.finger_geoms):
+            return result("missed", steps=steps, left_contact=0 in fingers, right_contact=1 in fingers,
+                          detail="not every finger touches the object after closing")
+        T0 = self._object_in_gripper()
+        z0 = float(d.xpos[idx.object_body][2])
+        d.ctrl[idx.finger_act] = target_end
+
+        # lift along world +z (cosine ramp), hold, optional shake
+        z_grasp = q_grasp[2]
+        def lift(frac):
+            d.ctrl[idx.mount_act[2]] = z_grasp + cfg.lift_height * 0.5 * (1 - math.cos(math.pi * frac))
+
+        ok = advance(cfg.lift_duration, lift) and advance(cfg.hold_duration)
+        if ok and cfg.shake:
+            x0 = q_grasp[0]
+            def shake(frac):
+                t = frac * cfg.shake_duration
+                d.ctrl[idx.mount_act[0]] = x0 + cfg.shake_amplitude * math.sin(2 * math.pi * cfg.shake_frequency * t)
+            ok = advance(cfg.shake_duration, shake) and advance(0.1, lambda f: d.ctrl.__setitem__(idx.mount_act[0], x0))
+        if not ok:
+            return result("unstable", steps=steps, detail="simulation diverged while lifting")
+        mujoco.mj_forward(m, d)
+        _, _, fingers = self._contacts()
+        T1 = self._object_in_gripper()
+        lift_h = float(d.xpos[idx.object_body][2]) - z0
+        drift_p = float(np.linalg.norm(T1[:3, 3] - T0[:3, 3]))
+        dR = T0[:3, :3].T @ T1[:3, :3]
+        drift_a = float(np.arccos(np.clip((np.trace(dR) - 1) / 2, -1.0, 1.0)))
+        kw = dict(lift_height=lift_h, drift_position=drift_p, drift_angle=drift_a, left_contact=0 in fingers,
+                  right_contact=1 in fingers, steps=steps)
+        if traj is not None:
+            kw["trajectory"] = {k: np.asarray(v) for k, v in traj.items()}
+        if lift_h < cfg.lift_fraction * cfg.lift_height:
+            outcome = "dropped" if not fingers else "slipped"
+            return result(outcome, detail=f"object rose {lift_h * 100:.1f} cm of {cfg.lift_height * 100:.0f}", **kw)
+        if drift_p > cfg.max_drift_position or drift_a > cfg.max_drift_angle:
+            return result("slipped", detail=f"object moved {drift_p * 1000:.0f} mm / {math.degrees(drift_a):.0f} deg in the hand", **kw)
+        return result("success", **kw)

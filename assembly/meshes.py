@@ -33,7 +33,6 @@ __all__ = [
 ]
 
 logger = logging.getLogger(__name__)
-_WARNED: set[tuple[str, str]] = set()  # (file, reference) already reported in this process
 
 PackageDirs = tuple[tuple[str | None, Path], ...]
 
@@ -240,10 +239,9 @@ class MeshPlanner:
         """Plan a file referenced as ``ref`` from a file in ``src_dir``; return the new reference."""
         src = (src_dir / unquote(ref)) if not os.path.isabs(ref) else Path(ref)
         if not src.is_file():
-            if (str(owner), ref) in _WARNED:
-                return None
-            _WARNED.add((str(owner), ref))
-            logger.warning(
+            # info, not warning: pybullet's Franka meshes name .mtl files they do not ship, and
+            # the geometry is unaffected
+            logger.info(
                 "%s references '%s', which does not exist; the reference is dropped (the mesh "
                 "geometry is unaffected, its material or texture is lost)", owner, ref
             )

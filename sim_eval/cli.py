@@ -1,4 +1,4 @@
-"""The ``graspkit`` console script: ``generate``, ``assemble`` (more commands in later issues).
+"""The ``graspkit`` console script: ``generate``, ``evaluate``, ``assemble`` (more in later issues).
 
 Outputs go under ``--out`` (default ``./out/<command>/``); ``--quiet`` silences progress.
 """
@@ -83,11 +83,80 @@ def run_generate(args) -> int:
     return 0 if ok else 1
 
 
+def _add_evaluate(sub) -> None:
+    p = sub.add_parser("evaluate", help="generate grasps for a mesh and confirm the top ones in MuJoCo")
+    p.add_argument("mesh", help="mesh file")
+    p.add_argument("--scale", type=float, default=1.0, help="multiply vertices (e.g. 0.001 for mm)")
+    p.add_argument("--gripper", default="franka_hand", help="shipped gripper name or a gripper.yaml path")
+    p.add_argument("--approach", type=float, nargs=3, default=[0.0, 0.0, -1.0], metavar=("X", "Y", "Z"))
+    p.add_argument("--top-k", type=int, default=10, help="ranked grasps tried in simulation")
+    p.add_argument("--workers", type=int, default=1, help="processes running trials")
+    p.add_argument("--n-sample", type=int, default=20000)
+    p.add_argument("--out", default=None, help="output folder (default ./out/evaluate)")
+    p.add_argument("--quiet", action="store_true", help="no table, only errors")
+
+
+def run_evaluate(args) -> int:
+    from graspkit import AntipodalSamplerCfg, GraspGenerator, GraspGeneratorCfg, load_mesh
+    from graspkit.gripper import load_gripper
+    from sim_eval import GraspEvaluator
+
+    if args.top_k < 1:
+        raise ValueError(f"--top-k must be >= 1, got {args.top_k}")
+    if args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    out = Path(args.out or "out/evaluate")
+    t0 = time.perf_counter()
+    v, f = load_mesh(args.mesh, scale=args.scale)
+    grip = load_gripper(args.gripper)
+    ev = GraspEvaluator(v, f, gripper=grip)
+    cfg = GraspGeneratorCfg(antipodal_sampler_cfg=AntipodalSamplerCfg(n_sample=args.n_sample, max_length=grip.max_opening))
+    gen = GraspGenerator(v, f, cfg, gripper_collision_cfg=grip.collision_cfg(), hulls=ev.hulls)
+    gen.generate()
+    ok, poses, widths, costs = gen.get_valid_grasp_poses(ev.object_pose, args.approach)
+    t_gen = time.perf_counter() - t0
+    k = min(args.top_k, int(poses.shape[0]))
+    t1 = time.perf_counter()
+    results = ev.evaluate(poses[:k], widths[:k], workers=args.workers) if k else []
+    t_sim = time.perf_counter() - t1
+    best = next((i for i, r in enumerate(results) if r.success), None)
+    summary = {
+        "mesh": str(Path(args.mesh).resolve()), "scale": args.scale, "gripper": grip.name,
+        "approach": list(args.approach), "object_pose": ev.object_pose.tolist(),
+        "n_pairs": int(gen.antipodal_pairs.shape[0]), "n_grasps": int(poses.shape[0]), "n_trials": k,
+        "n_success": int(sum(r.success for r in results)),
+        "best_rank": best, "seconds_generate": round(t_gen, 3), "seconds_simulate": round(t_sim, 3),
+        "settings": {"generator": cfg.to_dict(), "trial": ev.trial_cfg.to_dict()},
+        "trials": [
+            {"rank": i, "cost": float(costs[i]), "open_length": float(widths[i]), "pose": poses[i].cpu().tolist(), **r.to_dict()}
+            for i, r in enumerate(results)
+        ],
+    }
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = out / "results.json.tmp"
+    tmp.write_text(json.dumps(summary, indent=1))
+    tmp.replace(out / "results.json")
+    if not args.quiet:
+        print(f"{Path(args.mesh).name} with {grip.name}: {summary['n_pairs']} pairs, {summary['n_grasps']} grasps, "
+              f"{k} trials in {t_sim:.2f} s")
+        print(f"{'rank':>4} {'cost':>7} {'outcome':<19} {'lift[cm]':>8} {'drift[mm]':>9} {'drift[deg]':>10}")
+        for i, r in enumerate(results):
+            print(f"{i:>4} {float(costs[i]):7.3f} {r.outcome:<19} {r.lift_height * 100:8.1f} "
+                  f"{r.drift_position * 1000:9.1f} {math.degrees(r.drift_angle):10.1f}")
+        if best is None:
+            print("no tried grasp held" if k else "the generator found no collision-free grasp")
+        else:
+            print(f"confirmed best grasp: rank {best}, open length {float(widths[best]):.4f} m")
+        print(f"wrote {out / 'results.json'}")
+    return 0 if best is not None else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="graspkit", description="grasp generation, URDF assembly and MuJoCo confirmation")
     parser.add_argument("-v", "--verbose", action="store_true", help="log at info level")
     sub = parser.add_subparsers(dest="command", required=True)
     _add_generate(sub)
+    _add_evaluate(sub)
     try:
         from assembly import cli as assembly_cli
 
@@ -107,6 +176,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "generate":
             return run_generate(args)
+        if args.command == "evaluate":
+            return run_evaluate(args)
         if args.command == "assemble":
             from assembly import cli as assembly_cli
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from dataclasses import asdict, dataclass, field
 
 import mujoco
@@ -52,7 +53,11 @@ def mount_joint_values(pose: np.ndarray) -> np.ndarray:
     ``pose = Trans(x, y, z) Rx(roll) Ry(pitch) Rz(yaw)``."""
     q = np.zeros(6)
     q[:3] = pose[:3, 3]
-    q[3:] = Rotation.from_matrix(pose[:3, :3]).as_euler("XYZ")
+    with warnings.catch_warnings():
+        # at pitch ±90° (grasp z along world ±x) roll and yaw share one axis: scipy picks
+        # yaw = 0 and warns; the rotation is still exact (tested), and trials never turn it
+        warnings.simplefilter("ignore", UserWarning)
+        q[3:] = Rotation.from_matrix(pose[:3, :3]).as_euler("XYZ")
     return q
 
 

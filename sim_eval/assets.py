@@ -1,0 +1,143 @@
+"""Object assets for tests and benchmarks: meshes named by a URDF, and files of ``pybullet_data``.
+
+``load_urdf_object`` reads a single-object URDF (as pybullet_data's ``random_urdfs/NNN/NNN.urdf``,
+``duck_vhacd.urdf``, ``teddy_vhacd.urdf``, ``objects/mug.urdf``) and loads the mesh of its
+collision (or visual) geometry with the URDF's ``scale``.  ``pybullet_object`` resolves a path
+inside the installed ``pybullet_data`` package (never copied into the repo, see DESIGN.md).
+"""
+from __future__ import annotations
+
+import logging
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from graspkit.errors import MeshError
+from graspkit.mesh import load_mesh
+
+log = logging.getLogger(__name__)
+
+__all__ = ["load_urdf_object", "pybullet_data_path", "pybullet_object"]
+
+_WHICH = ("collision", "visual")
+_XML_DECL = re.compile(rb"\s*<\?xml\s[^>]*?version\s*=\s*[\"']([^\"']*)[\"'][^>]*\?>")
+
+
+def pybullet_data_path() -> Path:
+    """The folder of the installed ``pybullet_data`` package (ships with ``pybullet``)."""
+    try:
+        import pybullet_data
+    except ImportError as exc:
+        raise ModuleNotFoundError(
+            "pybullet_data is not importable: the real test and benchmark meshes come from the "
+            "'pybullet' package; install it (pip install pybullet, or `make setup`)") from exc
+    return Path(pybullet_data.getDataPath())
+
+
+def pybullet_object(relpath: str | os.PathLike) -> Path:
+    """``relpath`` (e.g. ``"objects/mug.obj"``, ``"random_urdfs/000/000.urdf"``) inside
+    ``pybullet_data``; raises ``FileNotFoundError`` when the package has no such file."""
+    root = pybullet_data_path()
+    rel = Path(relpath)
+    if rel.is_absolute() or ".." in rel.parts:
+        raise ValueError(f"pybullet_object() takes a path relative to pybullet_data, got {str(relpath)!r}")
+    path = root / rel
+    if not path.is_file():
+        raise FileNotFoundError(f"pybullet_data at {str(root)!r} has no file {str(rel)!r}; "
+                                "check the name (e.g. 'objects/mug.obj', 'random_urdfs/000/000.urdf')")
+    return path
+
+
+def _parse_scale(text: str | None, urdf: Path) -> float | tuple[float, float, float]:
+    if text is None or not text.strip():
+        return 1.0
+    try:
+        vals = [float(t) for t in text.split()]
+    except ValueError:
+        raise MeshError(f"URDF {str(urdf)!r}: mesh scale {text!r} is not 1 or 3 numbers") from None
+    arr = np.asarray(vals)
+    if arr.size not in (1, 3) or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise MeshError(f"URDF {str(urdf)!r}: mesh scale {text!r} must be 1 or 3 positive numbers")
+    if arr.size == 1:
+        return float(arr[0])
+    return (float(arr[0]), float(arr[1]), float(arr[2]))
+
+
+def _resolve_filename(filename: str, urdf: Path) -> Path:
+    name = filename.strip()
+    if name.startswith("file://"):
+        name = name[len("file://"):]
+    if name.startswith("package://"):
+        raise MeshError(f"URDF {str(urdf)!r}: mesh filename {filename!r} uses package://, which this loader "
+                        "does not resolve; use a path relative to the URDF")
+    path = Path(name)
+    return path if path.is_absolute() else urdf.parent / path
+
+
+def load_urdf_object(urdf_path: str | os.PathLike, which: str = "collision",
+                     ) -> tuple[torch.Tensor, torch.Tensor, float | tuple[float, float, float], Path]:
+    """Load the mesh of an object URDF: ``(vertices (V, 3) float32, triangles (F, 3) int64,
+    scale, mesh_path)``.
+
+    ``which`` picks the first ``<collision>`` (default) or ``<visual>`` element with a
+    ``<mesh>`` geometry, over all links in file order.  The mesh ``filename`` is relative to
+    the URDF; its ``scale`` attribute (absent → 1, one number, or three per-axis numbers) is
+    applied by :func:`graspkit.load_mesh` and returned (a float, or a 3-tuple).  The element's
+    ``<origin>`` is not applied (object URDFs of pybullet_data have none); a non-zero one is
+    logged as a warning.  Raises :class:`graspkit.errors.MeshError` when the URDF is missing,
+    unreadable, not a ``<robot>``, has no such mesh, or the mesh cannot be loaded.
+    """
+    from lxml import etree
+
+    if which not in _WHICH:
+        raise ValueError(f"which must be one of {_WHICH}, got {which!r}")
+    urdf = Path(urdf_path)
+    if not urdf.is_file():
+        raise MeshError(f"URDF {str(urdf)!r} does not exist or is not a file")
+    parser = etree.XMLParser(resolve_entities=False, no_network=True, remove_comments=True)
+    try:
+        text = urdf.read_bytes()
+        # pybullet_data's URDFs declare <?xml version="0.0" ?>, which libxml2 rejects: drop a
+        # declaration whose version is not 1.x (the files are ASCII, so nothing else is lost)
+        m = _XML_DECL.match(text)
+        if m is not None and not m.group(1).startswith(b"1."):
+            text = text[m.end():]
+        root = etree.fromstring(text, parser)
+    except (etree.XMLSyntaxError, OSError, ValueError) as exc:
+        raise MeshError(f"cannot read URDF {str(urdf)!r}: {exc}; it must be well-formed XML") from exc
+    if root is None or root.tag != "robot":
+        tag = None if root is None else root.tag
+        raise MeshError(f"URDF {str(urdf)!r}: the root element is {tag!r}, expected <robot>")
+    mesh_el = None
+    for el in root.iterfind(f"link/{which}"):
+        mesh_el = el.find("geometry/mesh")
+        if mesh_el is not None:
+            origin = el.find("origin")
+            if origin is not None:
+                for attr in ("xyz", "rpy"):
+                    txt = origin.get(attr)
+                    try:
+                        nonzero = txt is not None and any(abs(float(t)) > 0 for t in txt.split())
+                    except ValueError:
+                        nonzero = True
+                    if nonzero:
+                        log.warning("URDF %s: <%s> origin %s=%r is not applied to the mesh", urdf, which, attr, txt)
+            break
+    if mesh_el is None:
+        raise MeshError(f"URDF {str(urdf)!r} has no <{which}> element with a <mesh> geometry "
+                        f"(primitive shapes are not loaded); give a URDF whose {which} geometry is a mesh")
+    filename = mesh_el.get("filename")
+    if not filename or not filename.strip():
+        raise MeshError(f"URDF {str(urdf)!r}: the <{which}> <mesh> has no filename attribute")
+    scale = _parse_scale(mesh_el.get("scale"), urdf)
+    mesh_path = _resolve_filename(filename, urdf)
+    if not mesh_path.is_file():
+        raise MeshError(f"URDF {str(urdf)!r}: <{which}> mesh {filename!r} not found at {str(mesh_path)!r}")
+    try:
+        v, f = load_mesh(mesh_path, scale=scale)
+    except MeshError as exc:
+        raise MeshError(f"URDF {str(urdf)!r}: {exc}") from exc
+    return v, f, scale, mesh_path

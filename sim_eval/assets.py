@@ -20,7 +20,7 @@ from graspkit.mesh import load_mesh
 
 log = logging.getLogger(__name__)
 
-__all__ = ["load_urdf_object", "pybullet_data_path", "pybullet_object"]
+__all__ = ["load_urdf_object", "pybullet_data_path", "pybullet_object", "urdf_parser"]
 
 _WHICH = ("collision", "visual")
 _XML_DECL = re.compile(rb"\s*<\?xml\s[^>]*?version\s*=\s*[\"']([^\"']*)[\"'][^>]*\?>")
@@ -77,6 +77,14 @@ def _resolve_filename(filename: str, urdf: Path) -> Path:
     return path if path.is_absolute() else urdf.parent / path
 
 
+def urdf_parser():
+    """The lxml parser for URDFs: entities are not resolved (no external file is ever read
+    through a DOCTYPE), no network, comments dropped."""
+    from lxml import etree
+
+    return etree.XMLParser(resolve_entities=False, no_network=True, remove_comments=True)
+
+
 def load_urdf_object(urdf_path: str | os.PathLike, which: str = "collision",
                      ) -> tuple[torch.Tensor, torch.Tensor, float | tuple[float, float, float], Path]:
     """Load the mesh of an object URDF: ``(vertices (V, 3) float32, triangles (F, 3) int64,
@@ -97,7 +105,7 @@ def load_urdf_object(urdf_path: str | os.PathLike, which: str = "collision",
     urdf = Path(urdf_path)
     if not urdf.is_file():
         raise MeshError(f"URDF {str(urdf)!r} does not exist or is not a file")
-    parser = etree.XMLParser(resolve_entities=False, no_network=True, remove_comments=True)
+    parser = urdf_parser()
     try:
         text = urdf.read_bytes()
         # pybullet_data's URDFs declare <?xml version="0.0" ?>, which libxml2 rejects: drop a

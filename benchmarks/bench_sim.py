@@ -233,6 +233,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--quick", action="store_true", help=f"smoke run on {', '.join(QUICK_OBJECTS)}")
     ap.add_argument("--out", type=Path, default=None, help="also write the JSON to this file")
     ap.add_argument("--no-ranked", action="store_true", help="leave the per-grasp list out of the JSON")
+    ap.add_argument("--gripper", default=GRIPPER, help="gripper name or gripper.yaml path")
     args = ap.parse_args(argv)
     logging.disable(logging.WARNING)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -242,7 +243,7 @@ def main(argv=None) -> dict:
 
     from graspkit.gripper import load_gripper
 
-    grip = load_gripper(GRIPPER)
+    grip = load_gripper(args.gripper)
     specs = object_specs(args.quick)
     t_start = time.perf_counter()
     objects: list[dict] = []

@@ -3,7 +3,8 @@
 In the grasp frame, with ``w = open_length + open_check_margin``: two finger boxes
 ``(x_thickness, y_thickness, finger_length)`` centred at ``x = ±(w/2 + x_thickness/2)``,
 ``z = 0``; a palm box ``(max_open_length + 2·x_thickness, y_thickness, root_z_width)`` centred
-at ``z = -(finger_length + root_z_width)/2``.
+at ``z = -(finger_length + root_z_width)/2``.  A gripper whose palm is wider than that may
+give ``root_x_width`` / ``root_y_thickness`` (refinement of DESIGN.md; default: as above).
 
 Each box is tested against each convex hull of the object with the separating-axis test on
 the box's 3 face normals and the hull's face normals (a bounding-sphere broad phase first),
@@ -60,6 +61,11 @@ class GripperCollisionCfg:
     max_decomposition_hulls: int = 16
     open_check_margin: float = 0.01
     """Added to the contact distance so the open fingers clear the object."""
+    root_x_width: float | None = None
+    """Palm size along the closing axis; None: ``max_open_length + 2 x_thickness`` (DESIGN.md).
+    Real palms are often wider (the Franka hand's is 0.204 m)."""
+    root_y_thickness: float | None = None
+    """Palm size across the closing axis; None: ``y_thickness`` (DESIGN.md)."""
 
     def __post_init__(self):
         check_positive(
@@ -67,6 +73,16 @@ class GripperCollisionCfg:
         )
         check_positive(self, "open_check_margin", allow_zero=True)
         check_int(self, "max_decomposition_hulls", minimum=1)
+        for name in ("root_x_width", "root_y_thickness"):
+            if getattr(self, name) is not None:
+                check_positive(self, name)
+
+    @property
+    def palm_size(self) -> tuple[float, float, float]:
+        """Full size (x, y, z) of the palm box."""
+        x = self.root_x_width if self.root_x_width is not None else self.max_open_length + 2 * self.x_thickness
+        y = self.root_y_thickness if self.root_y_thickness is not None else self.y_thickness
+        return x, y, self.root_z_width
 
 
 def gripper_boxes(open_lengths: torch.Tensor, cfg: GripperCollisionCfg) -> tuple[torch.Tensor, torch.Tensor]:
@@ -83,7 +99,7 @@ def gripper_boxes(open_lengths: torch.Tensor, cfg: GripperCollisionCfg) -> tuple
         [
             [cfg.x_thickness / 2, cfg.y_thickness / 2, cfg.finger_length / 2],
             [cfg.x_thickness / 2, cfg.y_thickness / 2, cfg.finger_length / 2],
-            [cfg.max_open_length / 2 + cfg.x_thickness, cfg.y_thickness / 2, cfg.root_z_width / 2],
+            [cfg.palm_size[0] / 2, cfg.palm_size[1] / 2, cfg.root_z_width / 2],
         ],
         dtype=w.dtype,
         device=w.device,

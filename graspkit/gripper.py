@@ -72,6 +72,11 @@ class GripperBoxModel:
     point_sample_dense: float
     max_decomposition_hulls: int
     open_check_margin: float
+    root_x_width: float | None = None  # palm size along the closing axis (None: DESIGN.md's)
+    root_y_thickness: float | None = None  # palm size across it (None: y_thickness)
+
+
+OPTIONAL_BOX_FIELDS = ("root_x_width", "root_y_thickness")
 
 
 @dataclass(frozen=True)
@@ -274,10 +279,11 @@ def load_gripper(name_or_path: str | os.PathLike[str]) -> GripperDescription:
     box = _section(data, "box_model", path)
     expected = {f.name for f in fields(GripperBoxModel)}
     unknown = set(box) - expected
-    if unknown or expected - set(box):
+    required = expected - set(OPTIONAL_BOX_FIELDS)
+    if unknown or required - set(box):
         raise GripperError(
             f"{where}: 'box_model' must have exactly the fields {sorted(expected)}; unknown "
-            f"{sorted(unknown)}, missing {sorted(expected - set(box))}."
+            f"{sorted(unknown)}, missing {sorted(required - set(box))}."
         )
     hulls = box["max_decomposition_hulls"]
     if isinstance(hulls, bool) or not isinstance(hulls, int) or hulls < 1:
@@ -291,6 +297,7 @@ def load_gripper(name_or_path: str | os.PathLike[str]) -> GripperDescription:
         point_sample_dense=_number(box, "point_sample_dense", where, positive=True),
         max_decomposition_hulls=hulls,
         open_check_margin=_number(box, "open_check_margin", where, minimum=0.0),
+        **{k: _number(box, k, where, positive=True) for k in OPTIONAL_BOX_FIELDS if box.get(k) is not None},
     )
     if abs(box_model.max_open_length - float(rng[1])) > 1e-9:
         raise GripperError(

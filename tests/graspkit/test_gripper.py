@@ -94,7 +94,7 @@ def _design_boxes(cfg: GripperCollisionCfg, open_length: float) -> list[tuple[np
     w = open_length + cfg.open_check_margin
     fx = w / 2 + cfg.x_thickness / 2
     finger = np.array([cfg.x_thickness, cfg.y_thickness, cfg.finger_length])
-    palm = np.array([cfg.max_open_length + 2 * cfg.x_thickness, cfg.y_thickness, cfg.root_z_width])
+    palm = np.array(cfg.palm_size)
     return [(np.array([-fx, 0, 0]), finger), (np.array([fx, 0, 0]), finger),
             (np.array([0, 0, -(cfg.finger_length + cfg.root_z_width) / 2]), palm)]
 
@@ -134,20 +134,24 @@ def test_franka_tcp_and_box_model_match_the_real_finger_meshes():
     inner_left = left[:, 0].max() if left[:, 0].mean() < 0 else left[:, 0].min()
     inner_right = right[:, 0].max() if right[:, 0].mean() < 0 else right[:, 0].min()
     assert sorted([inner_left, inner_right]) == pytest.approx([-opening / 2, opening / 2], abs=2e-4)
-    # the pad (vertices on the inner face) is centred on the origin along z and y
-    for verts in (left, right):
-        pad = verts[np.abs(np.abs(verts[:, 0]) - opening / 2) < 5e-4]
-        assert (pad[:, 2].min() + pad[:, 2].max()) / 2 == pytest.approx(0.0, abs=1e-3)
-        assert (pad[:, 1].min() + pad[:, 1].max()) / 2 == pytest.approx(0.0, abs=1e-3)
-        # the box model's finger box covers the pad, and the fingertip is its far end
-        assert pad[:, 2].max() - pad[:, 2].min() <= cfg.finger_length + 1e-3
-        assert np.ptp(pad[:, 1]) <= cfg.y_thickness
-        assert verts[:, 2].max() == pytest.approx(cfg.finger_length / 2, abs=1e-3)
-    # the palm box reaches back to the hand's back face
     (coll,) = robot.link_map["panda_hand"].collisions
     hand = trimesh.load(str(g.urdf_path.parent / coll.geometry.mesh.filename.replace("package://", "")), force="mesh")
     hand_pts = trimesh.transform_points(hand.vertices, np.linalg.inv(g.tcp))
+    palm_face = hand_pts[:, 2].max()  # where the fingers come out of the palm
+    for verts in (left, right):
+        # the finger box spans the finger from the palm face to the tip, centred on the TCP
+        assert palm_face == pytest.approx(-cfg.finger_length / 2, abs=1e-3)
+        assert verts[:, 2].max() == pytest.approx(cfg.finger_length / 2, abs=1e-3)
+        # the pad (vertices on the inner face) lies inside the finger box, centred across it
+        pad = verts[np.abs(np.abs(verts[:, 0]) - opening / 2) < 5e-4]
+        assert pad[:, 2].min() >= -cfg.finger_length / 2 - 1e-3 and pad[:, 2].max() <= cfg.finger_length / 2 + 1e-3
+        assert (pad[:, 1].min() + pad[:, 1].max()) / 2 == pytest.approx(0.0, abs=1e-3)
+        assert np.ptp(pad[:, 1]) <= cfg.y_thickness
+    # the palm box reaches back to the hand's back face and has the hand's footprint
     assert hand_pts[:, 2].min() == pytest.approx(-(cfg.finger_length / 2 + cfg.root_z_width), abs=1.5e-3)
+    px, py, _ = cfg.palm_size
+    assert np.ptp(hand_pts[:, 0]) <= px + 1e-3 and np.ptp(hand_pts[:, 0]) >= px - 5e-3
+    assert np.ptp(hand_pts[:, 1]) <= py + 1e-3 and np.ptp(hand_pts[:, 1]) >= py - 5e-3
 
 
 def _write(tmp_path: Path, mutate) -> Path:

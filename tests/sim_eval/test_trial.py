@@ -76,7 +76,7 @@ def test_heavy_object_with_default_force_is_not_held(box):
 
 def test_very_low_friction_on_a_smooth_cylinder_fails():
     v, f = load_mesh(OBJ / "cylinder.obj")
-    T = grasp([0, 0, 0.07])[None]
+    T = grasp([0, 0, 0.08])[None]
     normal = GraspEvaluator(v, f).evaluate(T, [0.06])[0]
     slick = GraspEvaluator(v, f, trial_cfg=GraspTrialCfg(friction=0.05, floor_friction=0.05)).evaluate(T, [0.06])[0]
     assert normal.success
@@ -108,7 +108,7 @@ def _strip(results):
 
 def test_identical_inputs_give_identical_results_with_any_worker_count(franka_box):
     rng = np.random.default_rng(3)
-    poses = np.stack([grasp([0, rng.uniform(-0.02, 0.02), rng.uniform(0.085, 0.11)]) for _ in range(6)])
+    poses = np.stack([grasp([0, rng.uniform(-0.02, 0.02), rng.uniform(0.1, 0.11)]) for _ in range(6)])
     widths = np.full(6, 0.05)
     a = _strip(franka_box.evaluate(poses, widths))
     b = _strip(franka_box.evaluate(poses, widths))

@@ -1,0 +1,122 @@
+"""One object through the whole pipeline: mesh → hulls → pairs → ranked grasps → trials.
+
+``run_object`` is the unit of work of ``graspkit evaluate``, ``graspkit demo`` and the batch
+runner: it returns a JSON-able record (settings, timings, counts, every tried grasp) and the
+arrays worth keeping (``grasps.npz``).  Logging to Rerun happens only when asked, after the
+math, from the returned data.
+"""
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+__all__ = ["ObjectJob", "run_object", "load_object"]
+
+RECORD_VERSION = 1
+
+
+@dataclass
+class ObjectJob:
+    """What to run for one object."""
+
+    mesh: str  # a mesh file, or a single-object URDF (mesh and scale are read from it)
+    scale: float | tuple = 1.0
+    gripper: str = "franka_hand"
+    top_k: int = 10
+    workers: int = 1
+    approach: tuple = (0.0, 0.0, -1.0)
+    n_sample: int = 20000
+    name: str | None = None
+    record: bool = False  # keep decimated trajectories (for Rerun)
+    settings: dict = field(default_factory=dict)
+
+    @property
+    def object_name(self) -> str:
+        return self.name or Path(self.mesh).stem
+
+
+def load_object(mesh: str | Path, scale: Any = 1.0):
+    """``(vertices, triangles, scale)`` of a mesh file or of a URDF's collision mesh."""
+    from graspkit import load_mesh
+
+    path = Path(mesh)
+    if path.suffix.lower() == ".urdf":
+        from .assets import load_urdf_object
+
+        v, f, s, _ = load_urdf_object(path)
+        return v, f, s
+    v, f = load_mesh(path, scale=scale)
+    return v, f, scale
+
+
+def run_object(job: ObjectJob) -> tuple[dict, dict[str, np.ndarray], dict]:
+    """Run ``job``; returns ``(record, arrays, extras)``.  ``extras`` holds what a logger needs
+    (mesh, hulls, pairs, trial trajectories) and is not meant for disk."""
+    from graspkit import AntipodalSamplerCfg, GraspGenerator, GraspGeneratorCfg
+    from graspkit.gripper import load_gripper
+
+    from .evaluator import GraspEvaluator
+
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    v, f, scale = load_object(job.mesh, job.scale)
+    timings["load"] = time.perf_counter() - t0
+    grip = load_gripper(job.gripper)
+    t = time.perf_counter()
+    ev = GraspEvaluator(v, f, gripper=grip)
+    timings["decomposition_and_compile"] = time.perf_counter() - t
+    timings["compile"] = ev.compile_time
+    cfg = GraspGeneratorCfg(antipodal_sampler_cfg=AntipodalSamplerCfg(n_sample=job.n_sample, max_length=grip.max_opening))
+    gen = GraspGenerator(v, f, cfg, gripper_collision_cfg=grip.collision_cfg(), hulls=ev.hulls)
+    t = time.perf_counter()
+    pairs = gen.generate()
+    timings["sampling"] = time.perf_counter() - t
+    t = time.perf_counter()
+    ok, poses, widths, costs = gen.get_valid_grasp_poses(ev.object_pose, list(job.approach))
+    timings["collision_and_ranking"] = time.perf_counter() - t
+    k = min(job.top_k, int(poses.shape[0]))
+    P, W, C = poses[:k].cpu().numpy(), widths[:k].cpu().numpy(), costs[:k].cpu().numpy()
+    t = time.perf_counter()
+    results = ev.evaluate(P, W, workers=job.workers, record=job.record) if k else []
+    timings["simulation"] = time.perf_counter() - t
+    timings["total"] = time.perf_counter() - t0
+    best = next((i for i, r in enumerate(results) if r.success), None)
+    succ = np.array([r.success for r in results], bool)
+    record = {
+        "version": RECORD_VERSION,
+        "object": job.object_name,
+        "mesh": str(Path(job.mesh).resolve()),
+        "scale": scale if np.isscalar(scale) else list(map(float, scale)),
+        "gripper": grip.name,
+        "approach": list(map(float, job.approach)),
+        "object_pose": ev.object_pose.tolist(),
+        "settings": {"top_k": job.top_k, "n_sample": job.n_sample, "workers": job.workers,
+                     "generator": cfg.to_dict(), "trial": ev.trial_cfg.to_dict(), **job.settings},
+        "counts": {"pairs": int(pairs.shape[0]), "collision_free_poses": int(poses.shape[0]),
+                   "candidates_checked": int(getattr(gen, "last_n_checked", 0)), "trials": k,
+                   "successes": int(succ.sum())},
+        "top1_outcome": results[0].outcome if results else None,
+        "top_k_precision": float(succ.mean()) if k else None,
+        "best_rank": best,
+        "timings": {key: round(val, 4) for key, val in timings.items()},
+        "trials": [
+            {"rank": i, "cost": float(C[i]), "open_length": float(W[i]), "pose": P[i].tolist(), **r.to_dict()}
+            for i, r in enumerate(results)
+        ],
+    }
+    arrays = {
+        "poses": P.astype(np.float32), "open_lengths": W.astype(np.float32), "costs": C.astype(np.float32),
+        "success": succ, "outcomes": np.array([r.outcome for r in results], dtype="U24"),
+        "object_pose": ev.object_pose.astype(np.float64),
+    }
+    extras = {"vertices": ev.vertices, "triangles": ev.triangles, "hulls": ev.hulls, "pairs": pairs.cpu().numpy(),
+              "object_pose": ev.object_pose, "results": results, "gripper": grip,
+              "all_poses": poses.cpu().numpy(), "all_widths": widths.cpu().numpy(), "all_costs": costs.cpu().numpy()}
+    return record, arrays, extras

@@ -29,7 +29,7 @@ test: setup
 	MUJOCO_GL=egl $(PY) -m pytest -q tests
 
 demo: setup
-	MUJOCO_GL=egl $(VENV)/bin/graspkit generate data/objects/mug.obj --out out/demo
+	MUJOCO_GL=egl $(VENV)/bin/graspkit demo
 
 bench: setup
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; MUJOCO_GL=egl $(PY) $$b || exit 1; done

@@ -10,6 +10,8 @@ import logging
 import math
 import sys
 import time
+
+import numpy as np
 from pathlib import Path
 
 log = logging.getLogger("graspkit.cli")
@@ -151,12 +153,68 @@ def run_evaluate(args) -> int:
     return 0 if best is not None else 1
 
 
+def _add_demo(sub) -> None:
+    p = sub.add_parser("demo", help="the whole pipeline on the project mug: generate, simulate the top 10, log to Rerun")
+    p.add_argument("--mesh", default=str(DEFAULT_OBJECT), help="mesh file (default: the project mug)")
+    p.add_argument("--gripper", default=None, help="default franka_hand (parallel_jaw without pybullet)")
+    p.add_argument("--top-k", type=int, default=10)
+    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--out", default=None, help="output folder (default ./out/demo)")
+    p.add_argument("--quiet", action="store_true")
+
+
+def print_trials(record: dict) -> None:
+    """The table of tried grasps: rank, cost, outcome, lift, drift."""
+    print(f"{'rank':>4} {'cost':>7} {'width[mm]':>9} {'outcome':<19} {'lift[cm]':>8} {'drift[mm]':>9} {'drift[deg]':>10}")
+    for tr in record["trials"]:
+        print(f"{tr['rank']:>4} {tr['cost']:7.3f} {tr['open_length'] * 1000:9.1f} {tr['outcome']:<19} "
+              f"{tr['lift_height'] * 100:8.1f} {tr['drift_position'] * 1000:9.1f} {math.degrees(tr['drift_angle']):10.1f}")
+
+
+def run_demo(args) -> int:
+    import importlib.util
+
+    from .pipeline import ObjectJob, run_object
+    from .rerun_log import log_object_run
+
+    gripper = args.gripper or ("franka_hand" if importlib.util.find_spec("pybullet_data") else "parallel_jaw")
+    out = Path(args.out or "out/demo")
+    t0 = time.perf_counter()
+    if not args.quiet:
+        print(f"graspkit demo: {Path(args.mesh).name} with {gripper}: generate grasps, simulate the top {args.top_k}")
+    record, _, extras = run_object(ObjectJob(args.mesh, gripper=gripper, top_k=args.top_k, workers=args.workers, record=True))
+    t_log = time.perf_counter()
+    rrd = log_object_run(out / "demo.rrd", record, extras, application_id="graspkit_demo")
+    record["timings"]["logging"] = round(time.perf_counter() - t_log, 4)
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = out / "results.json.tmp"
+    tmp.write_text(json.dumps(record, indent=1))
+    tmp.replace(out / "results.json")
+    if not args.quiet:
+        c = record["counts"]
+        print(f"{c['pairs']} antipodal pairs, {c['candidates_checked']} poses checked, "
+              f"{c['collision_free_poses']} collision-free grasps, {c['trials']} simulated")
+        print_trials(record)
+        best = record["best_rank"]
+        if best is None:
+            print("no simulated grasp held")
+        else:
+            tr = record["trials"][best]
+            centre = ", ".join(f"{x:+.3f}" for x in np.asarray(tr["pose"])[:3, 3])
+            print(f"confirmed best grasp: rank {best}, centre ({centre}) m, open {tr['open_length'] * 1000:.1f} mm, "
+                  f"lifted {tr['lift_height'] * 100:.1f} cm")
+        print(f"done in {time.perf_counter() - t0:.1f} s; wrote {out / 'results.json'} and {rrd}")
+        print(f"open the recording with: rerun {rrd}")
+    return 0 if record["best_rank"] is not None else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="graspkit", description="grasp generation, URDF assembly and MuJoCo confirmation")
     parser.add_argument("-v", "--verbose", action="store_true", help="log at info level")
     sub = parser.add_subparsers(dest="command", required=True)
     _add_generate(sub)
     _add_evaluate(sub)
+    _add_demo(sub)
     try:
         from assembly import cli as assembly_cli
 
@@ -176,6 +234,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "generate":
             return run_generate(args)
+        if args.command == "demo":
+            return run_demo(args)
         if args.command == "evaluate":
             return run_evaluate(args)
         if args.command == "assemble":

@@ -143,9 +143,12 @@ class TrialRunner:
         d.qpos[idx.finger_qpos] = qf
         d.ctrl[idx.finger_act] = qf
         q_grasp = mount_joint_values(pose)
+        traj = {"t": [], "object": [], "gripper": [], "opening": [], "fingers": []} if record else None
 
         def result(outcome, **kw):
             kw.setdefault("sim_time", d.time)
+            if traj is not None and "trajectory" not in kw:
+                kw["trajectory"] = {k: np.asarray(v) for k, v in traj.items()}
             return TrialResult(outcome=outcome, success=outcome == "success", wall_time=time.perf_counter() - t_wall, **kw)
 
         # kinematic sweep of the approach: pre-grasp → grasp
@@ -162,7 +165,6 @@ class TrialRunner:
         self._set_mount(q_grasp)
         mujoco.mj_forward(m, d)
 
-        traj = {"t": [], "object": [], "gripper": [], "opening": []} if record else None
         steps = 0
 
         def advance(duration, control=None):
@@ -180,6 +182,8 @@ class TrialRunner:
                     traj["object"].append(np.concatenate([d.xpos[idx.object_body], d.xquat[idx.object_body]]))
                     traj["gripper"].append(np.concatenate([d.xpos[idx.flange_body], d.xquat[idx.flange_body]]))
                     traj["opening"].append(float(idx.finger_gain @ d.qpos[idx.finger_qpos]))
+                    touching = self._contacts()[2]  # bit k: finger k touches the object
+                    traj["fingers"].append(sum(1 << int(k) for k in touching))
             return True
 
         # close: the finger target ramps past closed at the gripper's speed; force-limited servo

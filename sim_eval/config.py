@@ -36,6 +36,7 @@ class GraspTrialCfg:
     torsional_friction: float = 0.005
     """Torsional friction (m): a pad contact patch of a few millimetres."""
     floor_friction: float = 0.8
+    """Object-floor friction: objects resting on a table do not skate away when touched."""
     object_density: float = 400.0
     """kg/m^3, used when ``object_mass`` is None: light plastic or wood (a 9 cm mug ~ 0.1 kg)."""
     object_mass: float | None = None
@@ -55,8 +56,12 @@ class GraspTrialCfg:
     hold_duration: float = 0.4
     """Hold at the top: objects that are slipping out fall during this."""
     shake: bool = False
+    """Off by default: close-lift-hold already separates holding from slipping grasps; turn it
+    on for a stricter test (ACRONYM-style)."""
     shake_amplitude: float = 0.02
+    """Sideways (world x) amplitude of the shake (m): a brisk hand-over motion."""
     shake_frequency: float = 2.0
+    """Hz; with the amplitude, about 3 m/s^2 peak acceleration."""
     shake_duration: float = 0.5
     # --- success thresholds ---
     penetration_tolerance: float = 0.002

@@ -205,3 +205,12 @@ def test_cli_evaluate_writes_results_and_prints_a_table(tmp_path, capsys):
 def test_cli_evaluate_reports_a_missing_mesh(tmp_path, capsys):
     assert cli_main(["evaluate", str(tmp_path / "nope.obj"), "--out", str(tmp_path)]) == 2
     assert "does not exist" in capsys.readouterr().err
+
+
+def test_optional_shake_runs_after_the_hold(box):
+    T = grasp([0, 0, 0.1])[None]
+    plain = GraspEvaluator(*box).evaluate(T, [0.05])[0]
+    shaken = GraspEvaluator(*box, trial_cfg=GraspTrialCfg(shake=True)).evaluate(T, [0.05])[0]
+    assert plain.success and shaken.success
+    cfg = GraspTrialCfg()
+    assert shaken.sim_time == pytest.approx(plain.sim_time + cfg.shake_duration + 0.1, abs=0.03)

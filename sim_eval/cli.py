@@ -86,71 +86,73 @@ def run_generate(args) -> int:
 
 
 def _add_evaluate(sub) -> None:
-    p = sub.add_parser("evaluate", help="generate grasps for a mesh and confirm the top ones in MuJoCo")
-    p.add_argument("mesh", help="mesh file")
-    p.add_argument("--scale", type=float, default=1.0, help="multiply vertices (e.g. 0.001 for mm)")
+    p = sub.add_parser(
+        "evaluate", help="generate grasps for one or many objects and confirm the top ones in MuJoCo (batch)",
+        description="Objects: mesh files, single-object URDFs (mesh and scale read from the URDF), folders "
+                    "(searched recursively; a folder with URDFs gives its URDFs) and globs. Writes "
+                    "<out>/<object>/results.json and grasps.npz, and <out>/summary.csv|md|png. Exit code: 0 when "
+                    "every object ran, 1 when any object failed (its error is in its results.json and the summary), "
+                    "2 for bad arguments or a missing input.")
+    p.add_argument("paths", nargs="+", metavar="PATH", help="mesh files, URDFs, folders or globs")
+    p.add_argument("--scale", type=float, default=None, help="multiply vertices (e.g. 0.001 for mm); default 1")
+    p.add_argument("--scales", default=None, metavar="FILE",
+                   help="CSV with columns object,scale (a folder's own scales.csv is read too)")
     p.add_argument("--gripper", default="franka_hand", help="shipped gripper name or a gripper.yaml path")
     p.add_argument("--approach", type=float, nargs=3, default=[0.0, 0.0, -1.0], metavar=("X", "Y", "Z"))
     p.add_argument("--top-k", type=int, default=10, help="ranked grasps tried in simulation")
-    p.add_argument("--workers", type=int, default=1, help="processes running trials")
-    p.add_argument("--n-sample", type=int, default=20000)
+    p.add_argument("--workers", type=int, default=1,
+                   help="processes: objects run in parallel (spare workers run one object's trials in parallel)")
+    p.add_argument("--n-sample", type=int, default=20000, help="rays cast by the antipodal sampler")
+    p.add_argument("--timeout", type=float, default=None, metavar="S",
+                   help="seconds one object may take; past it the object is recorded as failed (default: none)")
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="local process pool (default) or Ray tasks (results are identical)")
+    p.add_argument("--resume", action="store_true", help="skip objects whose results in --out are complete")
+    p.add_argument("--rerun", action="store_true", help="also write <out>/<object>/run.rrd (Rerun recording)")
     p.add_argument("--out", default=None, help="output folder (default ./out/evaluate)")
-    p.add_argument("--quiet", action="store_true", help="no table, only errors")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or table, only errors")
 
 
 def run_evaluate(args) -> int:
-    from graspkit import AntipodalSamplerCfg, GraspGenerator, GraspGeneratorCfg, load_mesh
-    from graspkit.gripper import load_gripper
-    from sim_eval import GraspEvaluator
+    from .batch import collect_inputs, run_batch, summary_markdown, summary_row
 
     if args.top_k < 1:
         raise ValueError(f"--top-k must be >= 1, got {args.top_k}")
     if args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    if args.n_sample < 1:
+        raise ValueError(f"--n-sample must be >= 1, got {args.n_sample}")
+    if args.scale is not None and not args.scale > 0:
+        raise ValueError(f"--scale must be positive, got {args.scale}")
     out = Path(args.out or "out/evaluate")
-    t0 = time.perf_counter()
-    v, f = load_mesh(args.mesh, scale=args.scale)
-    grip = load_gripper(args.gripper)
-    ev = GraspEvaluator(v, f, gripper=grip)
-    cfg = GraspGeneratorCfg(antipodal_sampler_cfg=AntipodalSamplerCfg(n_sample=args.n_sample, max_length=grip.max_opening))
-    gen = GraspGenerator(v, f, cfg, gripper_collision_cfg=grip.collision_cfg(), hulls=ev.hulls)
-    gen.generate()
-    ok, poses, widths, costs = gen.get_valid_grasp_poses(ev.object_pose, args.approach)
-    t_gen = time.perf_counter() - t0
-    k = min(args.top_k, int(poses.shape[0]))
-    t1 = time.perf_counter()
-    results = ev.evaluate(poses[:k], widths[:k], workers=args.workers) if k else []
-    t_sim = time.perf_counter() - t1
-    best = next((i for i, r in enumerate(results) if r.success), None)
-    summary = {
-        "mesh": str(Path(args.mesh).resolve()), "scale": args.scale, "gripper": grip.name,
-        "approach": list(args.approach), "object_pose": ev.object_pose.tolist(),
-        "n_pairs": int(gen.antipodal_pairs.shape[0]), "n_grasps": int(poses.shape[0]), "n_trials": k,
-        "n_success": int(sum(r.success for r in results)),
-        "best_rank": best, "seconds_generate": round(t_gen, 3), "seconds_simulate": round(t_sim, 3),
-        "settings": {"generator": cfg.to_dict(), "trial": ev.trial_cfg.to_dict()},
-        "trials": [
-            {"rank": i, "cost": float(costs[i]), "open_length": float(widths[i]), "pose": poses[i].cpu().tolist(), **r.to_dict()}
-            for i, r in enumerate(results)
-        ],
-    }
-    out.mkdir(parents=True, exist_ok=True)
-    tmp = out / "results.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=1))
-    tmp.replace(out / "results.json")
+    objects = collect_inputs(args.paths, scale=args.scale, scales_file=args.scales)
+    if not objects:
+        raise ValueError(f"no mesh or URDF found in {' '.join(args.paths)}")
+    res = run_batch(objects, out, gripper=args.gripper, top_k=args.top_k, n_sample=args.n_sample,
+                    approach=args.approach, workers=args.workers, backend=args.backend, timeout=args.timeout,
+                    resume=args.resume, rerun=args.rerun, progress=not args.quiet)
     if not args.quiet:
-        print(f"{Path(args.mesh).name} with {grip.name}: {summary['n_pairs']} pairs, {summary['n_grasps']} grasps, "
-              f"{k} trials in {t_sim:.2f} s")
-        print(f"{'rank':>4} {'cost':>7} {'outcome':<19} {'lift[cm]':>8} {'drift[mm]':>9} {'drift[deg]':>10}")
-        for i, r in enumerate(results):
-            print(f"{i:>4} {float(costs[i]):7.3f} {r.outcome:<19} {r.lift_height * 100:8.1f} "
-                  f"{r.drift_position * 1000:9.1f} {math.degrees(r.drift_angle):10.1f}")
-        if best is None:
-            print("no tried grasp held" if k else "the generator found no collision-free grasp")
+        if len(res.records) == 1 and res.records[0].get("status") == "ok":
+            rec = res.records[0]
+            c = rec["counts"]
+            print(f"{rec['object']} with {rec['gripper']}: {c['pairs']} pairs, {c['collision_free_poses']} grasps, "
+                  f"{c['trials']} trials in {rec['timings']['simulation']:.2f} s")
+            print_trials(rec)
+            best = rec["best_rank"]
+            if best is None:
+                print("no tried grasp held" if c["trials"] else "the generator found no collision-free grasp")
+            else:
+                print(f"confirmed best grasp: rank {best}, open length {rec['trials'][best]['open_length']:.4f} m")
         else:
-            print(f"confirmed best grasp: rank {best}, open length {float(widths[best]):.4f} m")
-        print(f"wrote {out / 'results.json'}")
-    return 0 if best is not None else 1
+            print(summary_markdown([summary_row(r) for r in res.records]), end="")
+        if res.skipped:
+            print(f"resumed: {len(res.skipped)} of {len(res.records)} objects were already complete")
+        print(f"wrote {out}/<object>/results.json, grasps.npz{', run.rrd' if args.rerun else ''} and "
+              f"{out / 'summary.md'}, summary.csv, summary.png in {res.wall_time:.1f} s")
+    for name in res.failed:
+        rec = next(r for r in res.records if r["object"] == name)
+        print(f"graspkit evaluate: {name} failed: {rec['error']['type']}: {rec['error']['message']}", file=sys.stderr)
+    return 1 if res.failed else 0
 
 
 def _add_demo(sub) -> None:
@@ -208,12 +210,34 @@ def run_demo(args) -> int:
     return 0 if record["best_rank"] is not None else 1
 
 
+def _add_export(sub) -> None:
+    p = sub.add_parser("export", help="write a batch's sim-confirmed grasps as a dataset (ACRONYM HDF5 or GraspGen JSON)")
+    p.add_argument("out_dir", metavar="OUT_DIR", help="folder for one file per object")
+    p.add_argument("--format", choices=("acronym", "graspgen"), required=True,
+                   help="acronym: <object>.h5 (h5py); graspgen: <object>.json")
+    p.add_argument("--from", dest="batch_dir", default="out/evaluate", metavar="BATCH_DIR",
+                   help="the --out folder of `graspkit evaluate` (default ./out/evaluate)")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+
+
+def run_export(args) -> int:
+    from .export import export_batch
+
+    res = export_batch(args.batch_dir, args.out_dir, args.format)
+    if not args.quiet:
+        for name, why in res["skipped"].items():
+            print(f"skipped {name}: {why}")
+        print(f"wrote {len(res['written'])} {args.format} file(s) to {args.out_dir}")
+    return 0 if res["written"] else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="graspkit", description="grasp generation, URDF assembly and MuJoCo confirmation")
     parser.add_argument("-v", "--verbose", action="store_true", help="log at info level")
     sub = parser.add_subparsers(dest="command", required=True)
     _add_generate(sub)
     _add_evaluate(sub)
+    _add_export(sub)
     _add_demo(sub)
     try:
         from assembly import cli as assembly_cli
@@ -238,6 +262,8 @@ def main(argv: list[str] | None = None) -> int:
             return run_demo(args)
         if args.command == "evaluate":
             return run_evaluate(args)
+        if args.command == "export":
+            return run_export(args)
         if args.command == "assemble":
             from assembly import cli as assembly_cli
 

@@ -194,8 +194,8 @@ def test_bad_inputs_get_typed_errors(box, franka_box):
 def test_cli_evaluate_writes_results_and_prints_a_table(tmp_path, capsys):
     rc = cli_main(["evaluate", str(OBJ / "box.obj"), "--top-k", "3", "--n-sample", "4000", "--out", str(tmp_path)])
     assert rc == 0
-    data = json.loads((tmp_path / "results.json").read_text())
-    assert data["n_trials"] == 3 and len(data["trials"]) == 3
+    data = json.loads((tmp_path / "box" / "results.json").read_text())
+    assert data["counts"]["trials"] == 3 and len(data["trials"]) == 3
     assert data["best_rank"] == 0 and data["trials"][0]["outcome"] == "success"
     assert {"rank", "cost", "outcome", "lift_height", "drift_position", "pose"} <= set(data["trials"][0])
     out = capsys.readouterr().out

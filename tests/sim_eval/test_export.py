@@ -1,0 +1,94 @@
+"""Dataset export (issue D, section 3): read the files back and compare with the batch results."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pybullet_data
+import pytest
+
+from graspkit.gripper import load_gripper
+from sim_eval.cli import main as cli_main
+
+h5py = pytest.importorskip("h5py")
+
+ROOT = Path(__file__).resolve().parents[2]
+OBJ = ROOT / "data" / "objects"
+URDF = Path(pybullet_data.getDataPath()) / "random_urdfs" / "050" / "050.urdf"
+
+
+@pytest.fixture(scope="module")
+def batch(tmp_path_factory):
+    d = tmp_path_factory.mktemp("export_batch")
+    bad = d / "broken.obj"
+    bad.write_text("not a mesh\n")
+    out = d / "batch"
+    rc = cli_main(["evaluate", str(OBJ / "box.obj"), str(URDF), str(bad), "--top-k", "3", "--n-sample", "4000",
+                   "--workers", "2", "--out", str(out), "--quiet"])
+    assert rc == 1  # broken.obj
+    return out
+
+
+def expected(batch: Path, name: str):
+    rec = json.loads((batch / name / "results.json").read_text())
+    tcp = np.asarray(load_gripper(rec["gripper"]).tcp)
+    obj = np.asarray(rec["object_pose"])
+    poses = np.array([t["pose"] for t in rec["trials"]])
+    transforms = np.linalg.inv(obj)[None] @ poses @ np.linalg.inv(tcp)[None]
+    success = np.array([t["outcome"] == "success" for t in rec["trials"]])
+    return rec, transforms, success, tcp
+
+
+def test_acronym_hdf5(batch, tmp_path, capsys):
+    out = tmp_path / "acronym"
+    assert cli_main(["export", str(out), "--format", "acronym", "--from", str(batch)]) == 0
+    assert "skipped broken" in capsys.readouterr().out
+    assert sorted(p.name for p in out.iterdir()) == ["050.h5", "box.h5"]
+    for name in ("box", "050"):
+        rec, T, success, tcp = expected(batch, name)
+        n = len(rec["trials"])
+        with h5py.File(out / f"{name}.h5", "r") as f:
+            for key in ("grasps/transforms", "grasps/qualities/flex/object_in_gripper", "object/file", "object/scale",
+                        "gripper/type", "gripper/width", "gripper/configuration"):
+                assert key in f, key
+            assert f["grasps/transforms"].shape == (n, 4, 4)
+            assert f["grasps/qualities/flex/object_in_gripper"].shape == (n,)
+            np.testing.assert_allclose(f["grasps/transforms"][()], T, atol=1e-6)
+            np.testing.assert_array_equal(f["grasps/qualities/flex/object_in_gripper"][()], success.astype(float))
+            np.testing.assert_allclose(f["gripper/configuration"][()], [t["open_length"] for t in rec["trials"]], atol=1e-6)
+            assert [o.decode() for o in f["grasps/outcomes"][()]] == [t["outcome"] for t in rec["trials"]]
+            assert f["gripper/type"][()].decode() == rec["gripper"]
+            assert f["gripper/width"][()] == pytest.approx(load_gripper(rec["gripper"]).max_opening)
+            mesh_file = f["object/file"][()].decode()
+            np.testing.assert_allclose(f["object/scale"][()], rec["scale"])
+            # back to our world-frame grasp frames
+            world = np.asarray(f["object/pose"][()])[None] @ f["grasps/transforms"][()] @ f["gripper/tcp"][()][None]
+            np.testing.assert_allclose(world, [t["pose"] for t in rec["trials"]], atol=1e-6)
+        if name == "box":
+            assert mesh_file == str(OBJ / "box.obj")
+        else:  # a URDF exports the mesh it names, with its scale
+            assert mesh_file.endswith("050.obj") and Path(mesh_file).is_file()
+
+
+def test_graspgen_json(batch, tmp_path):
+    out = tmp_path / "graspgen"
+    assert cli_main(["export", str(out), "--format", "graspgen", "--from", str(batch), "--quiet"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["050.json", "box.json"]
+    for name in ("box", "050"):
+        rec, T, success, _ = expected(batch, name)
+        data = json.loads((out / f"{name}.json").read_text())
+        assert {"transforms", "object_in_gripper"} <= set(data["grasps"])
+        assert np.asarray(data["grasps"]["transforms"]).shape == (len(rec["trials"]), 4, 4)
+        np.testing.assert_allclose(data["grasps"]["transforms"], T, atol=1e-6)
+        assert data["grasps"]["object_in_gripper"] == success.tolist()
+        np.testing.assert_allclose(np.broadcast_to(data["object"]["scale"], np.shape(rec["scale"])), rec["scale"])
+        assert data["gripper"]["name"] == rec["gripper"]
+    assert not list(out.glob("*.tmp")) and not list(out.glob(".*.tmp"))
+
+
+def test_export_errors(tmp_path, capsys):
+    assert cli_main(["export", str(tmp_path / "x"), "--format", "acronym", "--from", str(tmp_path / "none")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    (tmp_path / "empty").mkdir()
+    assert cli_main(["export", str(tmp_path / "x"), "--format", "graspgen", "--from", str(tmp_path / "empty")]) == 2

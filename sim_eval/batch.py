@@ -236,6 +236,10 @@ def object_task(job: dict, obj_dir: str, rerun: bool) -> tuple[dict, dict]:
 
     if job.get("cache_dir"):  # the driver's cache (a forkserver or Ray worker may have started with another)
         os.environ["GRASPKIT_CACHE_DIR"] = job["cache_dir"]
+    if job.get("torch_threads"):  # objects run side by side: do not oversubscribe the cores
+        import torch
+
+        torch.set_num_threads(int(job["torch_threads"]))
     oj = ObjectJob(mesh=job["mesh"], scale=job["scale"], gripper=job["gripper"], top_k=job["top_k"],
                    workers=job.get("trial_workers", 1), approach=tuple(job["approach"]), n_sample=job["n_sample"],
                    name=job["name"], record=rerun)
@@ -356,7 +360,7 @@ def _forkserver_context():
     ctx = mp.get_context("forkserver")
     if not _FORKSERVER_READY:
         ctx.set_forkserver_preload(["sim_eval.batch", "sim_eval.pipeline", "sim_eval.evaluator", "graspkit",
-                                    "graspkit.generator"])
+                                    "graspkit.generator", "sim_eval.rerun_log", "rerun", "open3d"])
         _FORKSERVER_READY = True
     return ctx
 
@@ -487,6 +491,7 @@ def run_batch(objects: Sequence[BatchObject], out: str | os.PathLike, *, gripper
     procs = min(workers, len(objects))
     settings = {"gripper": gripper, "gripper_name": grip_name, "top_k": top_k, "n_sample": n_sample,
                 "approach": [float(a) for a in approach], "trial_workers": max(1, workers // procs),
+                "torch_threads": max(1, (os.cpu_count() or 1) // procs),
                 "cache_dir": os.environ.get("GRASPKIT_CACHE_DIR")}
     atomic_write_json(out / "batch.json", {
         "version": BATCH_VERSION, "gripper": grip_name, "top_k": top_k, "n_sample": n_sample,

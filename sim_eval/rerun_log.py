@@ -115,33 +115,35 @@ def log_object_run(path: str | Path, record: dict, extras: dict, application_id:
                                                  albedo_factor=[0.9, 0.5, 0.3, 1.0]), static=True)
         hc, hh, _ = _boxes(np.eye(4)[None], np.array([tr["open_length"]]), cfg)
         obj, grip = traj["object"], traj["gripper"]  # (n, 7): position, quaternion w x y z
-        z0 = obj[0, 2]
-        start_rel = None
-        prev_fingers = -1
-        for k, time_s in enumerate(traj["t"]):
-            rec.set_time("sim_time", duration=offset + float(time_s))
-            oq = obj[k, [4, 5, 6, 3]]
-            gq = grip[k, [4, 5, 6, 3]]
-            rec.log(f"{base}/object", rr.Transform3D(translation=obj[k, :3], quaternion=oq))
-            rec.log(f"{base}/gripper", rr.Transform3D(translation=grip[k, :3], quaternion=gq))
-            width = float(traj["opening"][k])
-            fingers = hc.copy()
-            fingers[0, 0] = -(width / 2 + cfg.x_thickness / 2)
-            fingers[1, 0] = width / 2 + cfg.x_thickness / 2
-            rec.log(f"{base}/gripper/boxes", rr.Boxes3D(centers=fingers, half_sizes=hh,
-                                                        colors=OUTCOME_COLOURS[tr["outcome"]]))
-            Rg = Rotation.from_quat(gq).as_matrix()
-            rel = Rg.T @ (obj[k, :3] - grip[k, :3])
-            if start_rel is None:
-                start_rel = rel
-            rec.log(f"/plots/trial_{i}/opening", rr.Scalars([width]))
-            rec.log(f"/plots/trial_{i}/lift", rr.Scalars([float(obj[k, 2] - z0)]))
-            rec.log(f"/plots/trial_{i}/drift", rr.Scalars([float(np.linalg.norm(rel - start_rel))]))
-            f = int(traj["fingers"][k])
-            if f != prev_fingers:
-                touching = [name for bit, name in ((1, "finger 0"), (2, "finger 1")) if f & bit]
-                rec.log("/log", rr.TextLog(f"trial {i}: contact " + (", ".join(touching) if touching else "none"), level="DEBUG"))
-                prev_fingers = f
+        n = len(traj["t"])
+        times = offset + np.asarray(traj["t"], dtype=np.float64)
+        index = [rr.TimeColumn("sim_time", duration=times)]
+        # whole trajectories as columns: one call per entity instead of one per frame
+        rec.send_columns(f"{base}/object", indexes=index,
+                         columns=rr.Transform3D.columns(translation=obj[:, :3], quaternion=obj[:, [4, 5, 6, 3]]))
+        rec.send_columns(f"{base}/gripper", indexes=index,
+                         columns=rr.Transform3D.columns(translation=grip[:, :3], quaternion=grip[:, [4, 5, 6, 3]]))
+        width = np.asarray(traj["opening"], dtype=np.float64)
+        centres = np.repeat(hc[None], n, axis=0)  # (n, 3 boxes, 3)
+        centres[:, 0, 0] = -(width / 2 + cfg.x_thickness / 2)
+        centres[:, 1, 0] = width / 2 + cfg.x_thickness / 2
+        rec.log(f"{base}/gripper/boxes", rr.Boxes3D(centers=hc, half_sizes=hh, colors=OUTCOME_COLOURS[tr["outcome"]]),
+                static=True)
+        rec.send_columns(f"{base}/gripper/boxes", indexes=index,
+                         columns=rr.Boxes3D.columns(centers=centres.reshape(-1, 3)).partition([3] * n))
+        Rg = Rotation.from_quat(grip[:, [4, 5, 6, 3]]).as_matrix()
+        rel = np.einsum("nji,nj->ni", Rg, obj[:, :3] - grip[:, :3])  # object in the gripper frame
+        rec.send_columns(f"/plots/trial_{i}/opening", indexes=index, columns=rr.Scalars.columns(scalars=width))
+        rec.send_columns(f"/plots/trial_{i}/lift", indexes=index, columns=rr.Scalars.columns(scalars=obj[:, 2] - obj[0, 2]))
+        rec.send_columns(f"/plots/trial_{i}/drift", indexes=index,
+                         columns=rr.Scalars.columns(scalars=np.linalg.norm(rel - rel[0], axis=1)))
+        fingers = np.asarray(traj["fingers"], dtype=np.int64)
+        changes = np.nonzero(np.diff(np.concatenate([[-1], fingers])))[0]
+        for k in changes:  # contact events only (a handful per trial)
+            rec.set_time("sim_time", duration=float(times[k]))
+            f = int(fingers[k])
+            touching = [name for bit, name in ((1, "finger 0"), (2, "finger 1")) if f & bit]
+            rec.log("/log", rr.TextLog(f"trial {i}: contact " + (", ".join(touching) if touching else "none"), level="DEBUG"))
         end = offset + float(traj["t"][-1])
         rec.set_time("sim_time", duration=end)
         rec.log("/log", rr.TextLog(f"trial {i}: {tr['outcome']} (lift {tr['lift_height'] * 100:.1f} cm, drift "

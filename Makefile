@@ -19,6 +19,14 @@ $(STAMP): pyproject.toml Makefile
 	    echo "warning: libusb-1.0-0 is missing and we are not root; open3d will not import" >&2; \
 	  fi; \
 	fi
+	@if ! [ -x /usr/bin/chromium ]; then \
+	  if [ "$$(id -u)" = "0" ] && command -v apt-get >/dev/null; then \
+	    echo "installing chromium (the browser of the annotator's end-to-end test)"; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; \
+	  else \
+	    echo "warning: /usr/bin/chromium is missing and we are not root; tests/graspkit/test_annotate_browser.py will fail (apt-get install chromium)" >&2; \
+	  fi; \
+	fi
 	@[ -x $(PY) ] || python3 -m venv $(VENV)
 	$(PIP) install -q --upgrade pip
 	$(PIP) install -q $(TORCH_PIN)

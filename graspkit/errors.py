@@ -27,3 +27,8 @@ class DecompositionError(GraspkitError, RuntimeError):
 
 class GripperError(GraspkitError, ValueError):
     """A gripper description is missing, unreadable or inconsistent."""
+
+
+class AnnotationError(GraspkitError, RuntimeError):
+    """The interactive annotator could not start (port in use, viser missing) or ended
+    (timeout, Ctrl-C, page closed) before a selection was confirmed."""

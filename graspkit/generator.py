@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 from .arrays import as_direction, as_pose, as_tensor, device_of
-from .cache import cache_key, cached_npz
+from .cache import cache_key, cache_path, cached_npz, load_npz, save_npz
 from .collision import GripperCollisionCfg, GripperCollisionChecker
 from .config import check_angle, check_int, check_positive, configclass
 from .errors import ConfigError, InputError
@@ -30,6 +30,7 @@ log = logging.getLogger(__name__)
 __all__ = ["GraspGeneratorCfg", "GraspGenerator", "PAIRS_CACHE_VERSION", "largest_connected_faces", "region_faces"]
 
 PAIRS_CACHE_VERSION = 1
+ANNOTATION_CACHE_VERSION = 1
 OBJECT_PARTS = ("center", "top", "bottom")
 
 
@@ -144,6 +145,8 @@ class GraspGenerator:
         self.radius = float((self.vertices - self.centroid).norm(dim=1).max())
         self.timings: dict[str, float] = {}
         self.last_from_cache = False
+        self.last_from_annotation = False
+        self.last_annotation = None
 
     # --- pairs ----------------------------------------------------------------------------
 
@@ -160,12 +163,30 @@ class GraspGenerator:
         }
         return cache_key(self._mesh_hash, params, PAIRS_CACHE_VERSION)
 
-    def generate(self, vertex_indices: Any = None, face_indices: Any = None) -> torch.Tensor:
+    def generate(self, vertex_indices: Any = None, face_indices: Any = None, use_annotation: bool = True) -> torch.Tensor:
         """Sample antipodal pairs ``(N, 2, 3)`` on the whole mesh or on a region (given by
         ``vertex_indices`` or ``face_indices``, not both); cached on disk by mesh, settings and
-        region."""
+        region.
+
+        A whole-mesh call (no region) first looks for pairs confirmed with :meth:`annotate`
+        (``graspkit annotate``) for the same mesh and sampler settings and returns those
+        instead, with a warning saying so (``last_from_annotation`` is then True);
+        ``use_annotation=False`` ignores them, :meth:`clear_annotation` deletes them."""
         if vertex_indices is not None and face_indices is not None:
             raise ValueError("generate(): give vertex_indices or face_indices, not both")
+        self.last_from_annotation = False
+        if vertex_indices is None and face_indices is None and use_annotation and self.use_cache:
+            annotated = self.load_annotation()
+            if annotated is not None:
+                self._pairs = torch.from_numpy(annotated["pairs"]).to(self.device)
+                self.last_from_cache = self.last_from_annotation = True
+                log.warning(
+                    "generate(): using %d annotated antipodal pairs (%d selected faces) from %s, confirmed "
+                    "with annotate() for this mesh and sampler settings; generate(use_annotation=False) "
+                    "samples the whole mesh instead",
+                    self._pairs.shape[0], annotated["face_ids"].size, self.annotation_cache_path(),
+                )
+                return self._pairs
         face_ids = None
         nv, nf = self.vertices.shape[0], self.triangles.shape[0]
         if vertex_indices is not None:
@@ -201,9 +222,75 @@ class GraspGenerator:
         log.info("%d antipodal pairs (%s)", self._pairs.shape[0], "cache" if cached else "sampled")
         return self._pairs
 
-    def annotate(self) -> torch.Tensor:
-        """Interactive region selection in the browser (a later issue)."""
-        raise NotImplementedError("annotate() is not implemented yet; use generate(vertex_indices=...) for a region")
+    def annotate(self, timeout: float | None = None, hold_preview: float | None = None, approach_direction: Any = (0.0, 0.0, -1.0)) -> torch.Tensor:
+        """Pick the grasp region by hand in the browser; returns its antipodal pairs ``(N, 2, 3)``.
+
+        Serves a viser page on ``cfg.viser_host:cfg.viser_port`` (127.0.0.1:15531 by default)
+        with the mesh, "Rect Select Region" (drag a rectangle: the faces whose vertices project
+        inside it are selected, reduced to their largest connected component when
+        ``cfg.use_largest_connected_component``, and their pairs sampled and drawn) and "Confirm
+        Selection".  Confirming stores the pairs for ``get_grasp_poses`` (like ``generate()``;
+        they share the disk cache of ``generate(face_indices=<selected faces>)``), saves them as
+        this mesh's annotation for later whole-mesh ``generate()`` calls, and previews the top
+        grasps for ``approach_direction`` (object at the identity pose).  The call returns when
+        "Done" is clicked or the page is closed (or after ``hold_preview`` seconds of preview).
+
+        Raises :class:`~graspkit.errors.AnnotationError` when the port is in use, or when
+        ``timeout`` seconds pass or Ctrl-C arrives before a selection is confirmed; the server
+        is stopped and the port freed on every way out.  Details of the session are in
+        ``last_annotation`` (an :class:`graspkit.annotate.AnnotationResult`).
+        """
+        from .annotate import run_annotation
+
+        result = run_annotation(self, timeout=timeout, hold_preview=hold_preview, approach_direction=approach_direction)
+        self.last_annotation = result
+        self._pairs = result.pairs
+        return self._pairs
+
+    def annotation_cache_key(self) -> str:
+        """Key of this mesh's annotation entry: mesh hash and sampler settings."""
+        params = {"sampler": self.cfg.antipodal_sampler_cfg.to_dict(), "kind": "annotation"}
+        return cache_key(self._mesh_hash, params, ANNOTATION_CACHE_VERSION)
+
+    def annotation_cache_path(self):
+        """Path of the annotation entry (``$GRASPKIT_CACHE_DIR/annotation/<key>.npz``)."""
+        return cache_path("annotation", self.annotation_cache_key())
+
+    def save_annotation(self, pairs: Any, face_ids: Any) -> None:
+        """Store confirmed pairs and their faces as this mesh's annotation (no-op without cache)."""
+        if not self.use_cache:
+            return
+        arrays = {
+            "pairs": np.ascontiguousarray(torch.as_tensor(pairs).detach().cpu().numpy(), dtype=np.float32),
+            "face_ids": np.ascontiguousarray(np.asarray(face_ids), dtype=np.int64),
+        }
+        try:
+            save_npz(self.annotation_cache_path(), arrays)
+        except OSError as exc:
+            log.error("could not write the annotation %s: %s", self.annotation_cache_path(), exc)
+
+    def load_annotation(self) -> dict[str, np.ndarray] | None:
+        """The stored annotation (``pairs``, ``face_ids``) of this mesh and settings, or None."""
+        data = load_npz(self.annotation_cache_path())
+        if data is None:
+            return None
+        p, fi = data.get("pairs"), data.get("face_ids")
+        nf = self.triangles.shape[0]
+        if (
+            p is None or fi is None or p.ndim != 3 or p.shape[1:] != (2, 3) or fi.ndim != 1
+            or (fi.size and (fi.min() < 0 or fi.max() >= nf))
+        ):
+            log.warning("annotation file %s has unexpected contents; ignoring it", self.annotation_cache_path())
+            return None
+        return {"pairs": p.astype(np.float32), "face_ids": fi.astype(np.int64)}
+
+    def clear_annotation(self) -> bool:
+        """Delete this mesh's stored annotation; True when there was one."""
+        try:
+            self.annotation_cache_path().unlink()
+            return True
+        except FileNotFoundError:
+            return False
 
     # --- collision ------------------------------------------------------------------------
 

@@ -231,6 +231,61 @@ def run_export(args) -> int:
     return 0 if res["written"] else 1
 
 
+def _add_annotate(sub) -> None:
+    p = sub.add_parser("annotate", help="pick the grasp region of a mesh by hand in the browser (viser page)")
+    p.add_argument("--mesh_path", required=True, help="mesh file")
+    p.add_argument("--scale", type=float, default=1.0, help="multiply vertices (e.g. 0.001 for mm)")
+    p.add_argument("--viser_port", type=int, default=15531, help="port of the page (default 15531)")
+    p.add_argument("--viser_host", default="127.0.0.1", help="interface to serve on (default 127.0.0.1 only)")
+    p.add_argument("--n_sample", type=int, default=20000, help="rays cast by the antipodal sampler")
+    p.add_argument("--max_length", type=float, default=0.1, help="longest antipodal pair (m)")
+    p.add_argument("--min_length", type=float, default=0.001, help="shortest antipodal pair (m)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--device", default="cpu", help="torch device of the pairs (cpu, cuda)")
+    p.add_argument("--timeout", type=float, default=None, metavar="S", help="give up after S seconds without a confirmed selection")
+    p.add_argument("--approach", type=float, nargs=3, default=[0.0, 0.0, -1.0], metavar=("X", "Y", "Z"), help="approach of the preview")
+    p.add_argument("--out", default=None, help="output folder (default ./out/annotate)")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+
+
+def run_annotate(args) -> int:
+    import numpy as np
+    import torch
+
+    from graspkit import AntipodalSamplerCfg, GraspGenerator, GraspGeneratorCfg, load_mesh
+
+    try:
+        device = torch.device(args.device)
+    except RuntimeError as exc:
+        raise ValueError(f"--device {args.device!r}: {exc}") from exc
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError(f"--device {args.device}: torch has no CUDA device here; use --device cpu")
+    v, f = load_mesh(args.mesh_path, scale=args.scale)
+    cfg = GraspGeneratorCfg(
+        viser_port=args.viser_port, viser_host=args.viser_host,
+        antipodal_sampler_cfg=AntipodalSamplerCfg(
+            n_sample=args.n_sample, max_length=args.max_length, min_length=args.min_length, seed=args.seed
+        ),
+    )
+    gen = GraspGenerator(v.to(device), f.to(device), cfg)
+    pairs = gen.annotate(timeout=args.timeout, hold_preview=None, approach_direction=args.approach)
+    res = gen.last_annotation
+    out = Path(args.out or "out/annotate")
+    out.mkdir(parents=True, exist_ok=True)
+    np.savez(out / "annotation.npz", pairs=pairs.cpu().numpy(), face_ids=res.face_ids,
+             rect=np.array([res.rect_min, res.rect_max]))
+    if not args.quiet:
+        print(f"{Path(args.mesh_path).name}: confirmed {pairs.shape[0]} antipodal pairs on {res.face_ids.size} faces; "
+              f"wrote {out / 'annotation.npz'}")
+        if (args.max_length, args.min_length) == (0.1, 0.001):
+            hint = (f"`graspkit generate {args.mesh_path}{'' if args.scale == 1.0 else f' --scale {args.scale}'} "
+                    f"--n-sample {args.n_sample} --seed {args.seed}` uses these pairs")
+        else:
+            hint = "a whole-mesh generate() with the same sampler settings uses these pairs"
+        print(f"stored as the mesh's annotation ({gen.annotation_cache_path()}): {hint}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="graspkit", description="grasp generation, URDF assembly and MuJoCo confirmation")
     parser.add_argument("-v", "--verbose", action="store_true", help="log at info level")
@@ -239,6 +294,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_evaluate(sub)
     _add_export(sub)
     _add_demo(sub)
+    _add_annotate(sub)
     try:
         from assembly import cli as assembly_cli
 
@@ -264,6 +320,8 @@ def main(argv: list[str] | None = None) -> int:
             return run_evaluate(args)
         if args.command == "export":
             return run_export(args)
+        if args.command == "annotate":
+            return run_annotate(args)
         if args.command == "assemble":
             from assembly import cli as assembly_cli
 

@@ -145,11 +145,6 @@ def test_requires_generate_first(box_mesh):
         gen.get_dual_arm_valid_grasp_poses(torch.eye(4), DOWN, [0, 1, 0])
 
 
-def test_annotate_not_implemented(box_mesh):
-    with pytest.raises(NotImplementedError):
-        GraspGenerator(*box_mesh, cfg=_cfg()).annotate()
-
-
 def test_bad_inputs(box_gen):
     with pytest.raises(InputError):
         box_gen.get_grasp_poses(torch.eye(4) * 2, DOWN)  # not rigid

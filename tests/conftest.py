@@ -46,7 +46,7 @@ def _load_project(name: str):
 
 
 def pybullet_data_path() -> Path:
-    pybullet_data = pytest.importorskip("pybullet_data")
+    import pybullet_data
     return Path(pybullet_data.getDataPath())
 
 

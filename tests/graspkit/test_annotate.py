@@ -66,7 +66,7 @@ def test_error_type():
 
 
 def test_timeout_stops_server_and_frees_port(box_mesh):
-    pytest.importorskip("viser")
+    import viser  # noqa: F401  (installed by make setup: a missing one must fail)
     port = free_port()
     gen = make_gen(box_mesh, port)
     t0 = time.monotonic()
@@ -80,7 +80,7 @@ def test_timeout_stops_server_and_frees_port(box_mesh):
 
 
 def test_port_in_use_names_the_port(box_mesh):
-    pytest.importorskip("viser")
+    import viser  # noqa: F401  (installed by make setup: a missing one must fail)
     with socket.socket() as busy:
         busy.bind(("127.0.0.1", 0))
         busy.listen()
@@ -121,7 +121,7 @@ class _FakeEvent:
 def test_page_callbacks_select_replace_confirm(mug_mesh, caplog):
     """Drive the server's callbacks with synthetic rect-select events (the browser test does
     the real thing): empty rectangle, a selection, a replacing one, confirm, cache entries."""
-    pytest.importorskip("viser")
+    import viser  # noqa: F401  (installed by make setup: a missing one must fail)
     from graspkit.annotate import Annotator
 
     gen = make_gen(mug_mesh, free_port(), seed=4243)
@@ -192,7 +192,7 @@ def _cli(*args):
 
 
 def test_cli_ctrl_c_ends_cleanly(tmp_path):
-    pytest.importorskip("viser")
+    import viser  # noqa: F401  (installed by make setup: a missing one must fail)
     port = free_port()
     proc = _cli("--mesh_path", str(BOX), "--viser_port", str(port), "--n_sample", "2000", "--out", str(tmp_path))
     try:
@@ -210,7 +210,7 @@ def test_cli_ctrl_c_ends_cleanly(tmp_path):
 
 
 def test_cli_timeout_and_busy_port(tmp_path):
-    pytest.importorskip("viser")
+    import viser  # noqa: F401  (installed by make setup: a missing one must fail)
     port = free_port()
     proc = _cli("--mesh_path", str(BOX), "--viser_port", str(port), "--timeout", "1", "--out", str(tmp_path))
     out, err = proc.communicate(timeout=120)

@@ -40,7 +40,7 @@ def _require_browser():
         from playwright.sync_api import sync_playwright
     except ImportError:
         pytest.fail("the playwright package is missing: run `make setup` (pip install -e '.[dev]')")
-    pytest.importorskip("viser")  # a hard dependency; importorskip only for a clearer report
+    import viser  # noqa: F401  (installed by make setup: a missing one must fail)
     return sync_playwright
 
 

@@ -96,7 +96,7 @@ def test_garbage_mesh_and_bad_values(tmp_path, capsys):
 
 def test_no_grasp_exit_code(tmp_path, capsys):
     """An object wider than the gripper: no crash, exit code 1, empty outputs written."""
-    trimesh = pytest.importorskip("trimesh")
+    import trimesh
     big = trimesh.creation.box([0.2, 0.2, 0.2])
     big.apply_translation([0, 0, 0.1])
     path = tmp_path / "big.obj"

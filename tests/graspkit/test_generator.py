@@ -432,7 +432,7 @@ def test_visualize_flags_without_recording(box_gen, caplog):
 
 
 def test_visualize_flags_with_recording(box_gen, tmp_path):
-    rr = pytest.importorskip("rerun")
+    import rerun as rr
     from graspkit import visualize
 
     rec = rr.RecordingStream("graspkit-test")

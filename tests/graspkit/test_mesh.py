@@ -155,7 +155,7 @@ def test_no_warning_for_clean_metre_mesh(objects_dir, caplog):
 
 
 def test_warning_for_non_watertight_pybullet_mug(caplog):
-    pybullet_data = pytest.importorskip("pybullet_data")
+    import pybullet_data
     path = os.path.join(pybullet_data.getDataPath(), "objects", "mug.obj")
     with caplog.at_level(logging.WARNING, logger="graspkit"):
         v, f = load_mesh(path)

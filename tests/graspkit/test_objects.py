@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-trimesh = pytest.importorskip("trimesh")
+import trimesh
 
 ROOT = Path(__file__).resolve().parents[2]
 OBJ_DIR = ROOT / "data" / "objects"
@@ -41,7 +41,7 @@ def test_readme_lists_objects():
 
 
 def test_script_reproduces_shipped_meshes(tmp_path):
-    pytest.importorskip("manifold3d")
+    import manifold3d  # noqa: F401  (installed by make setup: a missing one must fail)
     subprocess.run([sys.executable, str(SCRIPT), "--out", str(tmp_path)],
                    check=True, cwd=ROOT, capture_output=True)
     for name in NAMES:

@@ -18,7 +18,7 @@ def front_camera(target=(0.0, 0.0, 0.0), dist=1.0, fov=math.radians(60), aspect=
 
 
 def test_quat_to_matrix_matches_viser():
-    tf = pytest.importorskip("viser.transforms")
+    import viser.transforms as tf
     rng = np.random.default_rng(0)
     for q in rng.normal(size=(20, 4)):
         q /= np.linalg.norm(q)

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytest.importorskip("pybullet_data")
+import pybullet_data  # noqa: F401  (installed by make setup: a missing one must fail)
 
 from graspkit import load_mesh  # noqa: E402
 from graspkit.errors import MeshError  # noqa: E402

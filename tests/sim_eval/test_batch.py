@@ -153,7 +153,7 @@ def test_resume_reruns_an_object_whose_settings_changed(reference):
 
 
 def test_ray_backend_gives_the_same_results(inputs, reference, tmp_path):
-    ray = pytest.importorskip("ray")
+    import ray
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
         objects = collect_inputs(inputs)
@@ -165,7 +165,7 @@ def test_ray_backend_gives_the_same_results(inputs, reference, tmp_path):
 
 
 def test_a_slow_object_times_out_and_the_batch_goes_on(tmp_path, capsys):
-    trimesh = pytest.importorskip("trimesh")
+    import trimesh
     m = trimesh.creation.icosphere(subdivisions=6, radius=0.04)  # 82k faces: CoACD takes minutes
     m.vertices += np.random.default_rng(0).normal(0.0, 0.002, m.vertices.shape)
     slow = tmp_path / "bumpy.obj"

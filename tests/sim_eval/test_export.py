@@ -11,7 +11,7 @@ import pytest
 from graspkit.gripper import load_gripper
 from sim_eval.cli import main as cli_main
 
-h5py = pytest.importorskip("h5py")
+import h5py
 
 ROOT = Path(__file__).resolve().parents[2]
 OBJ = ROOT / "data" / "objects"

@@ -230,6 +230,10 @@ class GripperCollisionChecker:
     def hulls(self) -> list[tuple[np.ndarray, np.ndarray]]:
         return self.convex.hulls
 
+    def _ground_z(self, T_obj: torch.Tensor) -> float:
+        """The ground plane's height: the object's lowest point in the world."""
+        return float((self.vertices @ T_obj[:3, :3].T + T_obj[:3, 3])[:, 2].min())
+
     def _prepare(self, obj_pose, grasp_poses, open_lengths):
         T_obj = as_pose(obj_pose, "obj_pose", device=self.device)
         G = as_tensor(grasp_poses, "grasp_poses", (None, 4, 4), device=self.device)
@@ -260,9 +264,7 @@ class GripperCollisionChecker:
         centres, half = gripper_boxes(w, self.cfg)
         dist = self._object_distance(T_obj, G, centres, half, collision_threshold)
         if is_filter_ground_collision and B:
-            world = self.vertices @ T_obj[:3, :3].T + T_obj[:3, 3]
-            ground_z = float(world[:, 2].min())
-            dist = torch.minimum(dist, ground_clearance(G, centres, half, ground_z))
+            dist = torch.minimum(dist, ground_clearance(G, centres, half, self._ground_z(T_obj)))
         return dist < collision_threshold, dist
 
     def _object_distance(self, T_obj, G, centres, half, threshold, chunk: int = 16384) -> torch.Tensor:
@@ -333,6 +335,5 @@ class GripperCollisionChecker:
         sd = points_signed_distance(local, self.convex._normals, self.convex._offsets)
         dist = sd.amin(dim=1)
         if is_filter_ground_collision:
-            ground_z = float((self.vertices @ T_obj[:3, :3].T + T_obj[:3, 3])[:, 2].min())
-            dist = torch.minimum(dist, world[..., 2].amin(dim=1) - ground_z)
+            dist = torch.minimum(dist, world[..., 2].amin(dim=1) - self._ground_z(T_obj))
         return dist < collision_threshold, dist

@@ -25,8 +25,9 @@ def active_recording():
     return rr.get_data_recording()
 
 
-def box_model_corners(poses: torch.Tensor, open_lengths: torch.Tensor, cfg) -> np.ndarray:
-    """World-frame centres ``(B, 3, 3)``, half sizes ``(3, 3)`` and rotations of the box model."""
+def box_model_corners(poses: torch.Tensor, open_lengths: torch.Tensor, cfg) -> tuple[np.ndarray, np.ndarray]:
+    """World-frame box centres ``(B, 3, 3)`` (left finger, right finger, palm) and half sizes
+    ``(3, 3)`` of the box model at ``poses (B, 4, 4)``; the boxes share each pose's rotation."""
     from .collision import gripper_boxes
 
     c, half = gripper_boxes(open_lengths, cfg)

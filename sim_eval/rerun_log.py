@@ -36,13 +36,11 @@ def _boxes(poses: np.ndarray, widths: np.ndarray, cfg):
     import torch
     from scipy.spatial.transform import Rotation
 
-    from graspkit.collision import gripper_boxes
+    from graspkit.visualize import box_model_corners
 
-    c, half = gripper_boxes(torch.as_tensor(widths, dtype=torch.float32), cfg)
-    c, half = c.numpy().astype(np.float64), half.numpy().astype(np.float64)
-    R = poses[:, :3, :3]
-    centres = np.einsum("bij,bkj->bki", R, c) + poses[:, None, :3, 3]
-    quats = np.repeat(Rotation.from_matrix(R).as_quat(), 3, axis=0)
+    centres, half = box_model_corners(torch.as_tensor(poses, dtype=torch.float64),
+                                      torch.as_tensor(widths, dtype=torch.float64), cfg)
+    quats = np.repeat(Rotation.from_matrix(poses[:, :3, :3]).as_quat(), 3, axis=0)
     return centres.reshape(-1, 3), np.tile(half, (len(poses), 1)), quats
 
 

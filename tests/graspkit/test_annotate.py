@@ -248,7 +248,7 @@ def test_cli_annotate_bad_device(capsys):
     from sim_eval.cli import main
 
     if torch.cuda.is_available():
-        pytest.skip("CUDA is available here")
+        pytest.skip("this machine has CUDA, so the 'no CUDA device' error under test cannot occur")
     assert main(["annotate", "--mesh_path", str(BOX), "--device", "cuda"]) == 2
     assert "torch has no CUDA device here" in capsys.readouterr().err
 

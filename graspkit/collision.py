@@ -1,10 +1,10 @@
-"""Gripper-vs-object collision with the box model of DESIGN.md.
+"""Gripper-vs-object collision with the box model of docs/design.md.
 
 In the grasp frame, with ``w = open_length + open_check_margin``: two finger boxes
 ``(x_thickness, y_thickness, finger_length)`` centred at ``x = ±(w/2 + x_thickness/2)``,
 ``z = 0``; a palm box ``(max_open_length + 2·x_thickness, y_thickness, root_z_width)`` centred
 at ``z = -(finger_length + root_z_width)/2``.  A gripper whose palm is wider than that may
-give ``root_x_width`` / ``root_y_thickness`` (refinement of DESIGN.md; default: as above).
+give ``root_x_width`` / ``root_y_thickness`` (refinement of docs/design.md; default: as above).
 
 Each box is tested against each convex hull of the object with the separating-axis test on
 the box's 3 face normals and the hull's face normals (a bounding-sphere broad phase first),
@@ -20,6 +20,12 @@ face test only where it did not separate; a pose found overlapping deeper than
 poses that have no deeper overlap.  So ``min_distance`` decides collisions like the full
 test, is a lower bound of the clearance for free poses, and for colliding poses is the
 penetration of an overlapping hull found (not necessarily the deepest).
+
+Precision: poses are brought into the object frame in float64 and the boxes are placed
+relative to the hulls' local origin, so an object 1 km from the world origin is checked
+as exactly as one at the origin (:meth:`GripperCollisionChecker.query_in_object_frame` takes
+object-frame poses directly).  Memory: poses are processed in chunks sized by the hull's
+vertex and plane counts.
 """
 from __future__ import annotations
 
@@ -30,10 +36,10 @@ from typing import Any, Sequence
 import numpy as np
 import torch
 
-from .arrays import as_pose, as_tensor, check_rigid, device_of
+from .arrays import as_tensor, check_rigid, device_of
 from .config import check_int, check_positive, configclass
-from .convex import ConvexCollisionChecker, HullSet, points_signed_distance
-from .errors import ConfigError, InputError
+from .convex import HULL_MAX_VERTICES, ConvexCollisionChecker, HullSet, points_signed_distance
+from .errors import InputError
 
 log = logging.getLogger(__name__)
 
@@ -62,10 +68,16 @@ class GripperCollisionCfg:
     open_check_margin: float = 0.01
     """Added to the contact distance so the open fingers clear the object."""
     root_x_width: float | None = None
-    """Palm size along the closing axis; None: ``max_open_length + 2 x_thickness`` (DESIGN.md).
+    """Palm size along the closing axis; None: ``max_open_length + 2 x_thickness`` (docs/design.md).
     Real palms are often wider (the Franka hand's is 0.204 m)."""
     root_y_thickness: float | None = None
-    """Palm size across the closing axis; None: ``y_thickness`` (DESIGN.md)."""
+    """Palm size across the closing axis; None: ``y_thickness`` (docs/design.md)."""
+    max_hull_vertices: int = HULL_MAX_VERTICES
+    """Hulls with more vertices are reduced to this many by an outer approximation
+    (``graspkit.convex.simplify_hull``): bounds memory and time for big convex meshes."""
+    decomposition_max_faces: int | None = None
+    """Pre-simplify what CoACD decomposes to about this many faces (quadric decimation);
+    None: as it is.  CoACD takes 30-60 s per 100k faces (2 cores); 20000 is a good value."""
 
     def __post_init__(self):
         check_positive(
@@ -73,6 +85,9 @@ class GripperCollisionCfg:
         )
         check_positive(self, "open_check_margin", allow_zero=True)
         check_int(self, "max_decomposition_hulls", minimum=1)
+        check_int(self, "max_hull_vertices", minimum=8)
+        if self.decomposition_max_faces is not None:
+            check_int(self, "decomposition_max_faces", minimum=100)
         for name in ("root_x_width", "root_y_thickness"):
             if getattr(self, name) is not None:
                 check_positive(self, name)
@@ -170,11 +185,18 @@ def box_hull_separation(
 
 
 def ground_clearance(grasp_poses: torch.Tensor, centres: torch.Tensor, half: torch.Tensor, ground_z: float) -> torch.Tensor:
-    """Height ``(B,)`` of the lowest box corner above the plane ``z = ground_z`` (world frame)."""
+    """Height ``(B,)`` of the lowest box corner above the plane ``z = ground_z`` (world frame).
+    Only row 2 (world z) of ``grasp_poses (B, 4, 4)`` is read; heights relative to any
+    common reference work (the checker passes them relative to the object's position)."""
     rz = grasp_poses[:, 2, :3]  # (B, 3): world z of the grasp frame's axes
     cz = torch.einsum("bj,bkj->bk", rz, centres) + grasp_poses[:, 2, 3:4]  # (B, 3 boxes)
     extent = torch.einsum("bj,kj->bk", rz.abs(), half)
     return (cz - extent).amin(dim=1) - ground_z
+
+
+def _chunk(*sizes: int, budget: int = 1 << 24, most: int = 16384) -> int:
+    """Poses per chunk so that (poses × the product of ``sizes``) stays under ``budget`` elements."""
+    return int(min(most, max(16, budget // max(1, math.prod(sizes)))))
 
 
 def gripper_box_points(open_lengths: torch.Tensor, cfg: GripperCollisionCfg) -> torch.Tensor:
@@ -220,28 +242,44 @@ class GripperCollisionChecker:
         if not isinstance(self.cfg, GripperCollisionCfg):
             raise TypeError(f"cfg must be a GripperCollisionCfg, got {type(self.cfg).__name__}")
         self.device = device_of(object_mesh_verts)
+        convex_kwargs.setdefault("max_hull_vertices", self.cfg.max_hull_vertices)
+        convex_kwargs.setdefault("max_coacd_faces", self.cfg.decomposition_max_faces)
         self.convex = ConvexCollisionChecker(
             object_mesh_verts, object_mesh_faces, self.cfg.max_decomposition_hulls, hulls=hulls, **convex_kwargs
         )
         self.vertices = as_tensor(object_mesh_verts, "object_mesh_verts", (None, 3), device=self.device)
+        self._vertices64 = self.vertices.double()
         self.hull_set: HullSet = self.convex.hull_set
 
     @property
     def hulls(self) -> list[tuple[np.ndarray, np.ndarray]]:
         return self.convex.hulls
 
-    def _ground_z(self, T_obj: torch.Tensor) -> float:
-        """The ground plane's height: the object's lowest point in the world."""
-        return float((self.vertices @ T_obj[:3, :3].T + T_obj[:3, 3])[:, 2].min())
+    def _ground_z(self, R_obj: torch.Tensor) -> float:
+        """The ground plane's height relative to the object's position: the lowest point of
+        the object rotated by ``R_obj (3, 3)`` (float64)."""
+        return float((self._vertices64 @ R_obj[2].to(torch.float64)).min())
 
     def _prepare(self, obj_pose, grasp_poses, open_lengths):
-        T_obj = as_pose(obj_pose, "obj_pose", device=self.device)
-        G = as_tensor(grasp_poses, "grasp_poses", (None, 4, 4), device=self.device)
+        """Object pose and grasp poses as float64 (world), openings as float32."""
+        T_obj = as_tensor(obj_pose, "obj_pose", (4, 4), dtype=torch.float64, device=self.device)
+        check_rigid(T_obj.unsqueeze(0), "obj_pose")
+        G = as_tensor(grasp_poses, "grasp_poses", (None, 4, 4), dtype=torch.float64, device=self.device)
         check_rigid(G, "grasp_poses")
         w = as_tensor(open_lengths, "open_lengths", (G.shape[0],), device=self.device)
         if bool((w < 0).any()):
             raise InputError("open_lengths must be >= 0")
         return T_obj, G, w
+
+    @staticmethod
+    def _relative(T_obj: torch.Tensor, G: torch.Tensor) -> torch.Tensor:
+        """``T_obj⁻¹ · G`` (float64): the grasp poses in the object frame."""
+        R, t = T_obj[:3, :3], T_obj[:3, 3]
+        rel = torch.zeros_like(G)
+        rel[:, :3, :3] = R.T @ G[:, :3, :3]
+        rel[:, :3, 3] = (G[:, :3, 3] - t) @ R
+        rel[:, 3, 3] = 1.0
+        return rel
 
     def query(
         self,
@@ -257,23 +295,52 @@ class GripperCollisionChecker:
         Returns ``(is_colliding (B,) bool, min_distance (B,))``: the smallest signed distance
         over boxes and hulls (negative: penetration), and, when filtering the ground, the
         lowest box corner's height above ``z = lowest point of the object``.  A pose collides
-        when ``min_distance < collision_threshold``.
+        when ``min_distance < collision_threshold``.  Computed in the object frame (float64
+        transforms), so far-away poses lose no precision beyond that of their inputs.
         """
         T_obj, G, w = self._prepare(obj_pose, grasp_poses, open_lengths)
-        B = G.shape[0]
+        return self._query_relative(T_obj[:3, :3], self._relative(T_obj, G), w, collision_threshold, is_filter_ground_collision)
+
+    def query_in_object_frame(
+        self,
+        obj_rotation: Any,
+        grasp_poses: Any,
+        open_lengths: Any,
+        collision_threshold: float = 0.0,
+        is_filter_ground_collision: bool = True,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Like :meth:`query` with ``grasp_poses (B, 4, 4)`` given in the object frame (pass
+        float64 to keep precision for meshes far from their frame's origin).
+        ``obj_rotation (3, 3)``, the object's world rotation, only places the ground (the
+        plane through the object's lowest point, normal to world z)."""
+        R_obj = as_tensor(obj_rotation, "obj_rotation", (3, 3), dtype=torch.float64, device=self.device)
+        G = as_tensor(grasp_poses, "grasp_poses", (None, 4, 4), dtype=torch.float64, device=self.device)
+        check_rigid(G, "grasp_poses")
+        w = as_tensor(open_lengths, "open_lengths", (G.shape[0],), device=self.device)
+        if bool((w < 0).any()):
+            raise InputError("open_lengths must be >= 0")
+        return self._query_relative(R_obj, G, w, collision_threshold, is_filter_ground_collision)
+
+    def _query_relative(self, R_obj, rel, w, collision_threshold, is_filter_ground_collision):
+        B = rel.shape[0]
         centres, half = gripper_boxes(w, self.cfg)
-        dist = self._object_distance(T_obj, G, centres, half, collision_threshold)
+        o = torch.as_tensor(self.hull_set.origin, dtype=torch.float64, device=self.device)
+        R64 = rel[:, :3, :3]
+        # box centres relative to the hulls' local origin: float64 in, float32 out
+        c_local = (torch.einsum("bij,bkj->bki", R64, centres.double()) + (rel[:, :3, 3] - o).unsqueeze(1)).float()
+        dist = self._object_distance(R64.float(), c_local, half, collision_threshold)
         if is_filter_ground_collision and B:
-            dist = torch.minimum(dist, ground_clearance(G, centres, half, self._ground_z(T_obj)))
+            zrow = torch.zeros((B, 4, 4), dtype=torch.float64, device=self.device)
+            zrow[:, 2] = R_obj[2] @ rel[:, :3, :]  # world z of the grasp axes and position (minus the object's)
+            clear = ground_clearance(zrow, centres.double(), half.double(), self._ground_z(R_obj))
+            dist = torch.minimum(dist, clear.to(dist.dtype))
         return dist < collision_threshold, dist
 
-    def _object_distance(self, T_obj, G, centres, half, threshold, chunk: int = 16384) -> torch.Tensor:
-        B = G.shape[0]
+    def _object_distance(self, R, c_obj, half, threshold) -> torch.Tensor:
+        """Signed distance ``(B,)`` of the boxes (``R (B, 3, 3)`` grasp axes in the object frame,
+        centres ``c_obj (B, 3, 3)`` relative to the hulls' local origin) to the hulls."""
+        B = R.shape[0]
         hs = self.hull_set
-        inv_R = T_obj[:3, :3].T
-        R = inv_R @ G[:, :3, :3]  # (B, 3, 3) grasp axes in the object frame
-        t = (G[:, :3, 3] - T_obj[:3, 3]) @ inv_R.T  # (B, 3)
-        c_obj = torch.einsum("bij,bkj->bki", R, centres) + t.unsqueeze(1)  # (B, 3, 3) box centres
         # broad phase: distance from each hull's bounding sphere to each box
         rel = torch.einsum("bkhj,bji->bkhi", hs.centres.view(1, 1, -1, 3) - c_obj.unsqueeze(2), R)
         outside = (rel.abs() - half.view(1, 3, 1, 3)).clamp_min(0).norm(dim=3)
@@ -282,12 +349,13 @@ class GripperCollisionChecker:
         # work: their bound is their distance; the others get the separating-axis value
         active = lower < max(threshold, 0.0) + 1e-6
         bound = torch.where(active, torch.full_like(lower, float("inf")), lower)
-        dist = bound.reshape(B, -1).amin(dim=1) if B else torch.zeros(0, device=G.device)
-        deep = torch.zeros(B, dtype=torch.bool, device=G.device)  # overlap beyond edge refinement
+        dist = bound.reshape(B, -1).amin(dim=1) if B else torch.zeros(0, device=R.device)
+        deep = torch.zeros(B, dtype=torch.bool, device=R.device)  # overlap beyond edge refinement
         pending = []  # shallow overlaps: (poses, boxes, hull, separation so far)
         refine = self.edge_refine_depth
         for h in range(len(hs)):  # loop over hulls (<= max_decomposition_hulls), not poses
             b, k = torch.nonzero(active[:, :, h] & ~deep[:, None], as_tuple=True)
+            chunk = _chunk(3, max(hs.verts[h].shape[0], hs.normals[h].shape[0]))
             for i in range(0, b.numel(), chunk):
                 bb, kk = b[i: i + chunk], k[i: i + chunk]
                 Rb, cb, hb = R[bb], c_obj[bb, kk], half[kk]
@@ -309,9 +377,10 @@ class GripperCollisionChecker:
             todo = ~deep[bb]
             if bool(todo.any()):
                 bt, kt = bb[todo], kk[todo]
-                for i in range(0, bt.numel(), 4096):
-                    s_, k_ = bt[i: i + 4096], kt[i: i + 4096]
-                    sep_i = sep[todo][i: i + 4096]
+                step = _chunk(3, max(1, hs.edge_dirs[h].shape[0]), hs.verts[h].shape[0], budget=1 << 23, most=4096)
+                for i in range(0, bt.numel(), step):
+                    s_, k_ = bt[i: i + step], kt[i: i + step]
+                    sep_i = sep[todo][i: i + step]
                     sep_i = torch.maximum(sep_i, edge_axes_separation(R[s_], c_obj[s_, k_], half[k_], hs.verts[h], hs.edge_dirs[h]))
                     dist.scatter_reduce_(0, s_, sep_i, reduce="amin")
             if bool((~todo).any()):
@@ -329,11 +398,13 @@ class GripperCollisionChecker:
         """The reference's method, kept as a baseline: every box surface point (spacing
         ``point_sample_dense``) against every hull plane.  Misses geometry between points."""
         T_obj, G, w = self._prepare(obj_pose, grasp_poses, open_lengths)
-        pts = gripper_box_points(w, self.cfg)  # (B, P, 3) grasp frame
-        world = torch.einsum("bij,bpj->bpi", G[:, :3, :3], pts) + G[:, None, :3, 3]
-        local = (world - T_obj[:3, 3]) @ T_obj[:3, :3]
-        sd = points_signed_distance(local, self.convex._normals, self.convex._offsets)
+        rel = self._relative(T_obj, G)
+        pts = gripper_box_points(w, self.cfg).double()  # (B, P, 3) grasp frame
+        obj = torch.einsum("bij,bpj->bpi", rel[:, :3, :3], pts) + rel[:, None, :3, 3]  # object frame
+        o = torch.as_tensor(self.hull_set.origin, dtype=torch.float64, device=self.device)
+        sd = points_signed_distance((obj - o).float(), *self.convex.planes)
         dist = sd.amin(dim=1)
         if is_filter_ground_collision:
-            dist = torch.minimum(dist, world[..., 2].amin(dim=1) - self._ground_z(T_obj))
+            height = (obj @ T_obj[2, :3]).amin(dim=1) - self._ground_z(T_obj[:3, :3])
+            dist = torch.minimum(dist, height.to(dist.dtype))
         return dist < collision_threshold, dist

@@ -32,3 +32,8 @@ class GripperError(GraspkitError, ValueError):
 class AnnotationError(GraspkitError, RuntimeError):
     """The interactive annotator could not start (port in use, viser missing) or ended
     (timeout, Ctrl-C, page closed) before a selection was confirmed."""
+
+
+class StateError(GraspkitError, RuntimeError):
+    """A method was called before the step it needs, e.g. ``get_grasp_poses`` before
+    ``generate()`` (or ``annotate()``) produced antipodal pairs."""

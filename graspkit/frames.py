@@ -1,16 +1,55 @@
 """Grasp frames from contact pairs and approach directions.
 
-Grasp frame (DESIGN.md): x = closing axis (through the two contacts), z = approach (palm →
+Grasp frame (docs/design.md): x = closing axis (through the two contacts), z = approach (palm →
 object along the fingers), y = z × x, origin = midpoint of the contacts.  All functions are
 pure, batched and stay on the inputs' device.
+
+Far from the origin float32 keeps too few digits (its spacing is 61 µm at 1 km, and
+differences of two such positions lose more), so the generator builds frames from contacts
+relative to a :func:`local_origin` near the object and only moves the finished poses to
+the world frame in float64 (:func:`poses_to_world`).
 """
 from __future__ import annotations
 
 import math
+from typing import Any
 
+import numpy as np
 import torch
 
-__all__ = ["deviated_directions", "grasp_frames", "pair_axes"]
+__all__ = ["deviated_directions", "grasp_frames", "local_origin", "pair_axes", "poses_to_world"]
+
+
+def local_origin(points: Any) -> np.ndarray:
+    """A point ``(3,)`` float64 near ``points (N, 3)`` to measure them from: their bounding-box
+    centre rounded to a multiple of ``4 s``, ``s`` the power of two >= their extent.
+
+    It is exactly 0 for points within two extents of the origin (so nearby meshes are
+    computed as they are), and subtracting it from float32 coordinates is exact, so a mesh
+    and the same mesh shifted by a multiple of ``4 s`` get the same local coordinates."""
+    p = points.detach().cpu().double().numpy() if isinstance(points, torch.Tensor) else np.asarray(points, np.float64)
+    p = p.reshape(-1, 3)
+    if p.shape[0] == 0:
+        return np.zeros(3)
+    lo, hi = p.min(0), p.max(0)
+    extent = float((hi - lo).max())
+    step = 4.0 * 2.0 ** math.ceil(math.log2(max(extent, 1e-9)))
+    return np.round(0.5 * (lo + hi) / step) * step
+
+
+def poses_to_world(object_pose: torch.Tensor, local_poses: torch.Tensor, origin: np.ndarray | torch.Tensor) -> torch.Tensor:
+    """World poses ``(M, 4, 4)`` float32 of poses ``(M, 4, 4)`` given in the object frame
+    relative to ``origin (3,)``: ``object_pose (4, 4) @ [local translated by origin]``,
+    computed in float64 and rounded once at the end."""
+    T = object_pose.to(torch.float64)
+    P = local_poses.to(torch.float64)
+    o = torch.as_tensor(origin, dtype=torch.float64, device=P.device)
+    R, t = T[:3, :3], T[:3, 3] + T[:3, :3] @ o
+    out = torch.zeros_like(P)
+    out[:, :3, :3] = R @ P[:, :3, :3]
+    out[:, :3, 3] = P[:, :3, 3] @ R.T + t
+    out[:, 3, 3] = 1.0
+    return out.to(torch.float32)
 
 
 def pair_axes(pairs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:

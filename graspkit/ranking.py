@@ -1,8 +1,6 @@
 """Grasp cost and fast non-maximum suppression (pure, batched)."""
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import torch
 
@@ -60,13 +58,14 @@ def fast_nms(
     chains of distinct grasps in densely sampled regions.)
     """
     order = torch.argsort(costs, stable=True)[:max_candidates]
+    limit = order.numel() if max_keep is None else min(order.numel(), max(0, int(max_keep)))
+    if limit == 0:  # no pose, or nothing to keep: np.argmax below needs a candidate
+        return order[:0]
     P = poses[order]
     c = P[:, :3, 3]
     close = torch.cdist(c, c) < distance
     similar = (close & (rotation_distance(P[:, :3, :3], P[:, :3, :3]) < angle)).cpu().numpy()
-    n = similar.shape[0]
-    limit = n if max_keep is None else max(0, int(max_keep))
-    alive = np.ones(n, bool)
+    alive = np.ones(similar.shape[0], bool)
     kept: list[int] = []
     while len(kept) < limit:  # one pass per kept pose (<= max_keep), not per candidate
         i = int(np.argmax(alive))

@@ -12,11 +12,16 @@ that are unions of overlapping pieces (faces inside the body) and open meshes:
   i.e. where the ray really leaves the body, so the segment ``p→q`` never leaves it;
 * the pair is kept when ``min_length < |q - p| < max_length`` and the axis lies within
   ``max_angle`` of both surface normals (inside both friction cones).
+
+Rays are cast in coordinates relative to a :func:`~graspkit.frames.local_origin` of the
+mesh (float32 in open3d loses ~0.1 mm at 1 km from the origin); :class:`SamplingStats` counts
+how many rays survive each step, so "no pairs" can be explained.
 """
 from __future__ import annotations
 
 import logging
 import math
+from dataclasses import astuple, dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -25,7 +30,8 @@ import torch
 from .arrays import as_tensor, device_of
 from .config import check_angle, check_int, check_positive, configclass
 from .errors import ConfigError, InputError
-from .mesh import validate_mesh
+from .frames import local_origin
+from .mesh import orient_components, sample_surface, validate_mesh
 
 log = logging.getLogger(__name__)
 
@@ -37,9 +43,8 @@ TIE_TOL = 1e-4
 __all__ = [
     "AntipodalSamplerCfg",
     "AntipodalSampler",
-    "sample_surface",
+    "SamplingStats",
     "perturb_in_cone",
-    "orient_components",
     "antipodal_pairs",
 ]
 
@@ -72,65 +77,54 @@ class AntipodalSamplerCfg:
             raise ConfigError(f"AntipodalSamplerCfg.seed must be an int or None, got {self.seed!r}")
 
 
+@dataclass(frozen=True)
+class SamplingStats:
+    """How many rays of one :func:`antipodal_pairs` call survive each step."""
+
+    n_rays: int = 0
+    n_outer: int = 0
+    """rays whose sampled point is on the outer surface (entering the body from outside)"""
+    n_exit: int = 0
+    """of those, rays that leave the body again (an opposing surface exists)"""
+    n_too_wide: int = 0
+    """exits at >= max_length"""
+    n_too_narrow: int = 0
+    """exits at <= min_length"""
+    n_pairs: int = 0
+    """kept: length in range and inside both friction cones"""
+
+    @property
+    def n_out_of_cone(self) -> int:
+        return self.n_exit - self.n_too_wide - self.n_too_narrow - self.n_pairs
+
+    def to_array(self) -> np.ndarray:
+        return np.array(astuple(self), np.int64)
+
+    @classmethod
+    def from_array(cls, a: np.ndarray) -> "SamplingStats":
+        return cls(*(int(x) for x in np.asarray(a).reshape(-1)[: len(fields(cls))]))
+
+    def explain(self, cfg: "AntipodalSamplerCfg") -> str:
+        """Why these rays gave no (or few) pairs, in words, with the counts."""
+        if self.n_rays == 0:
+            return "no ray was cast"
+        if self.n_outer == 0:
+            return (f"none of the {self.n_rays} sampled points is on the outer surface (each lies inside another "
+                    "piece of the mesh); is the mesh inside out or made of nested shells?")
+        if self.n_exit == 0:
+            return (f"no ray that enters the mesh leaves it again ({self.n_outer} of {self.n_rays} rays entered): "
+                    "the mesh has no opposing surfaces and encloses no volume (a single triangle or an open "
+                    "sheet); antipodal pairs need a closed surface or two facing surfaces")
+        counts = (f"of {self.n_exit} rays that cross the body, {self.n_too_wide} are wider than max_length="
+                  f"{cfg.max_length:.3g} m, {self.n_too_narrow} narrower than min_length={cfg.min_length:.3g} m and "
+                  f"{self.n_out_of_cone} leave it outside the friction cone max_angle={cfg.max_angle:.3g} rad")
+        worst = max((self.n_too_wide, "is the object wider than the gripper opens, or in millimetres (--scale 0.001, load_mesh(..., scale=0.001))?"),
+                    (self.n_too_narrow, "is the object thinner than min_length?"),
+                    (self.n_out_of_cone, "the opposing surfaces are not parallel enough; a larger max_angle accepts them"))
+        return f"{counts}; {worst[1]}"
+
+
 # --- pure functions ---------------------------------------------------------------------------
-
-def orient_components(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Flip the winding of connected components with negative signed volume.
-
-    Vertices that coincide count as one for connectivity.  Returns ``(faces (F, 3) int64, labels (F,) int64)`` where ``labels`` is each face's
-    connected component (by shared vertices).  Components that enclose no volume keep
-    their winding.
-    """
-    import scipy.sparse
-    import scipy.sparse.csgraph
-
-    # vertices at the same position are one vertex for connectivity (OBJ files repeat them)
-    scale = max(float(np.ptp(vertices, axis=0).max()), 1e-12)
-    _, canon = np.unique(np.round(vertices / scale, 9), axis=0, return_inverse=True)
-    canon = canon.reshape(-1)
-    nv = int(canon.max()) + 1
-    nf = faces.shape[0]
-    rows = np.repeat(np.arange(nf), 3)
-    graph = scipy.sparse.coo_matrix(
-        (np.ones(rows.size), (rows, canon[faces].reshape(-1) + nf)), shape=(nf + nv, nf + nv)
-    )
-    _, lab = scipy.sparse.csgraph.connected_components(graph, directed=False)
-    labels = lab[:nf]
-    _, labels = np.unique(labels, return_inverse=True)
-    tri = vertices[faces].astype(np.float64)
-    det = np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])) / 6.0
-    vol = np.bincount(labels, weights=det)
-    flip = vol[labels] < 0
-    out = faces.copy()
-    out[flip] = out[flip][:, [0, 2, 1]]
-    return out, labels.astype(np.int64)
-
-
-def sample_surface(
-    vertices: np.ndarray, faces: np.ndarray, n: int, rng: np.random.Generator, face_ids: np.ndarray | None = None
-) -> tuple[np.ndarray, np.ndarray]:
-    """``n`` points uniformly by area on the faces (optionally only ``face_ids``).
-
-    Returns ``(points (n, 3) float64, face index (n,) int64)``.
-    """
-    tri = vertices[faces].astype(np.float64)
-    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
-    if face_ids is not None:
-        mask = np.zeros(faces.shape[0], bool)
-        mask[face_ids] = True
-        area = np.where(mask, area, 0.0)
-    total = area.sum()
-    if total <= 0:
-        raise InputError("the faces to sample have zero total area")
-    cdf = np.cumsum(area / total)
-    fid = np.minimum(np.searchsorted(cdf, rng.random(n), side="right"), faces.shape[0] - 1)
-    r1, r2 = rng.random(n), rng.random(n)
-    s = np.sqrt(r1)
-    a, b, c = 1 - s, s * (1 - r2), s * r2
-    t = tri[fid]
-    pts = a[:, None] * t[:, 0] + b[:, None] * t[:, 1] + c[:, None] * t[:, 2]
-    return pts, fid.astype(np.int64)
-
 
 def perturb_in_cone(axis: np.ndarray, max_angle: float, rng: np.random.Generator) -> np.ndarray:
     """Unit vectors uniform (in solid angle) within ``max_angle`` of each unit ``axis`` (n, 3)."""
@@ -152,15 +146,22 @@ def antipodal_pairs(
     cfg: AntipodalSamplerCfg,
     face_ids: np.ndarray | None = None,
     rng: np.random.Generator | None = None,
-) -> np.ndarray:
+    origin: np.ndarray | None = None,
+    return_stats: bool = False,
+) -> np.ndarray | tuple[np.ndarray, SamplingStats]:
     """Antipodal pairs ``(N, 2, 3)`` float32: ``[:, 0]`` the far-side hit point, ``[:, 1]`` the
     sampled surface point (see module doc).  ``face_ids`` restricts where rays start;
-    rays are always cast against the whole mesh.
+    rays are always cast against the whole mesh.  The pairs are in the mesh's frame, or
+    relative to ``origin (3,)`` when given (computed in float64, rounded once).  With
+    ``return_stats`` returns ``(pairs, SamplingStats)``.
     """
     import open3d as o3d
 
     rng = rng if rng is not None else np.random.default_rng(cfg.seed)
-    v = np.asarray(vertices, np.float64)
+    v_in = np.asarray(vertices, np.float64)
+    o_cast = local_origin(v_in)  # rays are cast relative to this point (exact: a power-of-two grid)
+    out_shift = o_cast - (np.zeros(3) if origin is None else np.asarray(origin, np.float64).reshape(3))
+    v = v_in - o_cast
     faces, labels = orient_components(v, np.asarray(faces, np.int64))
     tri = v[faces]
     fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
@@ -169,6 +170,11 @@ def antipodal_pairs(
 
     pts, fid = sample_surface(v, faces, cfg.n_sample, rng, face_ids)
     d = perturb_in_cone(-fn[fid], cfg.max_angle, rng)
+
+    def result(pairs: np.ndarray, **counts: int):
+        if not return_stats:
+            return pairs
+        return pairs, SamplingStats(n_rays=cfg.n_sample, n_pairs=pairs.shape[0], **counts)
 
     # one geometry per connected component: crossings are de-duplicated per piece only
     scene = o3d.t.geometry.RaycastingScene()
@@ -183,15 +189,15 @@ def antipodal_pairs(
         )
     lo, hi = v.min(0), v.max(0)
     reach = float(np.linalg.norm(hi - lo)) * 1.05 + 1e-3
-    origin = pts - d * reach
-    rays = np.concatenate([origin, d], axis=1).astype(np.float32)
+    origin_rays = pts - d * reach
+    rays = np.concatenate([origin_rays, d], axis=1).astype(np.float32)
     ans = scene.list_intersections(o3d.core.Tensor(rays))
     ray = ans["ray_ids"].numpy().astype(np.int64)
     t = ans["t_hit"].numpy().astype(np.float64)
     gid = ans["geometry_ids"].numpy().astype(np.int64)
     pid = ans["primitive_ids"].numpy().astype(np.int64)
     if ray.size == 0:
-        return np.zeros((0, 2, 3), np.float32)
+        return result(np.zeros((0, 2, 3), np.float32))
     offsets = np.concatenate([[0], np.cumsum([len(g) for g in geom_faces])])
     all_ids = np.concatenate(geom_faces)
     face = all_ids[offsets[gid] + pid]
@@ -225,6 +231,7 @@ def antipodal_pairs(
     has_own = own_idx >= 0
     ok = np.zeros(cfg.n_sample, bool)
     ok[has_own] = (depth_before[own_idx[has_own]] == 0) & (sign[own_idx[has_own]] == 1)
+    n_outer = int(ok.sum())
 
     after = (idx > own_idx[ray]) & ok[ray] & (depth_after == 0)
     ex = idx[after]
@@ -236,14 +243,16 @@ def antipodal_pairs(
     e = exit_idx[rid]
     width = t[e] - reach
     cos_exit = np.einsum("ij,ij->i", d[rid], fn[face[e]])
-    good = (width > cfg.min_length) & (width < cfg.max_length) & (cos_exit >= math.cos(cfg.max_angle))
+    wide, narrow = width >= cfg.max_length, width <= cfg.min_length
+    good = ~wide & ~narrow & (cos_exit >= math.cos(cfg.max_angle))
     rid, e = rid[good], e[good]
-    q = origin[rid] + d[rid] * t[e][:, None]
+    q = origin_rays[rid] + d[rid] * t[e][:, None]
     p = pts[rid]
     log.debug(
         "antipodal sampling: %d rays, %d outer contacts, %d pairs", cfg.n_sample, int(has_own.sum()), rid.size
     )
-    return np.stack([q, p], axis=1).astype(np.float32)
+    pairs = (np.stack([q, p], axis=1) + out_shift).astype(np.float32)
+    return result(pairs, n_outer=n_outer, n_exit=int(width.size), n_too_wide=int(wide.sum()), n_too_narrow=int(narrow.sum()))
 
 
 # --- the class --------------------------------------------------------------------------------
@@ -256,12 +265,22 @@ class AntipodalSampler:
         if not isinstance(cfg, AntipodalSamplerCfg):
             raise TypeError(f"cfg must be an AntipodalSamplerCfg, got {type(cfg).__name__}")
         self.cfg = cfg
+        self.last_stats: SamplingStats | None = None
 
     def sample(self, vertices: Any, faces: Any, face_indices: Any = None) -> torch.Tensor:
         """Pairs ``(N, 2, 3)`` float32 on the vertices' device: ``[:, 0]`` hit point on the far
         side, ``[:, 1]`` the sampled surface point.  ``face_indices`` (optional, (K,) int)
-        restricts the sampled points to those faces.
+        restricts the sampled points to those faces.  ``last_stats`` then holds the
+        :class:`SamplingStats` of the call.
         """
+        pairs, self.last_stats = self.sample_local(vertices, faces, face_indices)
+        return pairs
+
+    def sample_local(
+        self, vertices: Any, faces: Any, face_indices: Any = None, origin: np.ndarray | None = None
+    ) -> tuple[torch.Tensor, SamplingStats]:
+        """Like :meth:`sample`, with the pairs relative to ``origin (3,)`` (float64; default
+        the mesh frame), and the :class:`SamplingStats`."""
         device = device_of(vertices)
         v, f = validate_mesh(vertices, faces, warn=False)
         fids = None
@@ -272,5 +291,5 @@ class AntipodalSampler:
             if int(fi.min()) < 0 or int(fi.max()) >= f.shape[0]:
                 raise InputError(f"face_indices out of range [0, {f.shape[0] - 1}]")
             fids = fi.cpu().numpy()
-        pairs = antipodal_pairs(v.cpu().numpy(), f.cpu().numpy(), self.cfg, face_ids=fids)
-        return torch.from_numpy(pairs).to(device)
+        pairs, stats = antipodal_pairs(v.cpu().double().numpy(), f.cpu().numpy(), self.cfg, face_ids=fids, origin=origin, return_stats=True)
+        return torch.from_numpy(pairs).to(device), stats

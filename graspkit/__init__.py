@@ -5,41 +5,37 @@
 >>> gen = GraspGenerator(v, f)
 >>> pairs = gen.generate()
 >>> ok, pose, width = gen.get_grasp_poses(torch.eye(4), [0, 0, -1])
+
+The public names are imported on first use (PEP 562), so ``import graspkit.errors`` or
+``graspkit.fileio`` does not load torch or open3d.  The contract: docs/design.md.
 """
-from .collision import GripperCollisionCfg, GripperCollisionChecker
-from .config import MISSING, configclass
-from .convex import ConvexCollisionChecker, ConvexCollisionCheckerCfg
-from .errors import (
-    ConfigError,
-    DecompositionError,
-    GraspkitError,
-    GripperError,
-    InputError,
-    MeshError,
-)
-from .generator import GraspGenerator, GraspGeneratorCfg
-from .mesh import load_mesh, validate_mesh
-from .sampling import AntipodalSampler, AntipodalSamplerCfg
+from __future__ import annotations
+
+import importlib
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "AntipodalSampler",
-    "AntipodalSamplerCfg",
-    "ConfigError",
-    "ConvexCollisionChecker",
-    "ConvexCollisionCheckerCfg",
-    "DecompositionError",
-    "GraspGenerator",
-    "GraspGeneratorCfg",
-    "GraspkitError",
-    "GripperCollisionCfg",
-    "GripperCollisionChecker",
-    "GripperError",
-    "InputError",
-    "MISSING",
-    "MeshError",
-    "configclass",
-    "load_mesh",
-    "validate_mesh",
-]
+_EXPORTS = {
+    "AntipodalSampler": "sampling", "AntipodalSamplerCfg": "sampling",
+    "ConfigError": "errors", "DecompositionError": "errors", "GraspkitError": "errors", "GripperError": "errors",
+    "InputError": "errors", "MeshError": "errors", "StateError": "errors", "AnnotationError": "errors",
+    "ConvexCollisionChecker": "convex", "ConvexCollisionCheckerCfg": "convex",
+    "GraspGenerator": "generator", "GraspGeneratorCfg": "generator",
+    "GripperCollisionCfg": "collision", "GripperCollisionChecker": "collision",
+    "MISSING": "config", "configclass": "config",
+    "load_mesh": "mesh", "validate_mesh": "mesh",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'graspkit' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))

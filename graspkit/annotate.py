@@ -240,12 +240,8 @@ class Annotator:
                 self._set_status(f"selected {ids.size} faces, {pairs.shape[0]} antipodal pairs. Confirm or select again.")
 
     def _sample(self, ids: np.ndarray) -> torch.Tensor:
-        gen = self.gen
-        before = gen._pairs, gen.last_from_cache
-        try:
-            return gen.generate(face_indices=ids)  # same cache entry as a scripted region call
-        finally:
-            gen._pairs, gen.last_from_cache = before  # stored only on confirm
+        # the cache entry of generate(face_indices=ids); the generator's pairs change only on confirm
+        return self.gen.sample_pairs(face_indices=ids)[0]
 
     # --- confirm and preview --------------------------------------------------------------
 
@@ -258,7 +254,7 @@ class Annotator:
             if self._confirmed.is_set():
                 return
             gen = self.gen
-            gen._pairs = sel["pairs"]
+            gen.use_pairs(sel["pairs"])
             gen.save_annotation(sel["pairs"], sel["face_ids"])
             self.result = AnnotationResult(
                 pairs=sel["pairs"], face_ids=sel["face_ids"], rect_min=sel["rect_min"], rect_max=sel["rect_max"],

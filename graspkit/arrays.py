@@ -80,12 +80,14 @@ def check_rigid(poses: torch.Tensor, name: str, atol: float = 1e-3) -> None:
 
 
 def as_direction(x: Any, name: str, device=None) -> torch.Tensor:
-    """A (3,) unit vector; :class:`InputError` for a zero vector."""
-    t = as_tensor(x, name, (3,), device=device)
-    n = float(t.norm())
-    if n < 1e-9:
-        raise InputError(f"{name}: must be a non-zero 3-vector, got {t.tolist()}")
-    return t / n
+    """A (3,) unit vector (float32); :class:`InputError` for a zero or non-finite vector.
+    Any non-zero length is a direction (``1e-12 0 0`` is +x): it is normalised in float64."""
+    t = as_tensor(x, name, (3,), dtype=torch.float64, device=device)
+    m = float(t.abs().max())
+    if m == 0.0:
+        raise InputError(f"{name}: must be a non-zero 3-vector (a direction), got {t.tolist()}")
+    u = t / m
+    return (u / u.norm()).to(torch.float32)
 
 
 def to_numpy(t: Any) -> np.ndarray:

@@ -3,6 +3,11 @@
 Holds the configuration and the caches (antipodal pairs on disk and in memory, the convex
 hulls through :class:`GripperCollisionChecker`) and calls the pure steps:
 sampling → frames → collision → ranking.
+
+All of it runs in the object frame, relative to a local origin near the mesh
+(:func:`~graspkit.frames.local_origin`; float32 keeps ~0.06 mm at 1 km, and differences of
+such positions much less), and the finished poses are moved to the world in float64, so an
+object 1 km away (mesh or pose) gets the same grasps as at the origin.
 """
 from __future__ import annotations
 
@@ -15,21 +20,21 @@ from typing import Any
 import numpy as np
 import torch
 
-from .arrays import as_direction, as_pose, as_tensor, device_of
-from .cache import cache_key, cache_path, cached_npz, load_npz, save_npz
+from .arrays import as_direction, as_tensor, check_rigid, device_of
+from .cache import CacheContentError, cache_key, cache_path, cached_npz, load_npz, require_array, save_npz
 from .collision import GripperCollisionCfg, GripperCollisionChecker
 from .config import check_angle, check_int, check_positive, configclass
-from .errors import ConfigError, InputError
-from .frames import deviated_directions, grasp_frames
-from .mesh import mesh_hash, validate_mesh
+from .errors import ConfigError, InputError, StateError
+from .frames import deviated_directions, grasp_frames, local_origin, poses_to_world
+from .mesh import largest_connected_faces, mesh_hash, region_faces, validate_mesh
 from .ranking import fast_nms, grasp_cost
-from .sampling import AntipodalSampler, AntipodalSamplerCfg
+from .sampling import AntipodalSampler, AntipodalSamplerCfg, SamplingStats
 
 log = logging.getLogger(__name__)
 
-__all__ = ["GraspGeneratorCfg", "GraspGenerator", "PAIRS_CACHE_VERSION", "largest_connected_faces", "region_faces"]
+__all__ = ["GraspGeneratorCfg", "GraspGenerator", "PAIRS_CACHE_VERSION"]
 
-PAIRS_CACHE_VERSION = 1
+PAIRS_CACHE_VERSION = 2  # 2: pairs relative to a local origin, with sampling stats; validated on load
 ANNOTATION_CACHE_VERSION = 1
 OBJECT_PARTS = ("center", "top", "bottom")
 
@@ -79,33 +84,6 @@ class GraspGeneratorCfg:
             raise ConfigError("GraspGeneratorCfg: at least one cost weight must be > 0")
 
 
-def region_faces(triangles: np.ndarray, vertex_indices: np.ndarray | None, face_indices: np.ndarray | None) -> np.ndarray:
-    """Face ids of a region given by vertices (faces with all three vertices selected) or faces."""
-    if face_indices is not None:
-        return np.unique(face_indices)
-    sel = np.zeros(int(triangles.max()) + 1, bool)
-    sel[vertex_indices] = True
-    return np.nonzero(sel[triangles].all(axis=1))[0]
-
-
-def largest_connected_faces(triangles: np.ndarray, face_ids: np.ndarray) -> np.ndarray:
-    """The subset of ``face_ids`` forming the largest component (faces sharing vertices)."""
-    import scipy.sparse
-    import scipy.sparse.csgraph
-
-    if face_ids.size == 0:
-        return face_ids
-    f = triangles[face_ids]
-    n = face_ids.size
-    nv = int(triangles.max()) + 1
-    rows = np.repeat(np.arange(n), 3)
-    g = scipy.sparse.coo_matrix((np.ones(rows.size), (rows, f.reshape(-1) + n)), shape=(n + nv, n + nv))
-    _, lab = scipy.sparse.csgraph.connected_components(g, directed=False)
-    lab = lab[:n]
-    best = np.bincount(lab).argmax()
-    return face_ids[lab == best]
-
-
 class GraspGenerator:
     """Antipodal grasp generator for a parallel-jaw gripper (API of EmbodiChain's ``pg_grasp``).
 
@@ -130,7 +108,7 @@ class GraspGenerator:
         if not isinstance(self.gripper_collision_cfg, GripperCollisionCfg):
             raise TypeError(f"gripper_collision_cfg must be a GripperCollisionCfg, got {type(self.gripper_collision_cfg).__name__}")
         self.device = device_of(vertices)
-        self.vertices, self.triangles = validate_mesh(vertices, triangles)
+        self.vertices, self.triangles = validate_mesh(vertices, triangles, warn=False)  # load_mesh warned
         self.vertices = self.vertices.to(self.device)
         self.triangles = self.triangles.to(self.device)
         self.use_cache = use_cache
@@ -138,11 +116,15 @@ class GraspGenerator:
         self._checker: GripperCollisionChecker | None = None
         self._pairs: torch.Tensor | None = None
         self._mesh_hash = mesh_hash(self.vertices, self.triangles)
+        self._origin = local_origin(self.vertices)  # (3,) float64: where the object-frame work is centred
+        self._local_memo: list[tuple[torch.Tensor, torch.Tensor]] = []  # (object-frame pairs, local pairs)
         v = self.vertices.double()
         tri = v[self.triangles]
         area = 0.5 * torch.linalg.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]).norm(dim=1)
-        self.centroid = ((tri.mean(dim=1) * area[:, None]).sum(0) / area.sum()).float()
-        self.radius = float((self.vertices - self.centroid).norm(dim=1).max())
+        self._centroid64 = (tri.mean(dim=1) * area[:, None]).sum(0) / area.sum()
+        self.centroid = self._centroid64.float()
+        self.radius = float((v - self._centroid64).norm(dim=1).max())
+        self.last_stats: SamplingStats | None = None
         self.timings: dict[str, float] = {}
         self.last_from_cache = False
         self.last_from_annotation = False
@@ -163,15 +145,22 @@ class GraspGenerator:
         }
         return cache_key(self._mesh_hash, params, PAIRS_CACHE_VERSION)
 
-    def generate(self, vertex_indices: Any = None, face_indices: Any = None, use_annotation: bool = True) -> torch.Tensor:
+    def generate(self, vertex_indices: Any = None, face_indices: Any = None, use_annotation: bool = False) -> torch.Tensor:
         """Sample antipodal pairs ``(N, 2, 3)`` on the whole mesh or on a region (given by
         ``vertex_indices`` or ``face_indices``, not both); cached on disk by mesh, settings and
         region.
 
-        A whole-mesh call (no region) first looks for pairs confirmed with :meth:`annotate`
-        (``graspkit annotate``) for the same mesh and sampler settings and returns those
-        instead, with a warning saying so (``last_from_annotation`` is then True);
-        ``use_annotation=False`` ignores them, :meth:`clear_annotation` deletes them."""
+        ``use_annotation=True`` (off by default: results never depend on hidden state) makes a
+        whole-mesh call return the pairs confirmed with :meth:`annotate` (``graspkit
+        annotate``) for the same mesh and sampler settings, when there are any, and say so
+        (``last_from_annotation`` is then True; logged at info level); :meth:`clear_annotation`
+        deletes them.
+
+        With ``seed=None`` (a fresh random stream each call) the pairs are neither read from
+        nor written to the cache.  A cache file is validated (shapes, dtypes, finite, within
+        the mesh's bounds, sampling counts) and recomputed with a warning when it fails.
+        ``last_stats`` holds the :class:`~graspkit.sampling.SamplingStats`; when no pair is
+        found the warning says why (no opposing surface, too wide, too narrow, friction cone)."""
         if vertex_indices is not None and face_indices is not None:
             raise ValueError("generate(): give vertex_indices or face_indices, not both")
         self.last_from_annotation = False
@@ -180,13 +169,30 @@ class GraspGenerator:
             if annotated is not None:
                 self._pairs = torch.from_numpy(annotated["pairs"]).to(self.device)
                 self.last_from_cache = self.last_from_annotation = True
-                log.warning(
-                    "generate(): using %d annotated antipodal pairs (%d selected faces) from %s, confirmed "
-                    "with annotate() for this mesh and sampler settings; generate(use_annotation=False) "
-                    "samples the whole mesh instead",
+                self.last_stats = None
+                log.info(
+                    "generate(use_annotation=True): using %d annotated antipodal pairs (%d selected faces) "
+                    "from %s, confirmed with annotate() for this mesh and sampler settings",
                     self._pairs.shape[0], annotated["face_ids"].size, self.annotation_cache_path(),
                 )
                 return self._pairs
+            log.info("generate(use_annotation=True): no annotation for this mesh and sampler settings; "
+                     "sampling the whole mesh")
+        pairs, cached, stats = self.sample_pairs(vertex_indices, face_indices)
+        self.last_from_cache = cached
+        self._pairs = pairs
+        self.last_stats = stats
+        if self._pairs.shape[0] == 0:
+            log.warning("no antipodal pairs found: %s", self.last_stats.explain(self.cfg.antipodal_sampler_cfg))
+        log.info("%d antipodal pairs (%s)", self._pairs.shape[0], "cache" if cached else "sampled")
+        return self._pairs
+
+    def sample_pairs(self, vertex_indices: Any = None, face_indices: Any = None):
+        """The antipodal pairs ``(N, 2, 3)`` of the whole mesh or of a region, from the cache or
+        sampled, without changing this generator's current pairs; returns ``(pairs, cached,
+        stats)``.  :meth:`generate` is this plus remembering the result."""
+        if vertex_indices is not None and face_indices is not None:
+            raise ValueError("give vertex_indices or face_indices, not both")
         face_ids = None
         nv, nf = self.vertices.shape[0], self.triangles.shape[0]
         if vertex_indices is not None:
@@ -205,22 +211,58 @@ class GraspGenerator:
             face_ids = largest_connected_faces(self.triangles.cpu().numpy(), face_ids)
         t0 = time.perf_counter()
         sampler = AntipodalSampler(self.cfg.antipodal_sampler_cfg)
+        origin = self._origin
+        # an unseeded sampler draws a fresh stream each call: its pairs are not reusable
+        use_cache = self.use_cache and self.cfg.antipodal_sampler_cfg.seed is not None
+        if self.use_cache and not use_cache:
+            log.debug("generate(): seed=None, so the pairs are sampled afresh and not cached")
 
         def compute() -> dict[str, np.ndarray]:
-            pairs = sampler.sample(self.vertices.cpu(), self.triangles.cpu(), face_indices=face_ids)
-            return {"pairs": pairs.numpy().astype(np.float32)}
+            pairs, stats = sampler.sample_local(self.vertices.cpu(), self.triangles.cpu(), face_indices=face_ids, origin=origin)
+            return {"pairs": pairs.numpy().astype(np.float32), "origin": origin, "stats": stats.to_array()}
 
-        def check(d):
-            return d["pairs"].ndim == 3 and d["pairs"].shape[1:] == (2, 3)
+        lo = self.vertices.double().amin(0).cpu().numpy() - origin
+        hi = self.vertices.double().amax(0).cpu().numpy() - origin
+        pad = 0.01 * float(np.linalg.norm(hi - lo)) + 1e-6
 
-        data, cached = cached_npz("pairs", self.pairs_cache_key(face_ids), compute, check, self.use_cache)
-        self.last_from_cache = cached
-        self._pairs = torch.from_numpy(data["pairs"]).to(self.device)
+        def check(d: dict) -> None:
+            pairs = require_array(d, "pairs", "f", (None, 2, 3))
+            stats = require_array(d, "stats", "iu", (len(SamplingStats.__dataclass_fields__),))
+            if not np.array_equal(require_array(d, "origin", "f", (3,)), origin):
+                raise CacheContentError("stored for another local origin")
+            if stats.min() < 0 or int(stats[-1]) != pairs.shape[0]:
+                raise CacheContentError("sampling counts do not match the pairs")
+            if pairs.size and bool((pairs < lo - pad).any() or (pairs > hi + pad).any()):
+                raise CacheContentError("pairs lie outside the mesh's bounding box")
+
+        data, cached = cached_npz("pairs", self.pairs_cache_key(face_ids), compute, check, use_cache)
+        local = torch.from_numpy(np.ascontiguousarray(data["pairs"], np.float32)).to(self.device)
+        pairs = self._remember_local(local)
         self.timings["generate"] = time.perf_counter() - t0
-        if self._pairs.shape[0] == 0:
-            log.warning("no antipodal pairs found; is the object wider than max_length=%.3g m?", self.cfg.antipodal_sampler_cfg.max_length)
-        log.info("%d antipodal pairs (%s)", self._pairs.shape[0], "cache" if cached else "sampled")
+        return pairs, cached, SamplingStats.from_array(data["stats"])
+
+    def use_pairs(self, pairs: Any) -> torch.Tensor:
+        """Make ``pairs (N, 2, 3)`` (object frame) the current antipodal pairs, as if
+        :meth:`generate` had returned them (the annotator's confirmed selection)."""
+        self._pairs = as_tensor(pairs, "pairs", (None, 2, 3), device=self.device)
         return self._pairs
+
+    def _remember_local(self, local: torch.Tensor) -> torch.Tensor:
+        """Object-frame pairs (float32) of ``local`` pairs, remembering the exact local ones."""
+        obj = local if not np.any(self._origin) else (local.double() + torch.as_tensor(self._origin, device=local.device)).float()
+        self._local_memo = [(obj, local)] + self._local_memo[:3]
+        return obj
+
+    def _local_pairs(self) -> torch.Tensor:
+        """The current pairs relative to the local origin (exact when they came from generate())."""
+        pairs = self._require_pairs()
+        for obj, local in self._local_memo:
+            if obj is pairs:
+                return local
+        local = pairs if not np.any(self._origin) else (
+            pairs.double() - torch.as_tensor(self._origin, device=pairs.device)).float()
+        self._local_memo = [(pairs, local)] + self._local_memo[:3]
+        return local
 
     def annotate(self, timeout: float | None = None, hold_preview: float | None = None, approach_direction: Any = (0.0, 0.0, -1.0)) -> torch.Tensor:
         """Pick the grasp region by hand in the browser; returns its antipodal pairs ``(N, 2, 3)``.
@@ -244,8 +286,7 @@ class GraspGenerator:
 
         result = run_annotation(self, timeout=timeout, hold_preview=hold_preview, approach_direction=approach_direction)
         self.last_annotation = result
-        self._pairs = result.pairs
-        return self._pairs
+        return self.use_pairs(result.pairs)
 
     def annotation_cache_key(self) -> str:
         """Key of this mesh's annotation entry: mesh hash and sampler settings."""
@@ -274,13 +315,14 @@ class GraspGenerator:
         data = load_npz(self.annotation_cache_path())
         if data is None:
             return None
-        p, fi = data.get("pairs"), data.get("face_ids")
         nf = self.triangles.shape[0]
-        if (
-            p is None or fi is None or p.ndim != 3 or p.shape[1:] != (2, 3) or fi.ndim != 1
-            or (fi.size and (fi.min() < 0 or fi.max() >= nf))
-        ):
-            log.warning("annotation file %s has unexpected contents; ignoring it", self.annotation_cache_path())
+        try:
+            p = require_array(data, "pairs", "f", (None, 2, 3))
+            fi = require_array(data, "face_ids", "iu", (None,))
+            if fi.size and (fi.min() < 0 or fi.max() >= nf):
+                raise CacheContentError(f"face ids out of range [0, {nf - 1}]")
+        except CacheContentError as exc:
+            log.warning("annotation file %s has unusable contents (%s); ignoring it", self.annotation_cache_path(), exc)
             return None
         return {"pairs": p.astype(np.float32), "face_ids": fi.astype(np.int64)}
 
@@ -315,55 +357,75 @@ class GraspGenerator:
 
     def _require_pairs(self) -> torch.Tensor:
         if self._pairs is None:
-            raise RuntimeError("no antipodal pairs: call generate() (or annotate()) before asking for grasp poses")
+            raise StateError("no antipodal pairs: call generate() (or annotate()) before asking for grasp poses")
         return self._pairs
+
+    def _object_pose64(self, object_pose: Any) -> torch.Tensor:
+        """The object pose as a float64 rigid (4, 4) (float64 input keeps its digits)."""
+        T = as_tensor(object_pose, "object_pose", (4, 4), dtype=torch.float64, device=self.device)
+        check_rigid(T.unsqueeze(0), "object_pose")
+        return T
 
     def candidate_poses(
         self, object_pose: Any, approach_direction: Any, object_part: str = "center"
     ) -> dict[str, torch.Tensor]:
         """All collision-free candidate grasps, sorted by cost (best first).
 
-        Returns a dict of ``poses (M, 4, 4)``, ``open_lengths (M,)``, ``costs (M,)``,
+        Returns a dict of ``poses (M, 4, 4)`` (world), ``open_lengths (M,)``, ``costs (M,)``,
         ``pair_index (M,)`` and the count ``n_checked`` of poses that went through the
         collision check.
         """
+        c = self._candidates(object_pose, approach_direction, object_part)
+        c.pop("local_poses")
+        return c
+
+    def _candidates(self, object_pose: Any, approach_direction: Any, object_part: str = "center") -> dict[str, torch.Tensor]:
+        """:meth:`candidate_poses` plus ``local_poses``: the same poses in the object frame
+        relative to the local origin (for NMS and the dual-arm split, exact far away)."""
         if object_part not in OBJECT_PARTS:
             raise ValueError(f"object_part must be one of {OBJECT_PARTS}, got {object_part!r}")
-        pairs = self._require_pairs()
-        T = as_pose(object_pose, "object_pose", device=self.device)
+        pairs = self._local_pairs()
+        T = self._object_pose64(object_pose)
         a = as_direction(approach_direction, "approach_direction", device=self.device)
         cfg, gcfg = self.cfg, self.gripper_collision_cfg
         t0 = time.perf_counter()
-        R, t = T[:3, :3], T[:3, 3]
-        world_pairs = pairs @ R.T + t
+        R = T[:3, :3]
+        o = torch.as_tensor(self._origin, dtype=torch.float64, device=self.device)
+        # directions are made in the world (as requested), everything else in the object frame
         dirs = deviated_directions(a, cfg.n_deviated_approach_directions, cfg.max_deviation_angle / 2)
-        poses, widths, pidx, _ = grasp_frames(world_pairs, dirs, cfg.max_deviation_angle)
-        keep = (poses[:, :3, 2] @ a >= math.cos(cfg.max_deviation_angle) - 1e-6) & (widths < gcfg.max_open_length)
+        dirs_obj = (dirs.double() @ R).float()
+        a_obj = (a.double() @ R).float()
+        poses, widths, pidx, _ = grasp_frames(pairs, dirs_obj, cfg.max_deviation_angle)
+        keep = (poses[:, :3, 2] @ a_obj >= math.cos(cfg.max_deviation_angle) - 1e-6) & (widths < gcfg.max_open_length)
         poses, widths, pidx = poses[keep], widths[keep], pidx[keep]
         t1 = time.perf_counter()
-        colliding, _ = self.collision_checker.query(
-            T, poses, widths, collision_threshold=cfg.collision_threshold,
+        obj_poses = poses.double()
+        obj_poses[:, :3, 3] += o
+        colliding, _ = self.collision_checker.query_in_object_frame(
+            R, obj_poses, widths, collision_threshold=cfg.collision_threshold,
             is_filter_ground_collision=cfg.is_filter_ground_collision,
         )
         t2 = time.perf_counter()
         n_checked = poses.shape[0]
         free = ~colliding
         poses, widths, pidx = poses[free], widths[free], pidx[free]
-        centroid = self.centroid.to(self.device) @ R.T + t
-        target = centroid.clone()
+        target = self._centroid64.to(self.device)
         if object_part != "center":
-            z = (self.vertices @ R.T + t)[:, 2]
-            target[2] = z.max() if object_part == "top" else z.min()
+            z = self.vertices.double() @ R[2]  # world heights relative to the object's position
+            lifted = R @ target
+            lifted[2] = z.max() if object_part == "top" else z.min()
+            target = R.T @ lifted
         costs = grasp_cost(
-            poses, widths, a, target, cfg.max_deviation_angle, gcfg.max_open_length, self.radius,
+            poses, widths, a_obj, (target - o).float(), cfg.max_deviation_angle, gcfg.max_open_length, self.radius,
             (cfg.angle_cost_weight, cfg.width_cost_weight, cfg.distance_cost_weight),
         )
         order = torch.argsort(costs, stable=True)
+        local = poses[order]
         self.timings.update(frames=t1 - t0, collision=t2 - t1, ranking=time.perf_counter() - t2)
         self.last_n_checked = n_checked
         return {
-            "poses": poses[order], "open_lengths": widths[order], "costs": costs[order],
-            "pair_index": pidx[order], "n_checked": torch.tensor(n_checked),
+            "poses": poses_to_world(T, local, self._origin), "open_lengths": widths[order], "costs": costs[order],
+            "pair_index": pidx[order], "n_checked": torch.tensor(n_checked), "local_poses": local,
         }
 
     def get_grasp_poses(
@@ -371,7 +433,7 @@ class GraspGenerator:
     ) -> tuple[bool, torch.Tensor, float]:
         """The best collision-free grasp: ``(is_success, pose (4, 4) world, open_length)``;
         ``(False, identity, 0.0)`` when there is none."""
-        c = self.candidate_poses(object_pose, approach_direction)
+        c = self._candidates(object_pose, approach_direction)
         if visualize_collision or visualize_pose:
             from . import visualize
 
@@ -385,14 +447,14 @@ class GraspGenerator:
         return True, c["poses"][0], float(c["open_lengths"][0])
 
     def _top(self, c: dict[str, torch.Tensor], mask: torch.Tensor | None = None):
-        poses, widths, costs = c["poses"], c["open_lengths"], c["costs"]
+        poses, local, widths, costs = c["poses"], c["local_poses"], c["open_lengths"], c["costs"]
         if mask is not None:
-            poses, widths, costs = poses[mask], widths[mask], costs[mask]
+            poses, local, widths, costs = poses[mask], local[mask], widths[mask], costs[mask]
         if poses.shape[0] == 0:
             empty = torch.zeros((0, 4, 4), device=self.device)
             return False, empty, torch.zeros(0, device=self.device), torch.zeros(0, device=self.device)
-        keep = fast_nms(
-            poses, costs, self.cfg.nms_distance, self.cfg.nms_angle,
+        keep = fast_nms(  # rigid-invariant: run on the local poses, exact far from the origin
+            local, costs, self.cfg.nms_distance, self.cfg.nms_angle,
             max_candidates=max(2000, 20 * self.cfg.n_top_grasps), max_keep=self.cfg.n_top_grasps,
         )
         return True, poses[keep], widths[keep], costs[keep]
@@ -404,7 +466,7 @@ class GraspGenerator:
         ``(is_success, poses (K, 4, 4), open_lengths (K,), costs (K,))``.  ``object_part``
         ``"center"`` prefers grasps near the centroid, ``"top"``/``"bottom"`` near the
         object's highest/lowest point (world z) above/below it."""
-        return self._top(self.candidate_poses(object_pose, approach_direction, object_part))
+        return self._top(self._candidates(object_pose, approach_direction, object_part))
 
     def get_dual_arm_valid_grasp_poses(
         self, object_pose: Any, approach_direction: Any, left_to_right_arm_direction: Any, middle_empty_ratio: float = 0.4
@@ -414,11 +476,13 @@ class GraspGenerator:
         and a right part; each side gets its own ranked list like ``get_valid_grasp_poses``."""
         if not 0.0 <= float(middle_empty_ratio) < 1.0:
             raise ValueError(f"middle_empty_ratio must be in [0, 1), got {middle_empty_ratio!r}")
-        d = as_direction(left_to_right_arm_direction, "left_to_right_arm_direction", device=self.device)
-        T = as_pose(object_pose, "object_pose", device=self.device)
-        c = self.candidate_poses(T, approach_direction)
-        s_obj = (self.vertices @ T[:3, :3].T + T[:3, 3]) @ d
+        d = as_direction(left_to_right_arm_direction, "left_to_right_arm_direction", device=self.device).double()
+        T = self._object_pose64(object_pose)
+        c = self._candidates(T, approach_direction)
+        # positions along d relative to the object's position, in float64 (exact far away)
+        R, o = T[:3, :3], torch.as_tensor(self._origin, dtype=torch.float64, device=self.device)
+        s_obj = (self.vertices.double() @ R.T) @ d
         lo, hi = float(s_obj.min()), float(s_obj.max())
         mid, half = (lo + hi) / 2, middle_empty_ratio * (hi - lo) / 2
-        s = c["poses"][:, :3, 3] @ d
+        s = ((c["local_poses"][:, :3, 3].double() + o) @ R.T) @ d
         return {"left": self._top(c, s < mid - half), "right": self._top(c, s > mid + half)}

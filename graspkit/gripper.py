@@ -12,7 +12,7 @@ link) and the simulator (finger joints, opening map, TCP, actuation). Format::
         - {name: right_finger_joint, gain: 1.0}
       opening_offset: 0.0              # m
       opening_range: [0.0, 0.1]        # m, closed .. fully open
-    tcp: {xyz: [0, 0, 0.12], rpy: [0, 0, 0]}   # root link -> grasp frame (DESIGN.md)
+    tcp: {xyz: [0, 0, 0.12], rpy: [0, 0, 0]}   # root link -> grasp frame (docs/design.md)
     box_model: {max_open_length: 0.1, ...}     # GripperCollisionCfg fields
     actuation: {max_finger_force: 60.0, speed: 0.1}   # N and m/s, per finger
 
@@ -62,7 +62,7 @@ class FingerJoint:
 
 @dataclass(frozen=True)
 class GripperBoxModel:
-    """The box model of DESIGN.md (metres); the fields of ``GripperCollisionCfg``."""
+    """The box model of docs/design.md (metres); the fields of ``GripperCollisionCfg``."""
 
     max_open_length: float
     finger_length: float
@@ -72,7 +72,7 @@ class GripperBoxModel:
     point_sample_dense: float
     max_decomposition_hulls: int
     open_check_margin: float
-    root_x_width: float | None = None  # palm size along the closing axis (None: DESIGN.md's)
+    root_x_width: float | None = None  # palm size along the closing axis (None: docs/design.md's)
     root_y_thickness: float | None = None  # palm size across it (None: y_thickness)
 
 
@@ -101,6 +101,7 @@ class GripperDescription:
     tcp: np.ndarray  # (4, 4) root link -> grasp frame
     box_model: GripperBoxModel
     actuation: GripperActuation
+    digest: str = ""  # sha256 of the gripper.yaml and URDF bytes: changes when either changes
 
     def collision_cfg(self) -> "GripperCollisionCfg":
         """The generator's ``GripperCollisionCfg`` for this gripper."""
@@ -240,7 +241,10 @@ def load_gripper(name_or_path: str | os.PathLike[str]) -> GripperDescription:
     """
     path = _find_yaml(name_or_path).absolute()
     try:
-        data = yaml.safe_load(path.read_text())
+        raw = path.read_bytes()
+        data = yaml.safe_load(raw.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise GripperError(f"{path}: not a UTF-8 text file, so not a gripper description (YAML).") from None
     except (OSError, yaml.YAMLError) as exc:
         raise GripperError(f"{path}: cannot read the gripper description ({exc}).") from exc
     if not isinstance(data, Mapping):
@@ -312,5 +316,15 @@ def load_gripper(name_or_path: str | os.PathLike[str]) -> GripperDescription:
     return GripperDescription(
         name=name, source=path, urdf_path=urdf, root_link=root_link, finger_joints=tuple(joints),
         opening_offset=offset, opening_range=(float(rng[0]), float(rng[1])), tcp=tcp,
-        box_model=box_model, actuation=actuation,
+        box_model=box_model, actuation=actuation, digest=_digest(raw, urdf),
     )
+
+
+def _digest(yaml_bytes: bytes, urdf: Path) -> str:
+    import hashlib
+
+    h = hashlib.sha256()
+    for part in (yaml_bytes, urdf.read_bytes()):
+        h.update(len(part).to_bytes(8, "little"))
+        h.update(part)
+    return h.hexdigest()

@@ -175,7 +175,7 @@ def faces_in_rect(
     """Ids ``(K,)`` int64 (sorted) of the faces whose three vertices project inside the
     rectangle (see :func:`points_in_rect`); with ``largest_component`` only the largest set
     of them connected through shared vertices.  Empty when nothing is inside."""
-    from .generator import largest_connected_faces
+    from .mesh import largest_connected_faces
 
     lo, hi = _normalise_rect(rect_min, rect_max)
     v = to_numpy(as_tensor(vertices, "vertices", (None, 3), dtype=torch.float64))

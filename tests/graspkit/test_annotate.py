@@ -2,6 +2,7 @@
 callbacks driven directly, the annotation cache and its pickup by generate()."""
 from __future__ import annotations
 
+import json
 import logging
 import os
 import signal
@@ -154,17 +155,19 @@ def test_page_callbacks_select_replace_confirm(mug_mesh, caplog):
     again = make_gen(mug_mesh, free_port(), seed=4243)
     p = again.generate(face_indices=res.face_ids)
     assert again.last_from_cache and torch.equal(p, res.pairs)
-    with caplog.at_level(logging.WARNING, logger="graspkit.generator"):
-        whole = again.generate()
+    plain = again.generate()  # off by default: no hidden state changes a result
+    assert not again.last_from_annotation and not torch.equal(plain, res.pairs)
+    with caplog.at_level(logging.INFO, logger="graspkit.generator"):
+        whole = again.generate(use_annotation=True)
     assert again.last_from_annotation and torch.equal(whole, res.pairs)
     assert "annotated antipodal pairs" in caplog.text
     again.generate(use_annotation=False)
     assert not again.last_from_annotation
     other = make_gen(mug_mesh, free_port(), seed=4244)  # other sampler settings: not used
-    other.generate()
+    other.generate(use_annotation=True)
     assert not other.last_from_annotation
     assert again.clear_annotation() and not again.clear_annotation()
-    again.generate()
+    again.generate(use_annotation=True)
     assert not again.last_from_annotation
 
 
@@ -179,14 +182,14 @@ def test_annotation_cache_needs_cache_and_valid_file(box_mesh, tmp_path, monkeyp
     assert gen.load_annotation() is None
     nocache = GraspGenerator(*box_mesh, gen.cfg, use_cache=False)
     nocache.save_annotation(pairs, np.array([0]))
-    nocache.generate()
+    nocache.generate(use_annotation=True)
     assert not nocache.last_from_annotation
 
 
 def _cli(*args):
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     return subprocess.Popen(
-        [sys.executable, "-m", "sim_eval.cli", "annotate", *args], cwd=ROOT, env=env,
+        [sys.executable, "-m", "graspkit_cli.main", "annotate", *args], cwd=ROOT, env=env,
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )
 
@@ -226,7 +229,7 @@ def test_cli_timeout_and_busy_port(tmp_path):
 
 def test_cli_generate_says_it_uses_the_annotation(box_mesh, tmp_path, monkeypatch, capsys, caplog):
     """What `graspkit annotate` stores, `graspkit generate` with the same settings picks up."""
-    from sim_eval.cli import main
+    from graspkit_cli.main import main
 
     monkeypatch.setenv("GRASPKIT_CACHE_DIR", str(tmp_path / "cache"))
     # The sampler settings `graspkit generate --n-sample 3000` uses (seed 0, default lengths).
@@ -234,18 +237,25 @@ def test_cli_generate_says_it_uses_the_annotation(box_mesh, tmp_path, monkeypatc
     ids = np.array([0, 1])  # one side of the box
     pairs = gen.generate(face_indices=ids)
     gen.save_annotation(pairs, ids)
-    with caplog.at_level(logging.WARNING, logger="graspkit.generator"):
-        rc = main(["generate", str(BOX), "--n-sample", "3000", "--out", str(tmp_path / "out")])
+    rc = main(["generate", str(BOX), "--n-sample", "3000", "--out", str(tmp_path / "plain")])  # not asked: not used
+    assert rc in (0, 1) and json.loads((tmp_path / "plain" / "grasps.json").read_text())["annotation"] is False
+    assert "annotated" not in capsys.readouterr().out
+    with caplog.at_level(logging.INFO, logger="graspkit.generator"):
+        rc = main(["generate", str(BOX), "--n-sample", "3000", "--use-annotation", "--out", str(tmp_path / "out")])
     out = capsys.readouterr().out
-    assert rc in (0, 1)
+    assert rc == 0  # 0: the annotated side of the box has collision-free grasps from above (1: none)
     assert f"using {pairs.shape[0]} annotated antipodal pairs (2 selected faces)" in caplog.text
-    assert f"{pairs.shape[0]} antipodal pairs" in out
+    assert f"{pairs.shape[0]} antipodal pairs (from the annotated region)" in out
     with np.load(tmp_path / "out" / "grasps.npz", allow_pickle=False) as d:
         assert np.array_equal(d["pairs"], pairs.numpy())
+        n_grasps = d["poses"].shape[0]
+    summary = json.loads((tmp_path / "out" / "grasps.json").read_text())
+    assert summary["success"] is True and summary["annotation"] is True
+    assert summary["n_pairs"] == pairs.shape[0] and summary["n_grasps"] == n_grasps > 0
 
 
 def test_cli_annotate_bad_device(capsys):
-    from sim_eval.cli import main
+    from graspkit_cli.main import main
 
     if torch.cuda.is_available():
         pytest.skip("this machine has CUDA, so the 'no CUDA device' error under test cannot occur")
@@ -256,7 +266,7 @@ def test_cli_annotate_bad_device(capsys):
 def test_cli_annotate_writes_the_confirmed_selection(tmp_path, monkeypatch, capsys):
     """The CLI's success path (the page itself is covered by the browser test)."""
     from graspkit.annotate import AnnotationResult
-    from sim_eval.cli import main
+    from graspkit_cli.main import main
 
     seen = {}
 
@@ -281,4 +291,4 @@ def test_cli_annotate_writes_the_confirmed_selection(tmp_path, monkeypatch, caps
         assert d["pairs"].shape == (4, 2, 3) and d["face_ids"].tolist() == [0, 1]
         np.testing.assert_allclose(d["rect"], [[0.1, 0.2], [0.5, 0.6]])
     assert "confirmed 4 antipodal pairs on 2 faces" in stdout
-    assert f"graspkit generate {BOX} --n-sample 1234 --seed 0` uses these pairs" in stdout
+    assert f"graspkit generate {BOX} --n-sample 1234 --seed 0 --use-annotation` uses these pairs" in stdout

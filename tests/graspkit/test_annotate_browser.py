@@ -141,6 +141,6 @@ def test_rect_select_confirm_in_chromium(mug_mesh, tmp_path):
     # mesh and settings uses the annotation.
     again = GraspGenerator(v, f, cfg)
     assert torch.equal(again.generate(face_indices=res.face_ids), pairs) and again.last_from_cache
-    assert torch.equal(again.generate(), pairs) and again.last_from_annotation
+    assert torch.equal(again.generate(use_annotation=True), pairs) and again.last_from_annotation
     assert again.clear_annotation()
     print(f"browser test took {time.monotonic() - t_start:.1f} s")

@@ -5,6 +5,10 @@ from __future__ import annotations
 import logging
 import math
 
+import sys
+from pathlib import Path
+
+import fcl  # the dev extra installs python-fcl: the independent collision reference
 import numpy as np
 import pytest
 import torch
@@ -15,10 +19,12 @@ from graspkit import (
     GraspGenerator,
     GraspGeneratorCfg,
     GripperCollisionCfg,
-    GripperCollisionChecker,
     InputError,
 )
 from graspkit.cache import cache_dir
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+from benchmarks.exact_reference import design_boxes  # noqa: E402
 
 DOWN = [0.0, 0.0, -1.0]
 N = 3000
@@ -63,10 +69,61 @@ def _assert_valid_grasps(gen, obj_pose, approach, poses, widths, costs):
     assert bool((poses[:, :3, 2] @ a >= math.cos(gen.cfg.max_deviation_angle) - 1e-5).all())
     assert bool((widths > 0).all()) and bool((widths < gen.gripper_collision_cfg.max_open_length).all())
     assert bool((costs[1:] >= costs[:-1] - 1e-7).all())  # best first
-    # an independent checker agrees that every returned grasp is free (object and ground)
-    chk = GripperCollisionChecker(gen.vertices, gen.triangles, gen.gripper_collision_cfg)
-    hit, _ = chk.query(obj_pose, poses, widths, is_filter_ground_collision=True)
-    assert not bool(hit.any())
+    assert_free_of_the_mesh(gen.vertices, gen.triangles, obj_pose, poses, widths, gen.gripper_collision_cfg,
+                            ground=gen.cfg.is_filter_ground_collision)
+
+
+def assert_free_of_the_mesh(vertices, triangles, obj_pose, poses, widths, cfg, ground=True, tol=1e-4):
+    """An independent check that no returned grasp's gripper boxes touch the object: python-fcl
+    intersects each box (docs/design.md's box model written out in benchmarks/exact_reference.py,
+    each side pulled in by ``tol`` m for float rounding) with the object's actual triangles (not
+    the convex hulls the generator uses); for a closed mesh no box centre lies inside it; with
+    ``ground`` no box corner is below the posed object's lowest point."""
+    T = torch.as_tensor(obj_pose, dtype=torch.float64).numpy()
+    v = vertices.double().cpu().numpy() @ T[:3, :3].T + T[:3, 3]
+    f = triangles.cpu().numpy()
+    bvh = fcl.BVHModel()
+    bvh.beginModel(len(v), len(f))
+    bvh.addSubModel(v, f)
+    bvh.endModel()
+    obj = fcl.CollisionObject(bvh, fcl.Transform())
+    mesh = trimesh.Trimesh(v, f, process=False)
+    closed = mesh.is_watertight
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+    for i, (P, w) in enumerate(zip(poses.double().cpu().numpy(), widths.double().cpu().numpy())):
+        R, t = P[:3, :3], P[:3, 3]
+        for k, (centre, size) in enumerate(design_boxes(float(w), cfg)):
+            box = fcl.CollisionObject(fcl.Box(*np.maximum(size - 2 * tol, 1e-9)), fcl.Transform(R, R @ centre + t))
+            assert not fcl.collide(box, obj, fcl.CollisionRequest(), fcl.CollisionResult()), (i, k)
+            if closed:
+                assert not mesh.contains((R @ centre + t)[None])[0], (i, k)
+            if ground:
+                corners = (centre + signs * size / 2) @ R.T + t
+                assert corners[:, 2].min() >= v[:, 2].min() - 1e-6, (i, k)
+
+
+def test_the_independent_check_catches_a_millimetre(box_mesh):
+    """The check above is not vacuous: from straight above, open 5 cm, the default palm's
+    underside is 4 cm above the grasp centre (the fingertips 4 cm below it) and the box top
+    is at z = 0.12."""
+    v, f = box_mesh
+    cfg = GripperCollisionCfg()
+
+    def at(z, y=0.0):
+        T = torch.eye(4, dtype=torch.float64)
+        T[:3, :3] = torch.tensor([[1.0, 0, 0], [0, -1, 0], [0, 0, -1]])  # x along x, z down
+        T[:3, 3] = torch.tensor([0.0, y, z])
+        return T[None]
+
+    w = torch.tensor([0.05])
+    assert_free_of_the_mesh(v, f, torch.eye(4), at(0.0805), w, cfg)  # 0.5 mm clear
+    with pytest.raises(AssertionError):
+        assert_free_of_the_mesh(v, f, torch.eye(4), at(0.079), w, cfg)  # palm 1 mm into the top
+    # 20 cm beside the box, fingertips (4 cm below the centre) 1 mm under the floor
+    assert_free_of_the_mesh(v, f, torch.eye(4), at(0.039, y=0.2), w, cfg, ground=False)
+    with pytest.raises(AssertionError):
+        assert_free_of_the_mesh(v, f, torch.eye(4), at(0.039, y=0.2), w, cfg)
+    assert_free_of_the_mesh(v, f, torch.eye(4), at(0.0405, y=0.2), w, cfg)
 
 
 @pytest.fixture

@@ -10,7 +10,8 @@ import torch
 import trimesh
 
 from graspkit import AntipodalSampler, AntipodalSamplerCfg, InputError
-from graspkit.sampling import perturb_in_cone, sample_surface
+from graspkit.mesh import sample_surface
+from graspkit.sampling import perturb_in_cone
 
 N = 4000
 MAX_ANGLE = math.pi / 12

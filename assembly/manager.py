@@ -20,6 +20,7 @@ import hashlib
 import json
 import logging
 import os
+import tempfile
 import re
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable, Mapping
@@ -411,13 +412,23 @@ class URDFAssemblyManager:
                     len(robot.findall("link")), len(robot.findall("joint")), len(mesh_files))
         return robot
 
+    def signature(self, output_name: str = "robot.urdf") -> str:
+        """The sha256 that :meth:`merge_urdfs` would record for an output file called
+        ``output_name`` (the folder does not enter it): a content key of the assembly, the
+        same for the same inputs, meshes, transforms and settings.  Writes nothing."""
+        if not self._components:
+            raise AssemblyError("signature: no components were added; call add_component first.")
+        probe = Path(tempfile.gettempdir()) / "graspkit-assembly-signature" / Path(output_name).name
+        _, planner, inputs = self._build(probe.parent, quiet=True)
+        return self._signature(probe, inputs, planner)
+
     def _parent_of(self, ctype: str) -> str | None:
         for cand in self.PARENT_RULES[ctype]:
             if cand in self._components:
                 return cand
         return None
 
-    def _build(self, out_dir: Path) -> tuple[etree._Element, MeshPlanner, list[dict[str, Any]]]:
+    def _build(self, out_dir: Path, quiet: bool = False) -> tuple[etree._Element, MeshPlanner, list[dict[str, Any]]]:
         case = self._name_case
         planner = MeshPlanner(out_dir)
         links_reg, joints_reg, misc_reg = NameRegistry(), NameRegistry(), NameRegistry()
@@ -430,7 +441,7 @@ class URDFAssemblyManager:
         etree.SubElement(robot, "link", name=base)
         maps: dict[str, dict[str, str]] = {}
         inputs: list[dict[str, Any]] = []
-        ctx = _MergeContext(robot, planner, links_reg, joints_reg, misc_reg, materials, case)
+        ctx = _MergeContext(robot, planner, links_reg, joints_reg, misc_reg, materials, case, quiet)
 
         for ctype in self.SUPPORTED_COMPONENTS:
             comp = self._components.get(ctype)
@@ -561,8 +572,9 @@ class _MergeContext:
 
     def __init__(self, robot: etree._Element, planner: MeshPlanner, links: NameRegistry,
                  joints: NameRegistry, misc: NameRegistry, materials: set[str],
-                 case: dict[str, str]) -> None:
+                 case: dict[str, str], quiet: bool = False) -> None:
         self.robot, self.planner = robot, planner
+        self.note = logger.debug if quiet else logger.warning  # a signature-only build stays quiet
         self.links, self.joints, self.misc = links, joints, misc
         self.materials, self.case = materials, case
 
@@ -580,7 +592,7 @@ class _MergeContext:
         wanted = apply_case(f"{prefix or ''}{name}", mode)
         final = reg.claim(wanted, f"{tag}_", mode)
         if final != wanted:
-            logger.warning("%s name '%s' from %s collides with an earlier one; renamed to '%s'",
+            self.note("%s name '%s' from %s collides with an earlier one; renamed to '%s'",
                            kind, wanted, source, final)
         return final
 
@@ -681,7 +693,7 @@ class _MergeContext:
         handled = {"link", "joint", "material", "transmission", "gazebo"}
         dropped = sorted({etree.QName(c).localname for c in src if isinstance(c.tag, str)} - handled)
         if dropped:
-            logger.warning("%s: top-level elements %s are not carried into the assembly", source,
+            self.note("%s: top-level elements %s are not carried into the assembly", source,
                            dropped)
         return link_map
 

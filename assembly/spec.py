@@ -109,7 +109,9 @@ def load_assembly_spec(path: str | os.PathLike[str]) -> AssemblySpec:
     if not src.is_file():
         raise AssemblyError(f"assembly spec '{src}' not found; pass the path of a spec YAML.")
     try:
-        data = yaml.safe_load(src.read_text())
+        data = yaml.safe_load(src.read_bytes().decode("utf-8"))
+    except UnicodeDecodeError:
+        raise AssemblyError(f"{src}: not a UTF-8 text file, so not an assembly spec (YAML).") from None
     except (OSError, yaml.YAMLError) as exc:
         raise AssemblyError(f"{src}: cannot read the spec ({exc}).") from exc
     if not isinstance(data, Mapping):

@@ -3,7 +3,7 @@
 ``load_urdf_object`` reads a single-object URDF (as pybullet_data's ``random_urdfs/NNN/NNN.urdf``,
 ``duck_vhacd.urdf``, ``teddy_vhacd.urdf``, ``objects/mug.urdf``) and loads the mesh of its
 collision (or visual) geometry with the URDF's ``scale``.  ``pybullet_object`` resolves a path
-inside the installed ``pybullet_data`` package (never copied into the repo, see DESIGN.md).
+inside the installed ``pybullet_data`` package (never copied into the repo, see docs/design.md).
 """
 from __future__ import annotations
 

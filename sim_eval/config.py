@@ -9,7 +9,21 @@ import math
 from graspkit.config import check_int, check_positive, configclass
 from graspkit.errors import ConfigError
 
-__all__ = ["GraspTrialCfg", "OUTCOMES"]
+__all__ = ["GraspTrialCfg", "OUTCOMES", "MOUNT_KP_LINEAR", "MOUNT_KV_LINEAR", "MOUNT_KP_ANGULAR", "MOUNT_KV_ANGULAR",
+           "FINGER_KP", "FINGER_KV"]
+
+# Tuned constants of the scene's servos (not per-trial settings: they are part of the robot model).
+# Servo gains of the floating mount, tuned for a ~1 kg hand at a 2 ms step: stiff enough that a
+# 1 kg object sags < 1 mm, critically damped (kv = 2 sqrt(kp m)), implicit damping keeps it stable.
+MOUNT_KP_LINEAR = 20000.0  # N/m
+MOUNT_KV_LINEAR = 300.0  # N s/m
+MOUNT_KP_ANGULAR = 600.0  # N m/rad
+MOUNT_KV_ANGULAR = 8.0  # N m s/rad
+# Finger servo: the target ramps closed at the gripper's speed; the force saturates at the
+# finger force ~7 mm after contact (kp = 1e4 N/m), then the grip force is constant.
+FINGER_KP = 10000.0
+FINGER_KV = 60.0
+
 
 #: Trial outcomes, in the order they are decided.
 OUTCOMES = ("collision_at_start", "unstable", "missed", "dropped", "slipped", "success")
@@ -17,7 +31,7 @@ OUTCOMES = ("collision_at_start", "unstable", "missed", "dropped", "slipped", "s
 
 @configclass
 class GraspTrialCfg:
-    """Settings of one trial (see DESIGN.md, "The trial")."""
+    """Settings of one trial (see docs/design.md, "The trial")."""
 
     # --- physics (top-level model options) ---
     timestep: float = 0.002

@@ -11,7 +11,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from graspkit.arrays import as_pose, as_tensor, to_numpy
+from graspkit.arrays import as_tensor, check_rigid, to_numpy
+from graspkit.errors import InputError
 from graspkit.gripper import GripperDescription, load_gripper
 from graspkit.mesh import validate_mesh
 
@@ -48,7 +49,7 @@ def _run_in_worker(args) -> TrialResult:
 
 
 class GraspEvaluator:
-    """Close-and-lift trials of grasps on one object with one gripper (see DESIGN.md).
+    """Close-and-lift trials of grasps on one object with one gripper (see docs/design.md).
 
     ``vertices``/``triangles`` are the object mesh in its own frame; ``hulls`` (list of
     ``(vertices, faces)``) are its collision geoms, by default the CoACD hulls that graspkit's
@@ -76,7 +77,11 @@ class GraspEvaluator:
         if object_pose is None:
             self.object_pose = resting_pose(self.vertices)
         else:
-            self.object_pose = to_numpy(as_pose(object_pose, "object_pose")).astype(np.float64)
+            import torch
+
+            T = as_tensor(object_pose, "object_pose", (4, 4), dtype=torch.float64)
+            check_rigid(T.unsqueeze(0), "object_pose")
+            self.object_pose = to_numpy(T)
         if hulls is None:
             from graspkit.convex import ConvexCollisionChecker
 
@@ -95,14 +100,30 @@ class GraspEvaluator:
         return (self.model, self.index, self.trial_cfg, g.actuation.speed, tuple(g.opening_range), self.object_pose,
                 g.collision_cfg().open_check_margin)
 
+    def check_grasps(self, poses: Any, open_lengths: Any) -> tuple[np.ndarray, np.ndarray]:
+        """``(poses (N, 4, 4), open_lengths (N,))`` as float64 arrays, or :class:`InputError`:
+        poses must be finite rigid transforms (orthonormal rotation, det +1, last row 0 0 0 1)
+        and open lengths finite and within the gripper's opening range (nothing is clipped)."""
+        import torch
+
+        P = as_tensor(poses, "poses", (None, 4, 4), dtype=torch.float64)
+        W = as_tensor(open_lengths, "open_lengths", (P.shape[0],), dtype=torch.float64)
+        check_rigid(P, "poses")
+        lo, hi = self.gripper.opening_range
+        bad = torch.nonzero((W < -1e-9) | (W > hi + 1e-6)).flatten()
+        if bad.numel():
+            i = int(bad[0])
+            raise InputError(f"open_lengths[{i}] = {float(W[i]):g} m is outside [0, {hi:g}] m, the opening range of "
+                             f"gripper {self.gripper.name!r} ({bad.numel()} of {W.numel()} out of range)")
+        return to_numpy(P), to_numpy(W)
+
     def evaluate(self, poses: Any, open_lengths: Any, workers: int = 1, record: bool = False) -> list[TrialResult]:
         """Run one trial per grasp (``poses (N, 4, 4)`` world, ``open_lengths (N,)``) and return
         the results in input order.  ``workers > 1`` uses a process pool; every trial starts
         from a reset state, so results do not depend on the number of workers."""
-        P = to_numpy(as_tensor(poses, "poses", (None, 4, 4))).astype(np.float64)
-        W = to_numpy(as_tensor(open_lengths, "open_lengths", (P.shape[0],))).astype(np.float64)
+        P, W = self.check_grasps(poses, open_lengths)
         if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-            raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
+            raise InputError(f"workers must be an integer >= 1, got {workers!r}")
         if workers == 1 or P.shape[0] <= 1:
             return [self._runner.run(p, w, record=record) for p, w in zip(P, W)]
         with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(self._payload(),)) as pool:

@@ -17,7 +17,7 @@ least one tried grasp, one file:
 
 Frames: as in ACRONYM and GraspGen, a transform is the gripper's root link (the hand base, as
 ``gripper.yaml`` names it) in the object's mesh frame: ``inv(object_pose) @ pose @ inv(tcp)``,
-where ``pose`` is our world-frame grasp frame (DESIGN.md) and ``tcp`` the gripper's root link →
+where ``pose`` is our world-frame grasp frame (docs/design.md) and ``tcp`` the gripper's root link →
 grasp frame transform.
 """
 from __future__ import annotations
@@ -29,7 +29,12 @@ from typing import Any
 
 import numpy as np
 
-from .batch import atomic_write_json, load_results
+from graspkit.fileio import atomic_write_json
+
+from graspkit.errors import GraspkitError, InputError
+
+from .batch.inputs import safe_name
+from .batch.store import OBJECTS_DIR, load_results, object_dir
 
 __all__ = ["FORMATS", "export_batch", "object_grasps"]
 
@@ -46,10 +51,27 @@ def _mesh_file(record: dict) -> str:
     return str(mesh)
 
 
-def object_grasps(obj_dir: Path, record: dict) -> dict[str, Any]:
-    """The exported quantities of one object of a batch (from its grasps.npz and record)."""
+def _gripper_of(record: dict):
+    """The gripper a record was made with: its gripper.yaml (checked against the recorded
+    digest), else the shipped gripper of that name for records older than the digest."""
+    from graspkit.errors import GripperError
     from graspkit.gripper import load_gripper
 
+    source = record.get("gripper_file")
+    if not source:
+        return load_gripper(record["gripper"])
+    if not Path(source).is_file():
+        raise GripperError(f"the batch used the gripper description {source}, which no longer exists; "
+                           "restore it or run the batch again")
+    grip = load_gripper(source)
+    if record.get("gripper_sha256") and grip.digest != record["gripper_sha256"]:
+        raise GripperError(f"the gripper description {source} (or its URDF) changed after the batch ran; "
+                           "its TCP may differ, so the grasps cannot be exported with it: run the batch again")
+    return grip
+
+
+def object_grasps(obj_dir: Path, record: dict) -> dict[str, Any]:
+    """The exported quantities of one object of a batch (from its grasps.npz and record)."""
     with np.load(obj_dir / "grasps.npz", allow_pickle=False) as z:
         poses = z["poses"].astype(np.float64)
         widths = z["open_lengths"].astype(np.float64)
@@ -57,7 +79,7 @@ def object_grasps(obj_dir: Path, record: dict) -> dict[str, Any]:
         outcomes = [str(o) for o in z["outcomes"]]
         costs = z["costs"].astype(np.float64)
         object_pose = z["object_pose"].astype(np.float64)
-    grip = load_gripper(record["gripper"])
+    grip = _gripper_of(record)
     tcp = np.asarray(grip.tcp, np.float64)
     inv_obj = np.linalg.inv(object_pose)
     frames = inv_obj[None] @ poses
@@ -111,23 +133,33 @@ def export_batch(batch_dir: str | os.PathLike, out_dir: str | os.PathLike, fmt: 
     """Export every complete object of ``batch_dir`` to ``out_dir`` in ``fmt``; returns
     ``{"written": [paths], "skipped": {object: reason}}``."""
     if fmt not in FORMATS:
-        raise ValueError(f"format must be one of {FORMATS}, got {fmt!r}")
+        raise InputError(f"format must be one of {FORMATS}, got {fmt!r}")
     batch_dir, out_dir = Path(batch_dir), Path(out_dir)
     if not batch_dir.is_dir():
         raise FileNotFoundError(f"batch folder {str(batch_dir)!r} does not exist; run `graspkit evaluate ... --out DIR` "
-                                "first and pass --from DIR")
+                                "first and pass it with --from")
+    from graspkit.fileio import check_out_dir
+
+    out_dir = check_out_dir(out_dir)
     batch = batch_dir / "batch.json"
+    names = None
     if batch.is_file():
-        names = [o["name"] for o in json.loads(batch.read_text())["objects"]]
+        try:
+            names = [str(o["name"]) for o in json.loads(batch.read_text())["objects"]]
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise InputError(f"{batch}: not a batch file of `graspkit evaluate` ({exc})") from None
     else:
-        names = sorted(p.parent.name for p in batch_dir.glob("*/results.json"))
+        names = sorted(p.parent.name for p in (batch_dir / OBJECTS_DIR).glob("*/results.json"))
     if not names:
-        raise FileNotFoundError(f"{str(batch_dir)!r} holds no batch results (no batch.json, no */results.json)")
+        raise FileNotFoundError(f"{str(batch_dir)!r} holds no batch results (no batch.json, no objects/*/results.json)")
     written: list[str] = []
     skipped: dict[str, str] = {}
     out_dir.mkdir(parents=True, exist_ok=True)
     for name in names:
-        rec = load_results(batch_dir / name)
+        if safe_name(name) != name:
+            skipped[name] = "not a safe object name (batch.json edited by hand?)"
+            continue
+        rec = load_results(object_dir(batch_dir, name))
         if rec is None:
             skipped[name] = "no results.json (not run yet?)"
             continue
@@ -137,7 +169,11 @@ def export_batch(batch_dir: str | os.PathLike, out_dir: str | os.PathLike, fmt: 
         if not rec.get("counts", {}).get("trials"):
             skipped[name] = "no grasp was tried (no collision-free grasp)"
             continue
-        g = object_grasps(batch_dir / name, rec)
+        try:
+            g = object_grasps(object_dir(batch_dir, name), rec)
+        except GraspkitError as exc:
+            skipped[name] = str(exc)
+            continue
         if fmt == "acronym":
             path = out_dir / f"{name}.h5"
             _write_acronym(path, g)

@@ -17,7 +17,7 @@ import numpy as np
 
 log = logging.getLogger(__name__)
 
-__all__ = ["ObjectJob", "run_object", "load_object"]
+__all__ = ["ObjectJob", "run_object", "load_object", "generator_cfg"]
 
 RECORD_VERSION = 1
 
@@ -56,10 +56,18 @@ def load_object(mesh: str | Path, scale: Any = 1.0):
     return v, f, scale
 
 
+def generator_cfg(n_sample: int, gripper):
+    """The generator configuration of a pipeline run: ``n_sample`` rays, pairs up to the
+    gripper's largest opening, the rest default."""
+    from graspkit import AntipodalSamplerCfg, GraspGeneratorCfg
+
+    return GraspGeneratorCfg(antipodal_sampler_cfg=AntipodalSamplerCfg(n_sample=n_sample, max_length=gripper.max_opening))
+
+
 def run_object(job: ObjectJob) -> tuple[dict, dict[str, np.ndarray], dict]:
     """Run ``job``; returns ``(record, arrays, extras)``.  ``extras`` holds what a logger needs
     (mesh, hulls, pairs, trial trajectories) and is not meant for disk."""
-    from graspkit import AntipodalSamplerCfg, GraspGenerator, GraspGeneratorCfg
+    from graspkit import GraspGenerator
     from graspkit.gripper import load_gripper
 
     from .evaluator import GraspEvaluator
@@ -73,7 +81,7 @@ def run_object(job: ObjectJob) -> tuple[dict, dict[str, np.ndarray], dict]:
     ev = GraspEvaluator(v, f, gripper=grip)
     timings["decomposition_and_compile"] = time.perf_counter() - t
     timings["compile"] = ev.compile_time
-    cfg = GraspGeneratorCfg(antipodal_sampler_cfg=AntipodalSamplerCfg(n_sample=job.n_sample, max_length=grip.max_opening))
+    cfg = generator_cfg(job.n_sample, grip)
     gen = GraspGenerator(v, f, cfg, gripper_collision_cfg=grip.collision_cfg(), hulls=ev.hulls)
     t = time.perf_counter()
     pairs = gen.generate()

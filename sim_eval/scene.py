@@ -7,7 +7,13 @@ maps straight to the six mount joints.  Physics constants live in :class:`GraspT
 """
 from __future__ import annotations
 
+import contextlib
+import json
 import logging
+import os
+import re
+import shutil
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
@@ -18,7 +24,7 @@ import numpy as np
 from graspkit.cache import cache_dir
 from graspkit.gripper import GripperDescription
 
-from .config import GraspTrialCfg
+from .config import FINGER_KP, FINGER_KV, MOUNT_KP_ANGULAR, MOUNT_KP_LINEAR, MOUNT_KV_ANGULAR, MOUNT_KV_LINEAR, GraspTrialCfg
 from .errors import SimulationError
 
 log = logging.getLogger(__name__)
@@ -28,16 +34,6 @@ __all__ = ["MOUNT_URDF", "MOUNT_JOINTS", "SceneIndex", "robot_urdf", "hull_mass_
 MOUNT_URDF = Path(__file__).resolve().parent.parent / "data" / "mounts" / "floating_6dof.urdf"
 MOUNT_JOINTS = ("mount_x_joint", "mount_y_joint", "mount_z_joint", "mount_roll_joint", "mount_pitch_joint", "mount_yaw_joint")
 
-# Servo gains of the floating mount, tuned for a ~1 kg hand at a 2 ms step: stiff enough that a
-# 1 kg object sags < 1 mm, critically damped (kv = 2 sqrt(kp m)), implicit damping keeps it stable.
-MOUNT_KP_LINEAR = 20000.0  # N/m
-MOUNT_KV_LINEAR = 300.0  # N s/m
-MOUNT_KP_ANGULAR = 600.0  # N m/rad
-MOUNT_KV_ANGULAR = 8.0  # N m s/rad
-# Finger servo: the target ramps closed at the gripper's speed; the force saturates at the
-# finger force ~7 mm after contact (kp = 1e4 N/m), then the grip force is constant.
-FINGER_KP = 10000.0
-FINGER_KV = 60.0
 
 
 @dataclass
@@ -61,20 +57,106 @@ class SceneIndex:
     object_mass: float = 0.0
 
 
-def robot_urdf(gripper: GripperDescription, out_root: Path | None = None) -> Path:
-    """Merged URDF of the floating mount with ``gripper`` as its hand (reused when unchanged)."""
+def _log_mujoco_warning(message: str) -> None:
+    log.info("MuJoCo: %s", message.strip())
+
+
+def route_mujoco_warnings() -> None:
+    """Send MuJoCo's warnings to logging (info level: a trial that blows up reports ``unstable``
+    itself) instead of MuJoCo's default, which appends to ``MUJOCO_LOG.TXT`` in the current
+    folder, outside any output folder the user named.  A per-process setting of MuJoCo; idempotent."""
+    if mujoco.get_mju_user_warning() is not _log_mujoco_warning:
+        mujoco.set_mju_user_warning(_log_mujoco_warning)
+
+
+def _robot_manager(gripper: GripperDescription):
     from assembly import URDFAssemblyManager
 
-    out_root = Path(out_root) if out_root is not None else cache_dir("robots") / gripper.name
     mgr = URDFAssemblyManager(robot_name=f"floating_{gripper.name}")
     mgr.name_case = {"joint": "original", "link": "original"}
     if not mgr.add_component("arm", MOUNT_URDF, attach_link="flange"):
         raise SimulationError(f"the mount URDF {MOUNT_URDF} was rejected (see the error log)")
     if not mgr.add_component("hand", gripper.urdf_path, transform=np.linalg.inv(gripper.tcp), root_link=gripper.root_link):
         raise SimulationError(f"the gripper URDF {gripper.urdf_path} was rejected (see the error log)")
-    path = out_root / "robot.urdf"
-    mgr.merge_urdfs(str(path))
+    return mgr
+
+
+def _usable_dir(path: Path) -> bool:
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = tempfile.NamedTemporaryFile(dir=path, prefix=".probe.", suffix=".tmp")
+        probe.close()
+        return True
+    except OSError:
+        return False
+
+
+def robot_urdf(gripper: GripperDescription, out_root: Path | None = None) -> Path:
+    """Merged URDF of the floating mount with ``gripper`` as its hand.
+
+    Cached under ``$GRASPKIT_CACHE_DIR/robots/<name>-<key>/robot.urdf`` (or ``out_root``, the
+    folder that holds those), where ``key`` is the assembly's content signature (mount and
+    gripper URDFs, their meshes, the TCP, the root link): two grippers with the same name but
+    different files never share a folder.  A folder is built under a temporary name and
+    renamed into place, so a concurrent run sees a complete robot or none.  Raises
+    :class:`OSError` when ``out_root`` cannot be written (see :func:`robot_model_file`)."""
+    from assembly.manager import signature_path
+
+    mgr = _robot_manager(gripper)
+    root = Path(out_root) if out_root is not None else cache_dir("robots")
+    sig = mgr.signature("robot.urdf")
+    final = root / f"{_safe(gripper.name)}-{sig[:16]}"
+    path = final / "robot.urdf"
+    try:
+        if json.loads(signature_path(path).read_text()).get("signature") == sig and path.is_file():
+            return path
+    except (OSError, ValueError, AttributeError):
+        pass
+    root.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.", suffix=".tmp", dir=root))
+    try:
+        mgr.merge_urdfs(str(tmp / "robot.urdf"), use_signature_check=False)
+        try:
+            os.rename(tmp, final)
+        except OSError:  # another process put a complete folder there first, or a stale one is in the way
+            if not _complete_robot(final, sig):
+                old = final.with_name(f".{final.name}.{os.getpid()}.old.tmp")
+                try:
+                    os.rename(final, old)
+                    os.rename(tmp, final)
+                finally:
+                    shutil.rmtree(old, ignore_errors=True)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
     return path
+
+
+def _complete_robot(folder: Path, sig: str) -> bool:
+    from assembly.manager import signature_path
+
+    try:
+        return json.loads(signature_path(folder / "robot.urdf").read_text()).get("signature") == sig
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def _safe(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9._-]", "_", name).lstrip(".-")[:60] or "gripper"
+
+
+@contextlib.contextmanager
+def robot_model_file(gripper: GripperDescription):
+    """The merged robot URDF for the duration of a ``with`` block: from the robot cache when
+    it can be written, else (read-only cache, a file in its place) built in a temporary folder
+    that is removed afterwards, with a warning."""
+    root = cache_dir("robots")
+    if _usable_dir(root):
+        yield robot_urdf(gripper, root)
+        return
+    log.warning("the robot cache %s cannot be written (set GRASPKIT_CACHE_DIR to a writable folder to reuse "
+                "merged robots); building the robot in a temporary folder", root)
+    with tempfile.TemporaryDirectory(prefix="graspkit-robot-") as tmp:
+        yield robot_urdf(gripper, Path(tmp))
 
 
 def hull_mass_properties(hulls: Sequence[tuple[np.ndarray, np.ndarray]], density: float, mass: float | None):
@@ -124,7 +206,12 @@ def build_scene(
 ) -> tuple[mujoco.MjModel, SceneIndex]:
     """Compile the scene: robot from the merged URDF, the object as a free body whose collision
     geoms are ``hulls`` (object frame), resting at ``object_pose``, and a floor at z = 0."""
-    urdf = robot_urdf(gripper)
+    route_mujoco_warnings()
+    with robot_model_file(gripper) as urdf:
+        return _build_scene(gripper, urdf, hulls, object_pose, cfg)
+
+
+def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg) -> tuple[mujoco.MjModel, SceneIndex]:
     try:
         spec = mujoco.MjSpec.from_file(str(urdf))
     except Exception as exc:
@@ -179,6 +266,10 @@ def build_scene(
         j = spec.joint(fj.name)
         if j is None:
             raise SimulationError(f"finger joint {fj.name!r} of gripper {gripper.name!r} is not in {urdf}")
+        # the URDF's <limit effort> becomes the joint's actuator force range in MuJoCo and would cap
+        # the finger servo (pybullet's panda.urdf: 20 N); the gripper description's force rules
+        j.actfrclimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        j.actfrcrange = [-finger_force, finger_force]
         finger_bodies.append(j.parent.name)
     for body in spec.bodies:
         if body.name in finger_bodies:

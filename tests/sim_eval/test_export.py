@@ -9,7 +9,7 @@ import pybullet_data
 import pytest
 
 from graspkit.gripper import load_gripper
-from sim_eval.cli import main as cli_main
+from graspkit_cli.main import main as cli_main
 
 import h5py
 
@@ -31,7 +31,7 @@ def batch(tmp_path_factory):
 
 
 def expected(batch: Path, name: str):
-    rec = json.loads((batch / name / "results.json").read_text())
+    rec = json.loads((batch / "objects" / name / "results.json").read_text())
     tcp = np.asarray(load_gripper(rec["gripper"]).tcp)
     obj = np.asarray(rec["object_pose"])
     poses = np.array([t["pose"] for t in rec["trials"]])
@@ -42,7 +42,7 @@ def expected(batch: Path, name: str):
 
 def test_acronym_hdf5(batch, tmp_path, capsys):
     out = tmp_path / "acronym"
-    assert cli_main(["export", str(out), "--format", "acronym", "--from", str(batch)]) == 0
+    assert cli_main(["export", str(batch), "--format", "acronym", "--out", str(out)]) == 0
     assert "skipped broken" in capsys.readouterr().out
     assert sorted(p.name for p in out.iterdir()) == ["050.h5", "box.h5"]
     for name in ("box", "050"):
@@ -73,7 +73,7 @@ def test_acronym_hdf5(batch, tmp_path, capsys):
 
 def test_graspgen_json(batch, tmp_path):
     out = tmp_path / "graspgen"
-    assert cli_main(["export", str(out), "--format", "graspgen", "--from", str(batch), "--quiet"]) == 0
+    assert cli_main(["export", str(batch), "--format", "graspgen", "--out", str(out), "--quiet"]) == 0
     assert sorted(p.name for p in out.iterdir()) == ["050.json", "box.json"]
     for name in ("box", "050"):
         rec, T, success, _ = expected(batch, name)
@@ -88,7 +88,7 @@ def test_graspgen_json(batch, tmp_path):
 
 
 def test_export_errors(tmp_path, capsys):
-    assert cli_main(["export", str(tmp_path / "x"), "--format", "acronym", "--from", str(tmp_path / "none")]) == 2
+    assert cli_main(["export", str(tmp_path / "none"), "--format", "acronym", "--out", str(tmp_path / "x")]) == 2
     assert "does not exist" in capsys.readouterr().err
     (tmp_path / "empty").mkdir()
-    assert cli_main(["export", str(tmp_path / "x"), "--format", "graspgen", "--from", str(tmp_path / "empty")]) == 2
+    assert cli_main(["export", str(tmp_path / "empty"), "--format", "graspgen", "--out", str(tmp_path / "x")]) == 2

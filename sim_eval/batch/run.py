@@ -1,0 +1,169 @@
+"""``run_batch``: many objects through :func:`sim_eval.pipeline.run_object`, resumable.
+
+Results do not depend on the backend nor on the number of workers: every trial starts from a
+reset state and the generator is seeded.  When there are fewer objects than workers, the spare
+workers run trials of one object in parallel (``workers // n_objects`` trial processes each).
+Every file is written atomically (:mod:`graspkit.fileio`); an object's results.json is written
+last and marks it complete (see :mod:`sim_eval.batch.store` for the layout and the resume key).
+"""
+from __future__ import annotations
+
+import logging
+import os
+import sys
+import time
+import uuid
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Sequence
+
+from graspkit.errors import InputError
+from graspkit.fileio import atomic_write_json, check_out_dir
+
+from .inputs import BatchObject
+from .report import write_summary
+from .schedule import BACKENDS, run_jobs
+from .store import complete_record, object_dir, object_digest, result_key, store_outcome
+from .task import error_record
+
+log = logging.getLogger(__name__)
+
+__all__ = ["BATCH_VERSION", "BatchResult", "run_batch"]
+
+BATCH_VERSION = 2
+
+
+@dataclass
+class BatchResult:
+    out: Path
+    records: list[dict]
+    skipped: list[str] = field(default_factory=list)
+    wall_time: float = 0.0
+
+    @property
+    def failed(self) -> list[str]:
+        """Objects that raised an error."""
+        return [r["object"] for r in self.records if r.get("status") != "ok"]
+
+    @property
+    def without_grasp(self) -> list[str]:
+        """Objects that ran but have no confirmed grasp."""
+        return [r["object"] for r in self.records if r.get("status") == "ok" and r.get("best_rank") is None]
+
+
+def _job_configs(n_sample: int, gripper) -> dict:
+    from ..config import GraspTrialCfg
+    from ..pipeline import generator_cfg
+
+    return {"generator": generator_cfg(n_sample, gripper).to_dict(), "trial": GraspTrialCfg().to_dict()}
+
+
+def run_batch(objects: Sequence[BatchObject], out: str | os.PathLike, *, gripper: str = "franka_hand",
+              top_k: int = 10, n_sample: int = 20000, approach: Sequence[float] = (0.0, 0.0, -1.0),
+              workers: int = 1, backend: str = "local", timeout: float | None = None, resume: bool = False,
+              rerun: bool = False, progress: bool | None = None) -> BatchResult:
+    """Evaluate ``objects`` into ``out``; never raises for one bad object: its results.json
+    holds ``"status": "error"`` and the error.  ``progress`` None: a bar when stderr is a
+    terminal, else one line per object on stderr; False: nothing."""
+    from graspkit.gripper import load_gripper
+
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise InputError(f"workers must be an integer >= 1, got {workers!r}")
+    if isinstance(top_k, bool) or not isinstance(top_k, int) or top_k < 1:
+        raise InputError(f"top_k must be an integer >= 1, got {top_k!r}")
+    if isinstance(n_sample, bool) or not isinstance(n_sample, int) or n_sample < 1:
+        raise InputError(f"n_sample must be an integer >= 1, got {n_sample!r}")
+    if timeout is not None and not timeout > 0:
+        raise InputError(f"timeout must be a positive number of seconds, got {timeout!r}")
+    if backend not in BACKENDS:
+        raise InputError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if not objects:
+        raise InputError("the batch has no object")
+    from graspkit.arrays import as_direction
+
+    approach = [float(a) for a in as_direction(approach, "approach").tolist()]
+    t0 = time.perf_counter()
+    out = check_out_dir(out)
+    grip = load_gripper(gripper)  # fails early on a bad gripper
+    out.mkdir(parents=True, exist_ok=True)
+    procs = min(workers, len(objects))
+    run_id = uuid.uuid4().hex[:12]
+    configs = _job_configs(n_sample, grip)
+    settings = {"gripper": str(grip.source), "gripper_name": grip.name, "gripper_sha256": grip.digest,
+                "top_k": top_k, "n_sample": n_sample, "approach": approach,
+                "trial_workers": max(1, workers // procs), "torch_threads": max(1, (os.cpu_count() or 1) // procs),
+                "cache_dir": os.environ.get("GRASPKIT_CACHE_DIR"), "configs": configs,
+                "log_level": logging.getLogger().getEffectiveLevel()}
+    atomic_write_json(out / "batch.json", {
+        "version": BATCH_VERSION, "run_id": run_id, "gripper": grip.name, "gripper_file": str(grip.source),
+        "gripper_sha256": grip.digest, "top_k": top_k, "n_sample": n_sample, "approach": approach,
+        "rerun": rerun, "timeout": timeout, "objects": [asdict(o) for o in objects]})
+    records: list[dict | None] = [None] * len(objects)
+    keys: list[str] = []
+    pending: list[tuple[int, dict, Path]] = []
+    skipped: list[str] = []
+    for i, obj in enumerate(objects):
+        try:
+            digest = object_digest(obj.path)
+        except OSError as exc:  # the task reports the real error
+            digest = f"unreadable: {exc}"
+        job = {"mesh": obj.path, "scale": obj.scale, "name": obj.name, "object_sha256": digest,
+               "recording_id": f"graspkit/{run_id}/{obj.name}", **settings}
+        keys.append(result_key(job))
+        odir = object_dir(out, obj.name)
+        rec = complete_record(odir, keys[i], rerun) if resume else None
+        if rec is not None:
+            records[i] = rec
+            skipped.append(obj.name)
+        else:
+            pending.append((i, job, odir))
+
+    show = sys.stderr.isatty() if progress is None else bool(progress)
+    bar = None
+    if show and sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(objects), initial=len(skipped), unit="obj", desc="evaluate", dynamic_ncols=True,
+                   bar_format="{desc} {n_fmt}/{total_fmt} |{bar}| {elapsed}<{remaining} {postfix}")
+    line = (lambda msg: bar.write(msg, file=sys.stderr)) if bar is not None else (
+        (lambda msg: print(msg, file=sys.stderr, flush=True)) if progress is None or progress else (lambda msg: None))
+    if skipped:
+        line(f"resume: {len(skipped)} object(s) already complete, skipped")
+    current: dict[int, str] = {}
+    done = [len(skipped)]
+
+    def on_start(idx, job):
+        current[idx] = job["name"]
+        if bar is not None:
+            bar.set_postfix_str(", ".join(current.values())[:60])
+
+    def on_done(idx, job, odir, outcome):
+        current.pop(idx, None)
+        if outcome[0] != "ok":
+            _, kind, message, tb = outcome
+            outcome = ("error", error_record(job, kind, message), tb)
+            log.info("%s failed: %s: %s", job["name"], kind, message)
+        records[idx] = rec = store_outcome(odir, outcome, keys[idx])
+        done[0] += 1
+        if rec["status"] != "ok":
+            status = f"FAILED ({rec['error']['type']}: {rec['error']['message']})"
+        else:
+            c = rec["counts"]
+            status = f"{c['successes']}/{c['trials']} trials held, best rank {rec['best_rank']}"
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix_str(", ".join(current.values())[:60])
+            if rec["status"] != "ok":
+                line(f"{job['name']}: {status}")
+        else:
+            line(f"[{done[0]}/{len(objects)}] {job['name']}: {status}")
+
+    try:
+        if pending:
+            run_jobs(pending, backend, procs, timeout, rerun, on_start, on_done)
+    finally:
+        if bar is not None:
+            bar.close()
+    final = [r for r in records if r is not None]
+    write_summary(out, final)
+    return BatchResult(out, final, skipped, time.perf_counter() - t0)

@@ -1,0 +1,144 @@
+"""A batch folder on disk: where each file goes, the result key, and what ``--resume`` keeps.
+
+Layout (``graspkit evaluate PATH... --out DIR``)::
+
+    DIR/batch.json                       the batch: settings and the objects in input order
+    DIR/summary.csv, summary.md, summary.png
+    DIR/objects/<name>/results.json      run_object's record + "status", "error" and "key"
+    DIR/objects/<name>/grasps.npz        the tried grasps (poses, open_lengths, costs, success, outcomes)
+    DIR/objects/<name>/run.rrd           with --rerun
+    DIR/objects/<name>/traceback.txt     where the object failed with an exception
+
+Per-object folders live under ``objects/`` so that no object name (``summary.csv.obj``,
+``batch.json.obj``) can collide with the batch's own files; names are made safe by
+:func:`sim_eval.batch.inputs.safe_name`.
+
+An object is complete for ``--resume`` when its results.json says ``"status": "ok"``, its
+``"key"`` equals the key of the job now asked for, and its grasps.npz loads with the recorded
+number of trials.  The key (:func:`result_key`) is a sha256 over the object file's content (a
+URDF's and every mesh it names), the scale, the gripper description's digest (gripper.yaml and
+its URDF), the approach, top_k, n_sample, the generator and trial configurations and the
+package version: change any of them and the object is run again.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from graspkit.fileio import atomic_write_bytes, atomic_write_json, atomic_write_npz
+
+log = logging.getLogger(__name__)
+
+__all__ = ["OBJECTS_DIR", "BATCH_FILES", "OBJECT_FILES", "RESULT_KEY_VERSION", "object_dir", "file_digest",
+           "object_digest", "result_key", "load_results", "complete_record", "store_outcome"]
+
+OBJECTS_DIR = "objects"
+BATCH_FILES = ("batch.json", "summary.csv", "summary.md", "summary.png")
+OBJECT_FILES = ("results.json", "grasps.npz", "run.rrd", "traceback.txt")
+RESULT_KEY_VERSION = 2
+
+
+def object_dir(out: Path, name: str) -> Path:
+    """The folder of object ``name`` under the batch folder ``out``."""
+    return Path(out) / OBJECTS_DIR / name
+
+
+def file_digest(path: str | os.PathLike, h=None) -> str:
+    """sha256 of a file's bytes (read in 1 MiB blocks)."""
+    h = h or hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def object_digest(path: str | os.PathLike) -> str:
+    """sha256 of an object file; for a URDF, of the URDF and of every mesh file it names
+    (in file order; a missing mesh counts as its name, the run then fails with the reason)."""
+    path = Path(path)
+    h = hashlib.sha256()
+    file_digest(path, h)
+    if path.suffix.lower() == ".urdf":
+        from lxml import etree
+
+        from ..assets import urdf_parser
+
+        data = re.sub(rb"^\s*<\?xml[^>]*\?>", b"", path.read_bytes())  # pybullet_data declares version 0.0
+        try:
+            names = [m.get("filename", "") for m in etree.fromstring(data, urdf_parser()).iter("mesh")]
+        except (etree.XMLSyntaxError, ValueError):
+            names = []
+        for name in names:
+            mesh = Path(name[7:] if name.startswith("file://") else name)
+            mesh = mesh if mesh.is_absolute() else path.parent / mesh
+            h.update(name.encode())
+            if mesh.is_file():
+                file_digest(mesh, h)
+    return h.hexdigest()
+
+
+def result_key(job: dict[str, Any]) -> str:
+    """The key of a job's result (see the module docstring); ``job`` holds ``object_sha256``,
+    ``scale``, ``gripper_sha256``, ``approach``, ``top_k``, ``n_sample`` and ``configs``."""
+    from graspkit import __version__
+
+    scale = job["scale"] if np.isscalar(job["scale"]) else [float(s) for s in job["scale"]]
+    payload = {"version": RESULT_KEY_VERSION, "graspkit": __version__, "object": job["object_sha256"],
+               "urdf_scale": str(job["mesh"]).lower().endswith(".urdf"), "scale": scale,
+               "gripper": job["gripper_sha256"], "approach": [float(a) for a in job["approach"]],
+               "top_k": int(job["top_k"]), "n_sample": int(job["n_sample"]), "configs": job["configs"]}
+    blob = json.dumps(payload, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()
+
+
+def load_results(obj_dir: Path) -> dict | None:
+    """An object's results.json, or None when missing or unreadable."""
+    try:
+        rec = json.loads((Path(obj_dir) / "results.json").read_text())
+    except (OSError, ValueError):
+        return None
+    return rec if isinstance(rec, dict) else None
+
+
+def complete_record(obj_dir: Path, key: str, rerun: bool) -> dict | None:
+    """The stored record when the object's result is complete for the job of ``key``."""
+    rec = load_results(obj_dir)
+    if not rec or rec.get("status") != "ok" or rec.get("key") != key:
+        return None
+    try:
+        with np.load(Path(obj_dir) / "grasps.npz", allow_pickle=False) as z:
+            if z["poses"].shape[0] != rec["counts"]["trials"]:
+                return None
+    except Exception:
+        return None
+    if rerun and not (Path(obj_dir) / "run.rrd").is_file():
+        return None
+    return rec
+
+
+def store_outcome(obj_dir: Path, outcome: tuple, key: str) -> dict:
+    """Write an object's outcome (``("ok", record, arrays)`` or ``("error", record, traceback)``);
+    results.json last, as it marks the object complete.  Returns the stored record."""
+    obj_dir = Path(obj_dir)
+    if outcome[0] == "ok":
+        _, record, arrays = outcome
+        record["status"] = "ok"
+        record["error"] = None
+        atomic_write_npz(obj_dir / "grasps.npz", arrays)
+        (obj_dir / "traceback.txt").unlink(missing_ok=True)
+    else:
+        record, tb = outcome[1], outcome[2]
+        if tb:  # beside results.json, which stays the same whichever process ran it
+            atomic_write_bytes(obj_dir / "traceback.txt", tb.encode())
+        for stale in ("grasps.npz", "run.rrd"):
+            (obj_dir / stale).unlink(missing_ok=True)
+    record["key"] = key
+    atomic_write_json(obj_dir / "results.json", record)
+    return record

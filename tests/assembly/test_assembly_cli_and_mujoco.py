@@ -1,9 +1,7 @@
-"""The `graspkit assemble` hook (assembly.cli) and the MuJoCo-ready copy helper."""
+"""`graspkit assemble` (graspkit_cli.assemble) and the MuJoCo-ready copy helper."""
 
 from __future__ import annotations
 
-import argparse
-import logging
 from pathlib import Path
 
 import mujoco
@@ -12,15 +10,13 @@ import pytest
 import yaml
 
 from assembly import AssemblyError, write_mujoco_urdf
-from assembly.cli import add_arguments, run
 from assembly.spec import load_assembly_spec
 from assembly_testlib import DATA, MOUNT, files_under, load_checked
+from graspkit_cli.main import main
 
 
-def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="graspkit assemble")
-    add_arguments(p)
-    return p
+def assemble(*argv) -> int:
+    return main(["assemble", *map(str, argv)])
 
 
 def write_spec(path: Path, **extra) -> Path:
@@ -51,7 +47,7 @@ def test_cli_assembles_a_spec(tmp_path, capsys):
     (tmp_path / "mounts" / MOUNT.name).write_bytes(MOUNT.read_bytes())
     spec = write_spec(spec_dir / "robot.yaml")
     out = tmp_path / "out"
-    assert run(parser().parse_args([str(spec), "--out", str(out)])) == 0
+    assert assemble(spec, "--out", out) == 0
     urdf = out / "franka.urdf"
     assert capsys.readouterr().out.strip() == str(urdf)
     robot = load_checked(urdf)
@@ -59,7 +55,7 @@ def test_cli_assembles_a_spec(tmp_path, capsys):
     assert "wrist_cam_camera_link" in robot.link_map
     assert robot.joint_map["ARM_ATTACH_JOINT"].origin[2, 3] == pytest.approx(0.3)
     mujoco.MjModel.from_xml_path(str(urdf))
-    assert run(parser().parse_args([str(spec), "--out", str(out), "--force", "--quiet"])) == 0
+    assert assemble(spec, "--out", out, "--force", "--quiet") == 0
     assert capsys.readouterr().out == ""
 
 
@@ -75,7 +71,7 @@ def test_cli_assembles_a_spec(tmp_path, capsys):
         (lambda s: s["sensors"][0].update(parent_link="nope"), "rejected"),
     ],
 )
-def test_cli_reports_bad_specs(tmp_path, caplog, mutate, reason):
+def test_cli_reports_bad_specs(tmp_path, capsys, mutate, reason):
     spec = {
         "components": [{"type": "arm", "urdf": str(MOUNT)}, {"type": "hand", "urdf": str(DATA / "torso.urdf")}],
         "sensors": [{"name": "cam", "urdf": str(DATA / "camera.urdf"), "parent_component": "hand",
@@ -85,9 +81,9 @@ def test_cli_reports_bad_specs(tmp_path, caplog, mutate, reason):
     path = tmp_path / "spec.yaml"
     path.write_text(yaml.safe_dump(spec))
     out = tmp_path / "out"
-    with caplog.at_level(logging.ERROR, logger="assembly"):
-        assert run(parser().parse_args([str(path), "--out", str(out)])) == 1
-    assert any(reason in r.getMessage() for r in caplog.records)
+    assert assemble(path, "--out", out) == 2  # a bad input
+    err = capsys.readouterr().err
+    assert reason in err and "graspkit assemble: error:" in err
     assert not out.exists()
 
 

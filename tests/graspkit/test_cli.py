@@ -1,4 +1,4 @@
-"""`graspkit generate` through sim_eval.cli.main: outputs, their consistency, errors."""
+"""`graspkit generate` through graspkit_cli.main: outputs, their consistency, errors."""
 from __future__ import annotations
 
 import json
@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sim_eval.cli import main
+from graspkit_cli.main import main
 
 ROOT = Path(__file__).resolve().parents[2]
 BOX = ROOT / "data" / "objects" / "box.obj"
@@ -89,7 +89,7 @@ def test_garbage_mesh_and_bad_values(tmp_path, capsys):
     rc, _, stderr = _run(capsys, "generate", str(bad), "--out", str(tmp_path / "a"))
     assert rc == 2 and "bad.stl" in stderr
     rc, _, stderr = _run(capsys, "generate", str(BOX), "--out", str(tmp_path / "b"), "--n-sample", "0")
-    assert rc == 2 and "n_sample" in stderr
+    assert rc == 2 and "--n-sample" in stderr and "integer >= 1" in stderr
     rc, _, stderr = _run(capsys, "generate", str(BOX), "--out", str(tmp_path / "c"), "--scale", "-1")
     assert rc == 2 and "scale" in stderr
 
@@ -109,7 +109,5 @@ def test_no_grasp_exit_code(tmp_path, capsys):
 
 
 def test_usage_error(capsys):
-    with pytest.raises(SystemExit) as info:
-        main(["generate", str(BOX), "--n-sample", "many"])
-    assert info.value.code == 2
-    assert "invalid int value" in capsys.readouterr().err
+    assert main(["generate", str(BOX), "--n-sample", "many"]) == 2
+    assert "'many' is not an integer" in capsys.readouterr().err

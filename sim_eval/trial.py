@@ -1,4 +1,4 @@
-"""One close-and-lift trial on a compiled scene: phases and outcome (DESIGN.md, "The trial").
+"""One close-and-lift trial on a compiled scene: phases and outcome (docs/design.md, "The trial").
 
 Phases: the approach from ``pregrasp_distance`` behind the grasp is swept kinematically (any
 penetration of gripper and object or floor → ``collision_at_start``); then, in physics, the
@@ -17,11 +17,17 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from .config import GraspTrialCfg
+from .replay import hand_bodies
 from .scene import SceneIndex
 
-__all__ = ["TrialResult", "TrialRunner", "mount_joint_values"]
+__all__ = ["TrialResult", "TrialRunner", "mount_joint_values", "PHASES", "TRAJECTORY_KEYS"]
 
 CHUNK = 10  # physics steps between control updates and checks (20 ms at 2 ms)
+#: phases of a recorded frame (``trajectory["phase"]`` holds the index)
+PHASES = ("approach", "close", "lift", "hold", "shake")
+#: what ``run(record=True)`` keeps per trial (see :meth:`TrialRunner.run`)
+TRAJECTORY_KEYS = ("t", "phase", "object", "gripper", "opening", "fingers", "link_names", "links",
+                   "contact_count", "contact_pos", "contact_force", "contact_dist", "contact_finger")
 
 
 @dataclass
@@ -61,11 +67,18 @@ def mount_joint_values(pose: np.ndarray) -> np.ndarray:
     return q
 
 
+_BAD_STATE_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+                       mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADCTRL)
+
+
 class TrialRunner:
     """Runs trials on one compiled model (one ``mjData``, reset per trial)."""
 
     def __init__(self, model: mujoco.MjModel, index: SceneIndex, cfg: GraspTrialCfg, finger_speed: float,
                  opening_range: tuple[float, float], object_pose: np.ndarray, open_check_margin: float):
+        from .scene import route_mujoco_warnings
+
+        route_mujoco_warnings()  # also in worker processes, which unpickle the model
         self.model = model
         self.data = mujoco.MjData(model)
         self.idx = index
@@ -81,6 +94,8 @@ class TrialRunner:
         self._finger_of = np.full(model.ngeom, -1)
         for k, geoms in enumerate(index.finger_geoms):
             self._finger_of[geoms] = k
+        self._links = hand_bodies(model, index.flange_body)  # recorded with record=True
+        self._link_names = np.array([model.body(int(b)).name for b in self._links])
 
     # --- state helpers -------------------------------------------------------------------
 
@@ -110,6 +125,34 @@ class TrialRunner:
         fingers.discard(-1)
         return pen_obj, pen_floor, fingers
 
+    def _record(self, traj: dict, phase: int, t: float, opening: float | None = None) -> None:
+        """Append the state of the last forward pass to ``traj``: time, phase, object and flange
+        poses, opening (of that state: ``opening``, else from qpos), touching fingers, the hand's
+        body poses and the robot-object contacts (world points, the normal force on the object
+        (N, world vector), the penetration distance (m, < 0 inside), the finger, -1 for other links)."""
+        d, idx = self.data, self.idx
+        traj["t"].append(t)
+        traj["phase"].append(phase)
+        traj["object"].append(np.concatenate([d.xpos[idx.object_body], d.xquat[idx.object_body]]))
+        traj["gripper"].append(np.concatenate([d.xpos[idx.flange_body], d.xquat[idx.flange_body]]))
+        traj["opening"].append(float(idx.finger_gain @ d.qpos[idx.finger_qpos]) if opening is None else opening)
+        traj["fingers"].append(sum(1 << int(k) for k in self._contacts()[2]))  # bit k: finger k touches the object
+        traj["links"].append(np.concatenate([d.xpos[self._links], d.xquat[self._links]], axis=1))
+        n = d.ncon
+        g1, g2 = d.contact.geom1[:n], d.contact.geom2[:n]
+        sel = np.nonzero((self._robot[g1] & self._object[g2]) | (self._robot[g2] & self._object[g1]))[0]
+        f6 = np.zeros(6)
+        for i in sel:
+            mujoco.mj_contactForce(self.model, d, int(i), f6)
+            normal = d.contact.frame[i, :3]  # points from geom1 to geom2
+            sign = 1.0 if self._object[g2[i]] else -1.0  # the force on the object
+            traj["contact_pos"].append(d.contact.pos[i].copy())
+            traj["contact_force"].append(sign * f6[0] * normal)
+            traj["contact_dist"].append(float(d.contact.dist[i]))
+            robot_geom = g1[i] if self._robot[g1[i]] else g2[i]
+            traj["contact_finger"].append(int(self._finger_of[robot_geom]))
+        traj["contact_count"].append(len(sel))
+
     def _object_in_gripper(self) -> np.ndarray:
         d = self.data
         Tg = np.eye(4)
@@ -121,13 +164,29 @@ class TrialRunner:
         return np.linalg.inv(Tg) @ To
 
     def _stable(self) -> bool:
+        """False once the state is non-finite, too fast, or MuJoCo had to reset it: MuJoCo
+        replaces a NaN/inf qpos/qvel/qacc with the reset state and counts a warning, so the
+        NaN itself is never seen here."""
         d = self.data
+        if any(d.warning[w].number for w in _BAD_STATE_WARNINGS):
+            return False
         return bool(np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all() and np.abs(d.qvel).max() < self.cfg.max_speed)
 
     # --- the trial ------------------------------------------------------------------------
 
     def run(self, pose: np.ndarray, open_length: float, record: bool = False) -> TrialResult:
-        """One trial of the grasp ``pose`` (4, 4, world; grasp frame) opened to ``open_length``."""
+        """One trial of the grasp ``pose`` (4, 4, world; grasp frame) opened to ``open_length``.
+
+        ``record``: the result's ``trajectory`` holds one frame per approach pose (``t`` < 0, one
+        chunk apart) and per chunk of physics: ``t (n,)`` s, ``phase (n,)`` (index in
+        :data:`PHASES`), ``object``/``gripper (n, 7)`` object and flange poses (x y z, quaternion
+        w x y z), ``opening (n,)`` m, ``fingers (n,)`` (bit k: finger k touches), ``link_names
+        (B,)`` and ``links (n, B, 7)`` the hand's bodies, and the robot-object contacts, ragged:
+        ``contact_count (n,)``, ``contact_pos (M, 3)``, ``contact_force (M, 3)`` (normal force on
+        the object, N), ``contact_dist (M,)`` (m, < 0: penetration), ``contact_finger (M,)`` (-1:
+        not a finger).  A physics frame is the state before the chunk's last integration step
+        (poses, contacts and forces of one forward pass).  Recording reads the state only: the
+        outcome is the same with and without it."""
         t_wall = time.perf_counter()
         m, d, cfg, idx = self.model, self.data, self.cfg, self.idx
         pose = np.asarray(pose, dtype=np.float64)
@@ -143,23 +202,36 @@ class TrialRunner:
         d.qpos[idx.finger_qpos] = qf
         d.ctrl[idx.finger_act] = qf
         q_grasp = mount_joint_values(pose)
-        traj = {"t": [], "object": [], "gripper": [], "opening": [], "fingers": []} if record else None
+        traj = {k: [] for k in TRAJECTORY_KEYS if k != "link_names"} if record else None
+
+        def packed():
+            out = {k: np.asarray(v, dtype=np.float64) for k, v in traj.items()}
+            for k in ("phase", "fingers", "contact_count", "contact_finger"):
+                out[k] = out[k].astype(np.int64)
+            out["links"] = out["links"].reshape(-1, len(self._links), 7)
+            out["contact_pos"] = out["contact_pos"].reshape(-1, 3)
+            out["contact_force"] = out["contact_force"].reshape(-1, 3)
+            out["link_names"] = self._link_names.copy()
+            return out
 
         def result(outcome, **kw):
             kw.setdefault("sim_time", d.time)
             if traj is not None and "trajectory" not in kw:
-                kw["trajectory"] = {k: np.asarray(v) for k, v in traj.items()}
+                kw["trajectory"] = packed()
             return TrialResult(outcome=outcome, success=outcome == "success", wall_time=time.perf_counter() - t_wall, **kw)
 
-        # kinematic sweep of the approach: pre-grasp → grasp
+        # kinematic sweep of the approach: pre-grasp → grasp (recorded at t < 0, one chunk per pose)
         worst = 0.0
-        for s in np.linspace(cfg.pregrasp_distance, 0.0, cfg.approach_checks):
+        sweep = np.linspace(cfg.pregrasp_distance, 0.0, cfg.approach_checks)
+        for j, s in enumerate(sweep):
             p = pose.copy()
             p[:3, 3] -= s * pose[:3, 2]
             self._set_mount(mount_joint_values(p))
             mujoco.mj_forward(m, d)
             pen_obj, pen_floor, _ = self._contacts()
             worst = max(worst, pen_obj, pen_floor)
+            if traj is not None:
+                self._record(traj, 0, -(len(sweep) - 1 - j) * CHUNK * cfg.timestep)
         if worst > cfg.penetration_tolerance:
             return result("collision_at_start", start_penetration=worst, detail=f"penetration {worst * 1000:.1f} mm on the approach")
         self._set_mount(q_grasp)
@@ -167,23 +239,24 @@ class TrialRunner:
 
         steps = 0
 
-        def advance(duration, control=None):
+        def advance(duration, control=None, phase=1):
             nonlocal steps
             n_chunks = max(1, int(round(duration / (cfg.timestep * CHUNK))))
             for c in range(n_chunks):
                 if control is not None:
                     control((c + 1) / n_chunks)
-                mujoco.mj_step(m, d, nstep=CHUNK)
+                if traj is None:
+                    mujoco.mj_step(m, d, nstep=CHUNK)
+                else:  # the same steps; the last one split to record one consistent state
+                    mujoco.mj_step(m, d, nstep=CHUNK - 1)
+                    mujoco.mj_step1(m, d)  # poses and contacts of the state recorded
+                    state = (d.time, float(idx.finger_gain @ d.qpos[idx.finger_qpos]))
+                    mujoco.mj_step2(m, d)  # its contact forces, then the integration
                 steps += CHUNK
                 if not self._stable():
                     return False
                 if traj is not None:
-                    traj["t"].append(d.time)
-                    traj["object"].append(np.concatenate([d.xpos[idx.object_body], d.xquat[idx.object_body]]))
-                    traj["gripper"].append(np.concatenate([d.xpos[idx.flange_body], d.xquat[idx.flange_body]]))
-                    traj["opening"].append(float(idx.finger_gain @ d.qpos[idx.finger_qpos]))
-                    touching = self._contacts()[2]  # bit k: finger k touches the object
-                    traj["fingers"].append(sum(1 << int(k) for k in touching))
+                    self._record(traj, phase, *state)
             return True
 
         # close: the finger target ramps past closed at the gripper's speed; force-limited servo
@@ -207,13 +280,14 @@ class TrialRunner:
         def lift(frac):
             d.ctrl[idx.mount_act[2]] = z_grasp + cfg.lift_height * 0.5 * (1 - math.cos(math.pi * frac))
 
-        ok = advance(cfg.lift_duration, lift) and advance(cfg.hold_duration)
+        ok = advance(cfg.lift_duration, lift, phase=2) and advance(cfg.hold_duration, phase=3)
         if ok and cfg.shake:
             x0 = q_grasp[0]
             def shake(frac):
                 t = frac * cfg.shake_duration
                 d.ctrl[idx.mount_act[0]] = x0 + cfg.shake_amplitude * math.sin(2 * math.pi * cfg.shake_frequency * t)
-            ok = advance(cfg.shake_duration, shake) and advance(0.1, lambda f: d.ctrl.__setitem__(idx.mount_act[0], x0))
+            ok = advance(cfg.shake_duration, shake, phase=4) and advance(
+                0.1, lambda f: d.ctrl.__setitem__(idx.mount_act[0], x0), phase=4)
         if not ok:
             return result("unstable", steps=steps, detail="simulation diverged while lifting")
         mujoco.mj_forward(m, d)
@@ -226,7 +300,7 @@ class TrialRunner:
         kw = dict(lift_height=lift_h, drift_position=drift_p, drift_angle=drift_a, left_contact=0 in fingers,
                   right_contact=1 in fingers, steps=steps)
         if traj is not None:
-            kw["trajectory"] = {k: np.asarray(v) for k, v in traj.items()}
+            kw["trajectory"] = packed()
         if lift_h < cfg.lift_fraction * cfg.lift_height:
             outcome = "dropped" if not fingers else "slipped"
             return result(outcome, detail=f"object rose {lift_h * 100:.1f} cm of {cfg.lift_height * 100:.0f}", **kw)

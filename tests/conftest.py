@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 import functools
+import sys
 from pathlib import Path
 
 import pytest
@@ -62,6 +63,21 @@ def _fresh(mesh):
     """Copies, so a test that modifies its mesh cannot affect another test."""
     v, f = mesh
     return v.clone(), f.clone()
+
+
+def rerun_binary() -> Path:
+    """The ``rerun`` CLI that ships with rerun-sdk, beside this interpreter (``.venv/bin/rerun``);
+    fails the calling test (never skips) when it is missing."""
+    path = Path(sys.executable).parent / "rerun"
+    if not path.is_file():
+        pytest.fail(f"the rerun CLI is missing at {path}: it ships with rerun-sdk; run `make setup`")
+    return path
+
+
+@pytest.fixture(scope="session")
+def rerun_bin() -> Path:
+    """Path of the ``rerun`` CLI (see :func:`rerun_binary`)."""
+    return rerun_binary()
 
 
 @pytest.fixture(scope="session")

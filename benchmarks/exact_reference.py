@@ -3,14 +3,14 @@
 ``agreement(checker, n_poses, rng)`` draws random gripper poses near the object, asks fcl for
 the penetration depth of each box-model box against each hull, and compares with
 :class:`graspkit.GripperCollisionChecker` (ground filter off: fcl knows no ground).
+The boxes are built here from docs/design.md's box-model formula (:func:`design_boxes`), not with
+the code under test.
 """
 from __future__ import annotations
 
 import numpy as np
 import torch
 from scipy.spatial.transform import Rotation
-
-from graspkit.collision import gripper_boxes
 
 
 def random_poses_near(vertices: np.ndarray, faces: np.ndarray, n: int, rng: np.random.Generator, noise: float = 0.02):
@@ -27,6 +27,26 @@ def random_poses_near(vertices: np.ndarray, faces: np.ndarray, n: int, rng: np.r
     return poses.astype(np.float32), widths.astype(np.float32)
 
 
+def design_boxes(open_length: float, cfg) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The three boxes of docs/design.md's gripper box model in the grasp frame, as ``(centre (3,),
+    full size (3,))`` (left finger, right finger, palm), float64.
+
+    With ``w = open_length + open_check_margin``: finger boxes of size (x_thickness, y_thickness,
+    finger_length) centred at x = ±(w/2 + x_thickness/2), z = 0; the palm box of size
+    (root_x_width or max_open_length + 2·x_thickness, root_y_thickness or y_thickness,
+    root_z_width) centred at z = -(finger_length + root_z_width)/2."""
+    w = float(open_length) + float(cfg.open_check_margin)
+    xt, yt, fl, rz = float(cfg.x_thickness), float(cfg.y_thickness), float(cfg.finger_length), float(cfg.root_z_width)
+    palm_x = cfg.root_x_width if cfg.root_x_width is not None else cfg.max_open_length + 2 * xt
+    palm_y = cfg.root_y_thickness if cfg.root_y_thickness is not None else yt
+    finger = np.array([xt, yt, fl])
+    return [
+        (np.array([-(w / 2 + xt / 2), 0.0, 0.0]), finger),
+        (np.array([+(w / 2 + xt / 2), 0.0, 0.0]), finger.copy()),
+        (np.array([0.0, 0.0, -(fl + rz) / 2]), np.array([float(palm_x), float(palm_y), rz])),
+    ]
+
+
 def fcl_penetration(hulls, poses: np.ndarray, widths: np.ndarray, cfg) -> np.ndarray:
     """Deepest fcl penetration depth (m, 0 when free) of the box model at each pose (object frame)."""
     import fcl
@@ -35,14 +55,12 @@ def fcl_penetration(hulls, poses: np.ndarray, widths: np.ndarray, cfg) -> np.nda
     for v, f in hulls:
         faces = np.hstack([np.full((len(f), 1), 3), f]).astype(np.int64).ravel()
         objs.append(fcl.CollisionObject(fcl.Convex(np.asarray(v, np.float64), len(f), faces), fcl.Transform()))
-    centres, half = gripper_boxes(torch.as_tensor(widths), cfg)
-    centres, half = centres.numpy().astype(np.float64), half.numpy().astype(np.float64)
     depth = np.zeros(len(poses))
     req = fcl.CollisionRequest(num_max_contacts=1, enable_contact=True)
     for i, T in enumerate(poses.astype(np.float64)):
         R, t = T[:3, :3], T[:3, 3]
-        for k in range(3):
-            box = fcl.CollisionObject(fcl.Box(*(2 * half[k])), fcl.Transform(R, R @ centres[i, k] + t))
+        for centre, size in design_boxes(float(widths[i]), cfg):
+            box = fcl.CollisionObject(fcl.Box(*size), fcl.Transform(R, R @ centre + t))
             for o in objs:
                 res = fcl.CollisionResult()
                 if fcl.collide(box, o, req, res):

@@ -1,4 +1,4 @@
-"""Grasp frames (DESIGN.md): x along the contacts, z the approach, y = z × x, origin at the midpoint."""
+"""Grasp frames (docs/design.md): x along the contacts, z the approach, y = z × x, origin at the midpoint."""
 from __future__ import annotations
 
 import math

@@ -90,7 +90,7 @@ def test_opening_maps_round_trip(name):
 
 
 def _design_boxes(cfg: GripperCollisionCfg, open_length: float) -> list[tuple[np.ndarray, np.ndarray]]:
-    """DESIGN.md box model: (centre, size) of the left finger, right finger and palm."""
+    """docs/design.md box model: (centre, size) of the left finger, right finger and palm."""
     w = open_length + cfg.open_check_margin
     fx = w / 2 + cfg.x_thickness / 2
     finger = np.array([cfg.x_thickness, cfg.y_thickness, cfg.finger_length])

@@ -14,7 +14,7 @@ from graspkit import GraspGenerator, InputError, load_mesh
 from graspkit.errors import ConfigError, GripperError
 from graspkit.gripper import load_gripper
 from sim_eval import GraspEvaluator, GraspTrialCfg, confirm_best_grasp
-from sim_eval.cli import main as cli_main
+from graspkit_cli.main import main as cli_main
 from sim_eval.trial import mount_joint_values
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -66,19 +66,22 @@ def test_pose_through_the_floor_collides_at_start(franka_box):
 
 
 def test_heavy_object_with_default_force_is_not_held(box):
-    light = GraspEvaluator(*box, trial_cfg=GraspTrialCfg(object_mass=0.5))
-    heavy = GraspEvaluator(*box, trial_cfg=GraspTrialCfg(object_mass=5.0))
+    """Franka, 70 N per finger, friction 0.8: at most 2 x 0.8 x 70 = 112 N of grip, about 11 kg."""
+    light = GraspEvaluator(*box, trial_cfg=GraspTrialCfg(object_mass=8.0))
+    heavy = GraspEvaluator(*box, trial_cfg=GraspTrialCfg(object_mass=16.0))
     T = grasp([0, 0, 0.1])[None]
     assert light.evaluate(T, [0.05])[0].outcome == "success"
     assert heavy.evaluate(T, [0.05])[0].outcome in ("slipped", "dropped")
-    assert heavy.index.object_mass == pytest.approx(5.0)
+    assert heavy.index.object_mass == pytest.approx(16.0)
 
 
 def test_very_low_friction_on_a_smooth_cylinder_fails():
     v, f = load_mesh(OBJ / "cylinder.obj")
     T = grasp([0, 0, 0.08])[None]
     normal = GraspEvaluator(v, f).evaluate(T, [0.06])[0]
-    slick = GraspEvaluator(v, f, trial_cfg=GraspTrialCfg(friction=0.05, floor_friction=0.05)).evaluate(T, [0.06])[0]
+    # friction 0.02: at most 2 x 0.02 x 70 N = 2.8 N of grip for a 0.5 kg (4.9 N) cylinder
+    slick = GraspEvaluator(v, f, trial_cfg=GraspTrialCfg(friction=0.02, floor_friction=0.05, object_mass=0.5)
+                           ).evaluate(T, [0.06])[0]
     assert normal.success
     assert not slick.success and slick.outcome in ("slipped", "dropped")
 
@@ -117,38 +120,167 @@ def test_identical_inputs_give_identical_results_with_any_worker_count(franka_bo
     assert all(r["outcome"] == "success" for r in a)
 
 
-@pytest.mark.parametrize("gripper", ["franka_hand", "parallel_jaw"])
-def test_grasp_frame_in_sim_matches_graspkit(box, gripper):
-    """TCP at a known point: the finger pads straddle it along grasp x, centred in y and z."""
-    ev = GraspEvaluator(*box, gripper=gripper)
-    m, d, idx = ev.model, mujoco.MjData(ev.model), ev.index
-    c = np.array([0.3, -0.2, 0.25])
-    T = grasp(c, x=(0, 1, 0), z=(1, 0, 0))
+def _geom_points(m, d, g) -> np.ndarray:
+    """World points of a box or mesh geom: its 8 corners, or the vertices of its mesh (MuJoCo
+    collides a mesh through its convex hull, which these vertices span)."""
+    R = d.geom_xmat[g].reshape(3, 3)
+    if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX:
+        local = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * m.geom_size[g]
+    elif m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH:
+        k = m.geom_dataid[g]
+        local = m.mesh_vert[m.mesh_vertadr[k]: m.mesh_vertadr[k] + m.mesh_vertnum[k]]
+    else:
+        raise AssertionError(f"finger/palm geom type {m.geom_type[g]} not handled by this test")
+    return d.geom_xpos[g] + local @ R.T
+
+
+def _hand_in_grasp_frame(ev, T, q):
+    """Mount at grasp pose ``T``, each finger joint at ``q``; returns the mjData, per finger the
+    points of its collision geoms, and the points of the other hand geoms (the palm), all in
+    ``T``'s frame."""
+    m, idx = ev.model, ev.index
+    d = mujoco.MjData(m)
     d.qpos[idx.mount_qpos] = mount_joint_values(T)
-    width = 0.04
-    d.qpos[idx.finger_qpos] = width / idx.finger_gain.sum()
+    d.qpos[idx.finger_qpos] = q
     mujoco.mj_forward(m, d)
-    np.testing.assert_allclose(d.xpos[idx.flange_body], c, atol=1e-6)
-    np.testing.assert_allclose(d.xmat[idx.flange_body].reshape(3, 3), T[:3, :3], atol=1e-6)
-    sides = []
-    for geoms in idx.finger_geoms:
-        lo = np.full(3, np.inf)
-        hi = -lo
-        for g in geoms:  # world AABB of the finger's collision geoms, in the grasp frame
-            centre = d.geom_xpos[g] + d.geom_xmat[g].reshape(3, 3) @ m.geom_aabb[g, :3]
-            local = T[:3, :3].T @ (centre - c)
-            lo, hi = np.minimum(lo, local), np.maximum(hi, local)
-        sides.append((lo + hi) / 2)
-    xs = sorted(s[0] for s in sides)
-    assert xs[0] < -width / 2 + 0.005 and xs[1] > width / 2 - 0.005  # one pad each side of the TCP
-    for s in sides:
-        assert abs(s[1]) < 0.01  # centred across the closing axis
-        assert abs(s[2]) < 0.03  # the TCP is at the pads' height along the approach
+
+    def to_grasp(p):
+        return (p - T[:3, 3]) @ T[:3, :3]
+
+    fingers = [to_grasp(np.concatenate([_geom_points(m, d, g) for g in geoms])) for geoms in idx.finger_geoms]
+    finger_ids = set(np.concatenate(idx.finger_geoms).tolist())
+    palm = to_grasp(np.concatenate([_geom_points(m, d, g) for g in idx.robot_geoms if g not in finger_ids]))
+    return d, fingers, palm
 
 
-def test_divergence_is_reported_as_unstable(box):
-    ev = GraspEvaluator(*box, trial_cfg=GraspTrialCfg(max_speed=1e-6))
-    assert ev.evaluate(grasp([0, 0, 0.1])[None], [0.05])[0].outcome == "unstable"
+def _pads(fingers, tol=5e-4):
+    """Each finger's pad, the part of its collision geometry within ``tol`` of its innermost
+    plane along the closing axis (x): ``(x of that plane, y middle, z middle)``, sorted by x."""
+    out = []
+    for pts in fingers:
+        inner = np.abs(pts[:, 0]).min()
+        pad = pts[np.abs(pts[:, 0]) <= inner + tol]
+        out.append((np.sign(pts[:, 0].mean()) * inner, (pad[:, 1].min() + pad[:, 1].max()) / 2,
+                    (pad[:, 2].min() + pad[:, 2].max()) / 2))
+    return sorted(out)
+
+
+def _tilted_pose() -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = Rotation.from_euler("xyz", [2.2, -0.4, 0.9]).as_matrix()
+    T[:3, 3] = [0.1, 0.05, 0.3]
+    return T
+
+
+POSES = {
+    "approach along +x (pitch 90 deg)": grasp([0.3, -0.2, 0.25], x=(0, 1, 0), z=(1, 0, 0)),
+    "tilted": _tilted_pose(),
+}
+
+
+@pytest.mark.parametrize("pose", list(POSES))
+@pytest.mark.parametrize("gripper", ["franka_hand", "parallel_jaw"])
+def test_grasp_frame_in_sim_is_between_the_finger_pads(box, gripper, pose):
+    """Where MuJoCo puts the fingers when the mount is at a grasp pose, measured from the
+    compiled model's finger and palm geoms (not from the code that places the gripper): the two
+    pads face each other across the grasp origin along x, their gap is the gripper's opening
+    for the joint values, they are centred on it across (y), and along the approach (z) the
+    origin is the middle of the fingers' length beyond the palm (gripper.yaml's TCP), all to 1 mm."""
+    ev = GraspEvaluator(*box, gripper=gripper)
+    T = POSES[pose]
+    for q in (0.01, 0.02, 0.035):
+        d, fingers, palm = _hand_in_grasp_frame(ev, T, q)
+        np.testing.assert_allclose(d.xpos[ev.index.flange_body], T[:3, 3], atol=1e-6)
+        np.testing.assert_allclose(d.xmat[ev.index.flange_body].reshape(3, 3), T[:3, :3], atol=1e-6)
+        (x0, y0, _), (x1, y1, _) = _pads(fingers)
+        assert x0 < 0 < x1  # one pad on each side of the grasp origin
+        assert x1 - x0 == pytest.approx(ev.gripper.opening_from_joints([q] * len(fingers)), abs=1e-3)
+        assert (x0 + x1) / 2 == pytest.approx(0.0, abs=1e-3)
+        assert y0 == pytest.approx(0.0, abs=1e-3) and y1 == pytest.approx(0.0, abs=1e-3)
+        palm_face = palm[:, 2].max()  # the palm's side toward the object
+        for pts in fingers:
+            tip = pts[:, 2].max()
+            assert tip - palm_face > 0.01
+            assert (palm_face + tip) / 2 == pytest.approx(0.0, abs=1e-3)
+
+
+@pytest.mark.parametrize("gripper", [
+    pytest.param("franka_hand", marks=pytest.mark.xfail(strict=True, reason=(
+        "the Franka TCP (gripper.yaml, z = 0.0891 m in panda_hand) is the middle of the fingers beyond the palm; "
+        "the flat contact pad of the finger mesh spans z 0.0946..0.1121 m, so its middle is 14 mm further along "
+        "the approach than the grasp origin (docs/design.md: 'at the middle of the finger pads' length')"))),
+    "parallel_jaw",
+])
+def test_grasp_origin_is_the_middle_of_the_contact_pads_along_the_approach(box, gripper):
+    ev = GraspEvaluator(*box, gripper=gripper)
+    _, fingers, _ = _hand_in_grasp_frame(ev, POSES["tilted"], 0.02)
+    for _, _, z in _pads(fingers):
+        assert z == pytest.approx(0.0, abs=1e-3)
+
+
+@pytest.mark.parametrize("gripper, finger_force", [
+    ("franka_hand", None),  # panda.urdf's effort=20 must not cap gripper.yaml's 70 N
+    ("franka_hand", 10.0),
+    ("parallel_jaw", None),
+    ("parallel_jaw", 30.0),
+])
+def test_fingers_squeeze_with_the_configured_force(box, gripper, finger_force):
+    """Fingers driven closed on the box (the mount holding the grasp pose): once they stall, each
+    finger joint gets the configured closing force (GraspTrialCfg.finger_force, else the
+    gripper's max_finger_force) from its actuator, to 1 %."""
+    ev = GraspEvaluator(*box, gripper=gripper, trial_cfg=GraspTrialCfg(finger_force=finger_force))
+    expected = finger_force if finger_force is not None else ev.gripper.actuation.max_finger_force
+    m, idx = ev.model, ev.index
+    d = mujoco.MjData(m)
+    d.qpos[idx.object_qpos: idx.object_qpos + 3] = ev.object_pose[:3, 3]
+    d.qpos[idx.object_qpos + 3] = 1.0
+    q = mount_joint_values(grasp([0, 0, 0.1]))
+    d.qpos[idx.mount_qpos] = d.ctrl[idx.mount_act] = q
+    d.qpos[idx.finger_qpos] = 0.03  # 6 cm open around the 5 cm side
+    d.ctrl[idx.finger_act] = -0.05  # far past closed: the servo saturates
+    mujoco.mj_step(m, d, nstep=150)
+    # the closing direction is -q: the force on each finger joint is -expected
+    np.testing.assert_allclose(d.qfrc_actuator[idx.finger_dof], -expected, rtol=0.01)
+
+
+def test_a_blow_up_is_reported_as_unstable(box):
+    """Absurd contact settings (a 1e-9 kg object, friction 1e6, impratio 1e8) make the solver
+    fling the box away at more than 50 m/s during the close: the trial stops there and says
+    so instead of reporting a grasp outcome."""
+    cfg = GraspTrialCfg(object_mass=1e-9, friction=1e6, impratio=1e8)
+    r = GraspEvaluator(*box, trial_cfg=cfg).evaluate(grasp([0, 0, 0.1])[None], [0.05], record=True)[0]
+    assert r.outcome == "unstable" and not r.success
+    assert "diverged" in r.detail
+    obj = r.trajectory["object"][:, :3]
+    assert np.abs(obj - obj[0]).max() > 1.0  # a box resting on the floor moved over a metre in < 0.2 s
+    assert r.sim_time < cfg.close_duration  # stopped at the divergence, not run to the end
+
+
+def _absurd_nan_cfg():
+    # 10 ms steps, impratio 1e14, friction 1e6, 1e-9 kg squeezed with 20 N: MuJoCo's velocities
+    # overflow (inf/NaN) while closing; max_speed 1e30 leaves only the NaN/inf check to notice
+    return GraspTrialCfg(object_mass=1e-9, friction=1e6, impratio=1e14, timestep=0.01, max_speed=1e30,
+                         finger_force=20.0)
+
+
+BAD_STATE = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC)
+
+
+def test_absurd_settings_make_mujoco_produce_non_finite_values(box):
+    """The scenario of the next test is real: MuJoCo meets inf/NaN (and auto-resets mjData)."""
+    ev = GraspEvaluator(*box, trial_cfg=_absurd_nan_cfg())
+    ev.evaluate(grasp([0, 0, 0.1])[None], [0.05])
+    d = ev._runner.data  # the runner's mjData after the trial: MuJoCo's warning counters
+    assert sum(d.warning[w].number for w in BAD_STATE) >= 1
+
+
+def test_non_finite_state_is_reported_as_unstable(box, tmp_path, monkeypatch):
+    """MuJoCo resets a NaN state itself (and counts a warning): the trial must still say unstable,
+    and MuJoCo's warning must not land in MUJOCO_LOG.TXT in the current folder."""
+    monkeypatch.chdir(tmp_path)
+    r = GraspEvaluator(*box, trial_cfg=_absurd_nan_cfg()).evaluate(grasp([0, 0, 0.1])[None], [0.05])[0]
+    assert r.outcome == "unstable"
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_confirm_best_grasp_returns_the_first_success(box, franka_box):
@@ -194,7 +326,7 @@ def test_bad_inputs_get_typed_errors(box, franka_box):
 def test_cli_evaluate_writes_results_and_prints_a_table(tmp_path, capsys):
     rc = cli_main(["evaluate", str(OBJ / "box.obj"), "--top-k", "3", "--n-sample", "4000", "--out", str(tmp_path)])
     assert rc == 0
-    data = json.loads((tmp_path / "box" / "results.json").read_text())
+    data = json.loads((tmp_path / "objects" / "box" / "results.json").read_text())
     assert data["counts"]["trials"] == 3 and len(data["trials"]) == 3
     assert data["best_rank"] == 0 and data["trials"][0]["outcome"] == "success"
     assert {"rank", "cost", "outcome", "lift_height", "drift_position", "pose"} <= set(data["trials"][0])
@@ -207,10 +339,44 @@ def test_cli_evaluate_reports_a_missing_mesh(tmp_path, capsys):
     assert "does not exist" in capsys.readouterr().err
 
 
-def test_optional_shake_runs_after_the_hold(box):
+def _shake_window(r, cfg):
+    """Masks of a recorded trial's frames: inside the shake phase (it starts after close, lift
+    and hold), and in lift + hold before it."""
+    t = r.trajectory["t"]
+    t0 = cfg.close_duration + cfg.lift_duration + cfg.hold_duration
+    return (t > t0 + 1e-9) & (t <= t0 + cfg.shake_duration + 1e-9), (t > cfg.close_duration + 1e-9) & (t <= t0 + 1e-9)
+
+
+@pytest.mark.parametrize("amplitude, frequency", [(0.02, 2.0), (0.05, 3.0)])
+def test_shake_moves_a_firmly_held_object_with_the_hand(box, amplitude, frequency):
+    """The optional shake really shakes: during it the hand and the object sweep the commanded
+    peak-to-peak 2 x amplitude along world x (at least 80 % of it, sampled every 20 ms), and
+    a firm grasp (the 0.19 kg box) keeps it within 6 mm of where it sat in the hand."""
+    cfg = GraspTrialCfg(shake=True, shake_amplitude=amplitude, shake_frequency=frequency)
+    r = GraspEvaluator(*box, trial_cfg=cfg).evaluate(grasp([0, 0, 0.1])[None], [0.05], record=True)[0]
+    assert r.success, r.detail
+    during, held = _shake_window(r, cfg)
+    assert during.sum() >= 20
+    obj, hand = r.trajectory["object"][:, :3], r.trajectory["gripper"][:, :3]
+    assert np.ptp(hand[during, 0]) > 1.6 * amplitude
+    assert np.ptp(obj[during, 0]) > 1.6 * amplitude
+    rel = obj - hand
+    assert np.abs(rel[during] - rel[held][-1]).max() < 0.006
+
+
+def test_shake_drops_a_marginal_grasp_that_survives_the_lift(box):
+    """A 1 kg box squeezed with 20 N per finger (at most 2 x 0.8 x 20 = 32 N of grip against 9.8 N
+    of weight) is held through close, lift and hold, but a brisk shake (5 cm, 3 Hz: about 18 m/s²
+    peak) pulls it out of the hand."""
     T = grasp([0, 0, 0.1])[None]
-    plain = GraspEvaluator(*box).evaluate(T, [0.05])[0]
-    shaken = GraspEvaluator(*box, trial_cfg=GraspTrialCfg(shake=True)).evaluate(T, [0.05])[0]
-    assert plain.success and shaken.success
-    cfg = GraspTrialCfg()
-    assert shaken.sim_time == pytest.approx(plain.sim_time + cfg.shake_duration + 0.1, abs=0.03)
+    plain = GraspEvaluator(*box, trial_cfg=GraspTrialCfg(object_mass=1.0, finger_force=20.0)).evaluate(T, [0.05])[0]
+    assert plain.success, plain.detail
+    cfg = GraspTrialCfg(object_mass=1.0, finger_force=20.0, shake=True, shake_amplitude=0.05, shake_frequency=3.0)
+    r = GraspEvaluator(*box, trial_cfg=cfg).evaluate(T, [0.05], record=True)[0]
+    assert r.outcome in ("slipped", "dropped") and not r.success
+    during, held = _shake_window(r, cfg)
+    obj, hand = r.trajectory["object"][:, :3], r.trajectory["gripper"][:, :3]
+    rel = obj - hand
+    assert obj[held][-1, 2] - obj[0, 2] > cfg.lift_fraction * cfg.lift_height  # lifted and held before the shake
+    assert np.abs(rel[held] - rel[held][0]).max() < 0.01
+    assert np.abs(rel[during] - rel[held][-1]).max() > cfg.max_drift_position  # lost during the shake

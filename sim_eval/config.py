@@ -49,6 +49,11 @@ class GraspTrialCfg:
     """Sliding friction between pads and object (rubber pad on plastic/wood: 0.6-1.0)."""
     torsional_friction: float = 0.005
     """Torsional friction (m): a pad contact patch of a few millimetres."""
+    contact_timeconst: float = 0.005
+    """Time constant (s) of pad and object contacts (MuJoCo solref; used as at least 2 x timestep,
+    MuJoCo's stability limit). With MuJoCo's default 0.02 s a 60-70 N grip sinks the pads about
+    4 mm into the object (metal pads deform < 1 mm) and pinches thin parts out of the hand
+    (top-10 precision 90 % instead of 100 % on 11 objects); 0.005 s: 0.5 mm (Franka, 70 N)."""
     floor_friction: float = 0.8
     """Object-floor friction: objects resting on a table do not skate away when touched."""
     object_density: float = 400.0
@@ -105,6 +110,7 @@ class GraspTrialCfg:
             raise ConfigError(f"GraspTrialCfg.timestep {self.timestep} s is too coarse for contact (use <= 0.01)")
         if self.lift_fraction > 1:
             raise ConfigError("GraspTrialCfg.lift_fraction must be <= 1")
+        check_positive(self, "contact_timeconst")
         for name in ("object_mass", "finger_force"):
             value = getattr(self, name)
             if value is not None:

@@ -258,6 +258,7 @@ def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg) -> tuple[mujoco.M
         g = obj.add_geom(name=f"object_hull_{i}", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"object_hull_{i}")
         g.friction = [cfg.friction, cfg.torsional_friction, 1e-4]
         g.condim = cfg.condim
+        g.solref = [max(cfg.contact_timeconst, 2 * cfg.timestep), 1.0]
         g.density = 0.0
 
     # finger pads: friction and condim of the trial
@@ -276,6 +277,7 @@ def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg) -> tuple[mujoco.M
             for g in body.geoms:
                 g.friction = [cfg.friction, cfg.torsional_friction, 1e-4]
                 g.condim = cfg.condim
+                g.solref = [max(cfg.contact_timeconst, 2 * cfg.timestep), 1.0]
     try:
         model = spec.compile()
     except Exception as exc:

@@ -116,9 +116,10 @@ def test_finger_boxes_close_with_the_simulated_fingers(box_run, box_rrd):
     np.testing.assert_allclose(gap, traj["opening"], atol=1e-6)
     tr = record["trials"][0]
     assert gap[0] == pytest.approx(tr["open_length"] + cfg.open_check_margin, abs=1e-6)  # opened with the margin
-    # closed onto the object, pads pressed a few mm into it (MuJoCo's soft contacts at 60 N)
-    assert tr["open_length"] - 0.01 < gap[-1] < tr["open_length"]
-    assert gap[0] - gap[-1] > 0.01 and len(np.unique(np.round(gap, 6))) > 10  # it moves, frame by frame
+    # closed onto the object: the hulls the pads touch lie within a few mm of the mesh the
+    # open length was measured on, the pads sink a fraction of a millimetre
+    assert abs(gap[-1] - tr["open_length"]) < 0.005
+    assert gap[0] - gap[-1] > 0.005 and len(np.unique(np.round(gap, 6))) > 10  # it moves, frame by frame
 
 
 def test_the_object_rises_in_a_successful_trial_and_not_in_a_missed_one(box_run, box_rrd):

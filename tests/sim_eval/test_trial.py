@@ -244,10 +244,10 @@ def test_fingers_squeeze_with_the_configured_force(box, gripper, finger_force):
 
 
 def test_a_blow_up_is_reported_as_unstable(box):
-    """Absurd contact settings (a 1e-9 kg object, friction 1e6, impratio 1e8) make the solver
-    fling the box away at more than 50 m/s during the close: the trial stops there and says
-    so instead of reporting a grasp outcome."""
-    cfg = GraspTrialCfg(object_mass=1e-9, friction=1e6, impratio=1e8)
+    """Absurd contact settings (a 1e-9 kg object, friction 1e6, impratio 1e8, soft 0.02 s
+    contacts) make the solver fling the box away at more than 50 m/s during the close: the
+    trial stops there and says so instead of reporting a grasp outcome."""
+    cfg = GraspTrialCfg(object_mass=1e-9, friction=1e6, impratio=1e8, contact_timeconst=0.02)
     r = GraspEvaluator(*box, trial_cfg=cfg).evaluate(grasp([0, 0, 0.1])[None], [0.05], record=True)[0]
     assert r.outcome == "unstable" and not r.success
     assert "diverged" in r.detail

@@ -283,4 +283,44 @@ def load_gripper_geometry(gripper, link_names=None) -> GripperGeometry:
         if link_names is None:
             link_names = [model.body(int(b)).name for b in hand_bodies(model, model.body("flange").id)]
         link_names = [str(n) for n in link_names]
-        return GripperGeometry(model, link_names, link_visuals(urdf, link_names), link_collision_geoms(model, link_names))
+        return GripperGeometry(model, link_names, cached_link_visuals(urdf, link_names),
+                               link_collision_geoms(model, link_names))
+
+
+def cached_link_visuals(urdf: Path, link_names) -> dict[str, list[Part]]:
+    """:func:`link_visuals`, stored beside the merged URDF (its folder is keyed by the robot's
+    content) as ``visuals-<links>.npz``: loading and colouring textured meshes is most of the
+    time of a recording.  A file that does not load or check is recomputed; a folder that
+    cannot be written only costs the time."""
+    import hashlib
+
+    from graspkit.fileio import atomic_write_npz
+
+    names = [str(n) for n in link_names]
+    path = Path(urdf).parent / f"visuals-{hashlib.sha256(chr(0).join(names).encode()).hexdigest()[:12]}.npz"
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if [str(n) for n in z["links"]] == names:
+                out: dict[str, list[Part]] = {}
+                for i, n in enumerate(z["part_link"]):
+                    v, f, c = z[f"v{i}"], z[f"f{i}"], z[f"c{i}"]
+                    if not (np.isfinite(v).all() and f.size and f.min() >= 0 and f.max() < len(v)):
+                        raise ValueError("bad part")
+                    out.setdefault(str(n), []).append(Part(v, f, c))
+                return out
+    except (OSError, KeyError, ValueError):
+        pass
+    visuals = link_visuals(urdf, names)
+    arrays: dict[str, np.ndarray] = {"links": np.array(names, dtype=str)}
+    owners = []
+    for n, parts in visuals.items():
+        for part in parts:
+            i = len(owners)
+            owners.append(n)
+            arrays[f"v{i}"], arrays[f"f{i}"], arrays[f"c{i}"] = part.vertices, part.triangles, part.colors
+    arrays["part_link"] = np.array(owners, dtype=str)
+    try:
+        atomic_write_npz(path, arrays)
+    except OSError:
+        pass
+    return visuals

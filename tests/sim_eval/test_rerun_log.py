@@ -282,3 +282,31 @@ def test_demo_records_the_franka_hand_closing(tmp_path, capsys):
     _, verts = rows(store, None, "/world/sim/hand/panda_hand/part_0", "Mesh3D:vertex_positions")
     assert len(verts[0]) > 1000  # the visual mesh, not the 102-vertex collision hull
     assert RrdReader(rrd).recordings()[0].application_id == "graspkit_demo"
+
+
+def test_gripper_visuals_are_cached_beside_the_robot_and_checked(tmp_path, monkeypatch):
+    """The textured hand meshes are loaded once per robot; the stored copy equals a fresh load,
+    and a damaged file is recomputed."""
+    from graspkit.gripper import load_gripper
+    from sim_eval.replay import cached_link_visuals, link_visuals
+    from sim_eval.scene import robot_urdf
+
+    monkeypatch.setenv("GRASPKIT_CACHE_DIR", str(tmp_path))
+    urdf = robot_urdf(load_gripper("franka_hand"))
+    links = ["panda_hand", "panda_leftfinger", "panda_rightfinger"]
+    fresh = link_visuals(urdf, links)
+    first = cached_link_visuals(urdf, links)
+    stored = list(urdf.parent.glob("visuals-*.npz"))
+    assert len(stored) == 1
+    for visuals in (first, cached_link_visuals(urdf, links)):
+        assert sorted(visuals) == sorted(fresh)
+        for name in fresh:
+            for a, b in zip(visuals[name], fresh[name], strict=True):
+                np.testing.assert_array_equal(a.vertices, b.vertices)
+                np.testing.assert_array_equal(a.triangles, b.triangles)
+                np.testing.assert_array_equal(a.colors, b.colors)
+    stored[0].write_bytes(b"not an npz")
+    again = cached_link_visuals(urdf, links)
+    assert sum(len(p) for p in again.values()) == sum(len(p) for p in fresh.values())
+    with np.load(stored[0], allow_pickle=False) as z:  # rewritten
+        assert list(z["links"]) == links

@@ -1,4 +1,4 @@
-"""Dataset export of a batch's sim-confirmed grasps (``graspkit export OUT_DIR --format ...``).
+"""Dataset export of a batch's sim-confirmed grasps (``graspkit export BATCH_DIR --format ... --out DIR``).
 
 For every object of a batch folder whose results.json says ``"status": "ok"`` and that has at
 least one tried grasp, one file:

@@ -16,7 +16,7 @@
 # Box model: finger boxes = the fingers beyond the palm face (finger_length 0.0462: z 0.066 ..
 # 0.1122; x_thickness 0.02, y_thickness 0.02); palm box = the hand body (root_z_width 0.0919:
 # z -0.0259 .. 0.066) with the real palm footprint (root_x_width 0.204 along the closing axis,
-# root_y_thickness 0.063 across it), which DESIGN.md's palm (max_open_length + 2 x_thickness by
+# root_y_thickness 0.063 across it), which docs/design.md's palm (max_open_length + 2 x_thickness by
 # y_thickness) would under-cover.  Measured with bench_sim.py against the earlier pad-only
 # model (fingers 0.018 long at TCP z 0.1034, narrow palm): top-1 success 0.88 -> 1.0 and top-10
 # precision 0.93 -> 0.99 over the 29 benchmark objects, with no collision_at_start left.

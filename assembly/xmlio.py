@@ -61,12 +61,22 @@ def parse_xml_bytes(data: bytes, source: str = "<bytes>") -> etree._Element:
     Raises :class:`URDFError` (naming ``source``) for malformed XML or entity declarations.
     """
     _reject_entities(data, source)
+    undeclared: list[str] = []
     try:
         tree = etree.ElementTree(etree.fromstring(data, parser=_parser()))
     except etree.XMLSyntaxError as exc:
-        raise URDFError(
-            f"{source}: malformed XML ({exc}); fix the file so that it is well-formed XML."
-        ) from exc
+        undeclared = _undeclared_prefixes(data) if "Namespace prefix" in str(exc) else []
+        if not undeclared:
+            raise URDFError(
+                f"{source}: malformed XML ({exc}); fix the file so that it is well-formed XML."
+            ) from exc
+        try:
+            tree = etree.ElementTree(etree.fromstring(_declare_prefixes(data, undeclared), parser=_parser()))
+        except etree.XMLSyntaxError as exc2:
+            raise URDFError(
+                f"{source}: malformed XML ({exc2}); fix the file so that it is well-formed XML."
+            ) from exc2
+        _drop_namespaces(tree.getroot(), undeclared, source)
     dtd = tree.docinfo.internalDTD
     if dtd is not None and any(True for _ in dtd.iterentities()):
         raise URDFError(
@@ -80,6 +90,54 @@ def parse_xml_bytes(data: bytes, source: str = "<bytes>") -> etree._Element:
             "safety; write the values out."
         )
     return root
+
+
+_PREFIX_USE = re.compile(rb"<\s*/?\s*([A-Za-z_][\w.-]*):[A-Za-z_]|\s([A-Za-z_][\w.-]*):[A-Za-z_][\w.-]*\s*=")
+_PREFIX_DECL = re.compile(rb"xmlns:([A-Za-z_][\w.-]*)\s*=")
+_UNDECLARED_NS = "urn:graspkit:undeclared:"
+
+
+def _undeclared_prefixes(data: bytes) -> list[str]:
+    """Namespace prefixes used in ``data`` but never declared (``drake:``, ``gazebo`` tags)."""
+    used = {(a or b).decode() for a, b in _PREFIX_USE.findall(data)}
+    declared = {p.decode() for p in _PREFIX_DECL.findall(data)}
+    return sorted(used - declared - {"xml", "xmlns"})
+
+
+def _declare_prefixes(data: bytes, prefixes: list[str]) -> bytes:
+    """``data`` with ``prefixes`` declared on its root element (a placeholder namespace each)."""
+    m = re.search(rb"<([A-Za-z_][\w.:-]*)", re.sub(rb"<\?.*?\?>|<!--.*?-->|<!DOCTYPE[^>]*>", lambda x: b" " * len(x.group()),
+                                                 data, flags=re.S))
+    if m is None:
+        return data
+    decl = b"".join(f' xmlns:{p}="{_UNDECLARED_NS}{p}"'.encode() for p in prefixes)
+    return data[: m.end()] + decl + data[m.end():]
+
+
+def _drop_namespaces(root: etree._Element, prefixes: list[str], source: str) -> None:
+    """Remove the elements and attributes of the undeclared ``prefixes`` (yourdfpy and MuJoCo
+    ignore them too), with one warning that names them."""
+    spaces = {f"{_UNDECLARED_NS}{p}" for p in prefixes}
+    dropped: list[str] = []
+    for el in list(root.iter()):
+        if not isinstance(el.tag, str):
+            continue
+        q = etree.QName(el)
+        if q.namespace in spaces:
+            dropped.append(f"<{q.namespace.rsplit(':', 1)[-1]}:{q.localname}>")
+            parent = el.getparent()
+            if parent is not None:
+                parent.remove(el)
+            continue
+        for attr in list(el.attrib):
+            qa = etree.QName(attr)
+            if qa.namespace in spaces:
+                dropped.append(f"{qa.namespace.rsplit(':', 1)[-1]}:{qa.localname}=")
+                del el.attrib[attr]
+    etree.cleanup_namespaces(root)
+    logger.warning("%s: namespace prefix(es) %s are used but never declared; dropped %d element(s) and "
+                   "attribute(s) of them (%s), as yourdfpy and MuJoCo ignore them", source, prefixes,
+                   len(dropped), ", ".join(sorted(set(dropped))[:6]))
 
 
 def parse_xml_file(path: str | os.PathLike[str]) -> etree._Element:

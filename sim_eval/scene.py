@@ -46,7 +46,7 @@ class SceneIndex:
     finger_qpos: np.ndarray  # (n_fingers,)
     finger_dof: np.ndarray
     finger_act: np.ndarray
-    finger_gain: np.ndarray  # opening = offset + sum(gain * q)
+    finger_gain: np.ndarray  # opening = finger_offset + sum(gain * q)
     object_body: int
     object_qpos: int  # free joint: 7 qpos from here
     object_geoms: np.ndarray
@@ -55,6 +55,7 @@ class SceneIndex:
     floor_geom: int = -1
     flange_body: int = -1
     object_mass: float = 0.0
+    finger_offset: float = 0.0  # m, the opening at q = 0
 
 
 def _log_mujoco_warning(message: str) -> None:
@@ -298,6 +299,7 @@ def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg) -> tuple[mujoco.M
         finger_dof=np.array([model.jnt_dofadr[jid(fj.name)] for fj in gripper.finger_joints]),
         finger_act=np.array([model.actuator(f"act_{fj.name}").id for fj in gripper.finger_joints]),
         finger_gain=np.array([fj.gain for fj in gripper.finger_joints], dtype=np.float64),
+        finger_offset=float(gripper.opening_offset),
         object_body=obj_id,
         object_qpos=int(model.jnt_qposadr[jid("object_free")]),
         object_geoms=np.nonzero(body_of_geom == obj_id)[0],

@@ -100,8 +100,15 @@ class TrialRunner:
     # --- state helpers -------------------------------------------------------------------
 
     def _finger_q(self, opening: float) -> np.ndarray:
+        """Finger joint values (each finger the same share, symmetric jaws) for ``opening`` m:
+        ``opening = offset + sum(gain * q)``, so q = (opening - offset) / sum(gain)."""
         g = self.idx.finger_gain
-        return np.full(len(g), opening / g.sum())  # each finger the same share (symmetric jaws)
+        return np.full(len(g), (opening - self.idx.finger_offset) / g.sum())
+
+    def _opening(self) -> float:
+        """The jaw opening (m) of the current finger joint values."""
+        idx = self.idx
+        return float(idx.finger_offset + idx.finger_gain @ self.data.qpos[idx.finger_qpos])
 
     def _set_mount(self, q: np.ndarray) -> None:
         self.data.qpos[self.idx.mount_qpos] = q
@@ -135,7 +142,7 @@ class TrialRunner:
         traj["phase"].append(phase)
         traj["object"].append(np.concatenate([d.xpos[idx.object_body], d.xquat[idx.object_body]]))
         traj["gripper"].append(np.concatenate([d.xpos[idx.flange_body], d.xquat[idx.flange_body]]))
-        traj["opening"].append(float(idx.finger_gain @ d.qpos[idx.finger_qpos]) if opening is None else opening)
+        traj["opening"].append(self._opening() if opening is None else opening)
         traj["fingers"].append(sum(1 << int(k) for k in self._contacts()[2]))  # bit k: finger k touches the object
         traj["links"].append(np.concatenate([d.xpos[self._links], d.xquat[self._links]], axis=1))
         n = d.ncon
@@ -250,7 +257,7 @@ class TrialRunner:
                 else:  # the same steps; the last one split to record one consistent state
                     mujoco.mj_step(m, d, nstep=CHUNK - 1)
                     mujoco.mj_step1(m, d)  # poses and contacts of the state recorded
-                    state = (d.time, float(idx.finger_gain @ d.qpos[idx.finger_qpos]))
+                    state = (d.time, self._opening())
                     mujoco.mj_step2(m, d)  # its contact forces, then the integration
                 steps += CHUNK
                 if not self._stable():
@@ -259,11 +266,15 @@ class TrialRunner:
                     self._record(traj, phase, *state)
             return True
 
-        # close: the finger target ramps past closed at the gripper's speed; force-limited servo
-        target_end = -0.05
+        # close: each finger's target ramps towards closing (against the sign of its gain) at the
+        # gripper's speed, to 5 cm of opening past fully closed; force-limited servo
+        close_dir = -np.sign(idx.finger_gain)
+        rate = self.finger_speed / np.abs(idx.finger_gain)  # joint units per s for speed m/s
+        target_end = self._finger_q(lo) + close_dir * 0.05 / np.abs(idx.finger_gain)
         def close(frac):
             t = frac * cfg.close_duration
-            d.ctrl[idx.finger_act] = np.maximum(qf - self.finger_speed * t, target_end)
+            moved = qf + close_dir * rate * t
+            d.ctrl[idx.finger_act] = np.where(close_dir < 0, np.maximum(moved, target_end), np.minimum(moved, target_end))
 
         if not advance(cfg.close_duration, close):
             return result("unstable", steps=steps, detail="simulation diverged while closing")

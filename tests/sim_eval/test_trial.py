@@ -380,3 +380,43 @@ def test_shake_drops_a_marginal_grasp_that_survives_the_lift(box):
     assert obj[held][-1, 2] - obj[0, 2] > cfg.lift_fraction * cfg.lift_height  # lifted and held before the shake
     assert np.abs(rel[held] - rel[held][0]).max() < 0.01
     assert np.abs(rel[during] - rel[held][-1]).max() > cfg.max_drift_position  # lost during the shake
+
+
+def _q0_open_variant(tmp_path):
+    """parallel_jaw rewritten the other usual way: q = 0 is fully open and each joint moves its
+    finger inward, so opening = 0.1 - q_left - q_right (offset 0.1 m, gains -1)."""
+    import shutil
+
+    src = ROOT / "data" / "grippers" / "parallel_jaw"
+    d = tmp_path / "q0_open"
+    shutil.copytree(src, d)
+    urdf = (d / "parallel_jaw.urdf").read_text()
+    left = urdf[urdf.index('<joint name="left_finger_joint"'):urdf.index("</joint>", urdf.index('<joint name="left_finger_joint"'))]
+    right = urdf[urdf.index('<joint name="right_finger_joint"'):urdf.index("</joint>", urdf.index('<joint name="right_finger_joint"'))]
+    urdf = urdf.replace(left, left.replace('xyz="0 0 0.12"', 'xyz="-0.05 0 0.12"').replace('<axis xyz="-1 0 0"/>', '<axis xyz="1 0 0"/>'))
+    urdf = urdf.replace(right, right.replace('xyz="0 0 0.12"', 'xyz="0.05 0 0.12"').replace('<axis xyz="1 0 0"/>', '<axis xyz="-1 0 0"/>'))
+    (d / "parallel_jaw.urdf").write_text(urdf)
+    y = (d / "gripper.yaml").read_text()
+    y = y.replace("{name: left_finger_joint, gain: 1.0}", "{name: left_finger_joint, gain: -1.0}")
+    y = y.replace("{name: right_finger_joint, gain: 1.0}", "{name: right_finger_joint, gain: -1.0}")
+    y = y.replace("opening_offset: 0.0", "opening_offset: 0.1").replace("name: parallel_jaw", "name: parallel_jaw_q0_open")
+    (d / "gripper.yaml").write_text(y)
+    return d / "gripper.yaml"
+
+
+def test_offset_and_negative_gains_open_and_close_like_the_original(box, tmp_path, monkeypatch):
+    """opening_offset and the closing direction come from the description (they were ignored:
+    q = opening / sum(gain), closing always towards q = -0.05)."""
+    monkeypatch.setenv("GRASPKIT_CACHE_DIR", str(tmp_path / "cache"))
+    variant = load_gripper(_q0_open_variant(tmp_path))
+    assert variant.opening_from_joints([0.0, 0.0]) == pytest.approx(0.1)
+    T = grasp([0, 0, 0.1])[None]
+    results = {}
+    for g in ("parallel_jaw", variant):
+        ev = GraspEvaluator(*box, gripper=g)
+        r = ev.evaluate(T, [0.05], record=True)[0]
+        results[getattr(g, "name", g)] = r
+        assert r.outcome == "success", (g, r.detail)
+        assert r.trajectory["opening"][0] == pytest.approx(0.05 + 0.01, abs=1e-9)  # open length + margin
+    a, b = results["parallel_jaw"], results["parallel_jaw_q0_open"]
+    assert b.trajectory["opening"][-1] == pytest.approx(a.trajectory["opening"][-1], abs=1e-3)  # same grip

@@ -76,9 +76,13 @@ def run(args) -> int:
     if not getattr(args, "quiet", False):
         print(f"{Path(mesh).name}: confirmed {pairs.shape[0]} antipodal pairs on {res.face_ids.size} faces; "
               f"wrote {out / 'annotation.npz'}")
-        if (args.max_length, args.min_length) == (0.1, 0.001):
+        from graspkit.gripper import list_grippers, load_gripper
+
+        same = [g for g in list_grippers() if abs(load_gripper(g).max_opening - args.max_length) < 1e-12]
+        if args.min_length == 0.001 and same:
             hint = (f"`graspkit generate {mesh}{'' if args.scale == 1.0 else f' --scale {args.scale}'} "
-                    f"--n-sample {args.n_sample} --seed {args.seed} --use-annotation` uses these pairs")
+                    f"--gripper {same[0]} --n-sample {args.n_sample} --seed {args.seed} --use-annotation` "
+                    "uses these pairs")
         else:
             hint = "a whole-mesh generate(use_annotation=True) with the same sampler settings uses these pairs"
         print(f"stored as the mesh's annotation ({gen.annotation_cache_path()}): {hint}")

@@ -17,6 +17,8 @@ def add_parser(sub) -> None:
                        formatter_class=Formatter)
     p.add_argument("mesh", nargs="?", default=str(DEFAULT_OBJECT), help="mesh file (obj, stl, ply, off, glb, ...)")
     p.add_argument("--scale", type=positive_float, default=1.0, help="multiply vertices (0.001 for a mesh in mm)")
+    p.add_argument("--gripper", default="franka_hand",
+                   help="shipped gripper name or a gripper.yaml path: its box model and largest opening")
     add_approach(p)
     p.add_argument("--n-sample", type=positive_int, default=20000, help="rays cast by the antipodal sampler")
     p.add_argument("--top-k", type=positive_int, default=50, help="grasps kept after suppression of duplicates")
@@ -37,12 +39,15 @@ def run(args) -> int:
 
     from graspkit import AntipodalSamplerCfg, GraspGenerator, GraspGeneratorCfg, load_mesh
     from graspkit.fileio import atomic_write_json, atomic_write_npz
+    from graspkit.gripper import load_gripper
 
+    grip = load_gripper(args.gripper)  # a bad gripper is a bad argument, before any work
     t0 = time.perf_counter()
     v, f = load_mesh(mesh, scale=args.scale)
-    cfg = GraspGeneratorCfg(antipodal_sampler_cfg=AntipodalSamplerCfg(n_sample=args.n_sample, seed=args.seed),
+    cfg = GraspGeneratorCfg(antipodal_sampler_cfg=AntipodalSamplerCfg(n_sample=args.n_sample, seed=args.seed,
+                                                                      max_length=grip.max_opening),
                             n_top_grasps=args.top_k)
-    gen = GraspGenerator(v, f, cfg)
+    gen = GraspGenerator(v, f, cfg, gripper_collision_cfg=grip.collision_cfg())
     pairs = gen.generate(use_annotation=args.use_annotation)
     used_annotation = bool(gen.last_from_annotation)
     ok, poses, widths, costs = gen.get_valid_grasp_poses(torch.eye(4), approach)
@@ -52,6 +57,7 @@ def run(args) -> int:
     atomic_write_npz(out / "grasps.npz", {"poses": P, "open_lengths": W, "costs": C, "pairs": pairs.cpu().numpy()})
     summary = {
         "mesh": str(mesh.resolve()), "scale": args.scale, "approach": approach, "settings": cfg.to_dict(),
+        "gripper": grip.name, "gripper_file": str(grip.source), "gripper_sha256": grip.digest,
         "annotation": used_annotation,
         "n_pairs": int(pairs.shape[0]), "n_candidates_checked": int(getattr(gen, "last_n_checked", 0)),
         "n_grasps": int(P.shape[0]), "success": bool(ok), "seconds": round(elapsed, 3),
@@ -62,7 +68,7 @@ def run(args) -> int:
     atomic_write_json(out / "grasps.json", summary)
     if not getattr(args, "quiet", False):
         src = " (from the annotated region)" if used_annotation else ""
-        print(f"{mesh.name}: {pairs.shape[0]} antipodal pairs{src}, {summary['n_candidates_checked']} poses checked, "
+        print(f"{mesh.name} with {grip.name}: {pairs.shape[0]} antipodal pairs{src}, {summary['n_candidates_checked']} poses checked, "
               f"{P.shape[0]} grasps in {elapsed:.2f} s")
         if ok:
             print(f"{'rank':>4} {'cost':>7} {'width[mm]':>9}  {'centre [mm]':<27} approach")

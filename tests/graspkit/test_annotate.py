@@ -232,16 +232,18 @@ def test_cli_generate_says_it_uses_the_annotation(box_mesh, tmp_path, monkeypatc
     from graspkit_cli.main import main
 
     monkeypatch.setenv("GRASPKIT_CACHE_DIR", str(tmp_path / "cache"))
-    # The sampler settings `graspkit generate --n-sample 3000` uses (seed 0, default lengths).
+    # The sampler settings `graspkit generate --gripper parallel_jaw --n-sample 3000` uses (seed 0, default lengths).
     gen = make_gen(box_mesh, 15531, seed=0)
     ids = np.array([0, 1])  # one side of the box
     pairs = gen.generate(face_indices=ids)
     gen.save_annotation(pairs, ids)
-    rc = main(["generate", str(BOX), "--n-sample", "3000", "--out", str(tmp_path / "plain")])  # not asked: not used
+    # parallel_jaw: its largest opening is the sampler's default max_length (0.1 m)
+    rc = main(["generate", str(BOX), "--n-sample", "3000", "--gripper", "parallel_jaw", "--out", str(tmp_path / "plain")])
     assert rc in (0, 1) and json.loads((tmp_path / "plain" / "grasps.json").read_text())["annotation"] is False
     assert "annotated" not in capsys.readouterr().out
     with caplog.at_level(logging.INFO, logger="graspkit.generator"):
-        rc = main(["generate", str(BOX), "--n-sample", "3000", "--use-annotation", "--out", str(tmp_path / "out")])
+        rc = main(["generate", str(BOX), "--n-sample", "3000", "--gripper", "parallel_jaw", "--use-annotation",
+                   "--out", str(tmp_path / "out")])
     out = capsys.readouterr().out
     assert rc == 0  # 0: the annotated side of the box has collision-free grasps from above (1: none)
     assert f"using {pairs.shape[0]} annotated antipodal pairs (2 selected faces)" in caplog.text
@@ -291,4 +293,4 @@ def test_cli_annotate_writes_the_confirmed_selection(tmp_path, monkeypatch, caps
         assert d["pairs"].shape == (4, 2, 3) and d["face_ids"].tolist() == [0, 1]
         np.testing.assert_allclose(d["rect"], [[0.1, 0.2], [0.5, 0.6]])
     assert "confirmed 4 antipodal pairs on 2 faces" in stdout
-    assert f"graspkit generate {BOX} --n-sample 1234 --seed 0 --use-annotation` uses these pairs" in stdout
+    assert f"graspkit generate {BOX} --gripper parallel_jaw --n-sample 1234 --seed 0 --use-annotation` uses these pairs" in stdout

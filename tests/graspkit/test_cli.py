@@ -111,3 +111,25 @@ def test_no_grasp_exit_code(tmp_path, capsys):
 def test_usage_error(capsys):
     assert main(["generate", str(BOX), "--n-sample", "many"]) == 2
     assert "'many' is not an integer" in capsys.readouterr().err
+
+
+def test_generate_uses_the_gripper_it_is_given(tmp_path, capsys):
+    """--gripper (default franka_hand, like evaluate): its largest opening bounds the pairs and
+    its box model checks the poses; the file records which gripper it was."""
+    out = {}
+    for g in ("franka_hand", "parallel_jaw"):
+        rc, stdout, _ = _run(capsys, "generate", str(BOX), "--gripper", g, "--n-sample", "3000", "--out", str(tmp_path / g))
+        assert rc == 0 and f"with {g}" in stdout
+        out[g] = json.loads((tmp_path / g / "grasps.json").read_text())
+        assert out[g]["gripper"] == g and len(out[g]["gripper_sha256"]) == 64
+    from graspkit.gripper import load_gripper
+
+    for g, summary in out.items():
+        cap = load_gripper(g).max_opening
+        assert summary["settings"]["antipodal_sampler_cfg"]["max_length"] == cap
+        assert all(gr["open_length"] <= cap + 1e-9 for gr in summary["grasps"])
+    # the 8 cm side of the box fits the 10 cm parallel jaw but not the Franka's 8 cm opening
+    assert any(gr["open_length"] > 0.079 for gr in out["parallel_jaw"]["grasps"])
+    assert not any(gr["open_length"] > 0.079 for gr in out["franka_hand"]["grasps"])
+    assert main(["generate", str(BOX), "--gripper", "no_such", "--out", str(tmp_path / "x")]) == 2
+    assert not (tmp_path / "x").exists()

@@ -76,11 +76,12 @@ def test_generate_refuses_bad_arguments(capsys, tmp_path, argv, message):
 
 def test_a_tiny_approach_is_still_a_direction(capsys, tmp_path):
     rc, out, err = run(capsys, "generate", BOX, "--approach", "1e-12", "0", "0", "--out", tmp_path / "o",
-                       "--n-sample", "3000")
+                       "--n-sample", "3000", "--gripper", "parallel_jaw")
     assert rc in (0, 1) and "error" not in err  # a direction: the run happens (rc 1 = no grasp from the side)
     summary = json.loads((tmp_path / "o" / "grasps.json").read_text())
     assert summary["approach"] == [1e-12, 0.0, 0.0]
-    rc2, _, _ = run(capsys, "generate", BOX, "--approach", "1", "0", "0", "--out", tmp_path / "x", "--n-sample", "3000")
+    rc2, _, _ = run(capsys, "generate", BOX, "--approach", "1", "0", "0", "--out", tmp_path / "x", "--n-sample", "3000",
+                    "--gripper", "parallel_jaw")
     unit = json.loads((tmp_path / "x" / "grasps.json").read_text())
     assert rc2 == rc and summary["n_grasps"] == unit["n_grasps"] > 0
     assert [g["pose"] for g in summary["grasps"]] == [g["pose"] for g in unit["grasps"]]  # the same as +x

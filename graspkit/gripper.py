@@ -43,6 +43,7 @@ __all__ = [
     "GripperActuation",
     "GripperDescription",
     "load_gripper",
+    "gripper_from_copy",
     "list_grippers",
 ]
 
@@ -102,6 +103,7 @@ class GripperDescription:
     box_model: GripperBoxModel
     actuation: GripperActuation
     digest: str = ""  # sha256 of the gripper.yaml and URDF bytes: changes when either changes
+    yaml_text: str = ""  # the gripper.yaml as read (results and exports keep a copy)
 
     def collision_cfg(self) -> "GripperCollisionCfg":
         """The generator's ``GripperCollisionCfg`` for this gripper."""
@@ -174,7 +176,7 @@ def _find_yaml(name_or_path: str | os.PathLike[str]) -> Path:
     raise GripperError(f"gripper description '{text}' not found; pass a gripper name or a gripper.yaml path.")
 
 
-def _resolve_urdf(value: Any, yaml_path: Path) -> Path:
+def _resolve_urdf(value: Any, yaml_path: Path, must_exist: bool = True) -> Path:
     if not isinstance(value, str) or not value.strip():
         raise GripperError(f"{yaml_path}: 'urdf' must be a path string.")
     if value.startswith(_PYBULLET):
@@ -189,7 +191,7 @@ def _resolve_urdf(value: Any, yaml_path: Path) -> Path:
         path = Path(value).expanduser()
         if not path.is_absolute():
             path = yaml_path.parent / path
-    if not path.is_file():
+    if must_exist and not path.is_file():
         raise GripperError(f"{yaml_path}: urdf '{value}' resolves to '{path}', which does not exist.")
     return path.absolute()
 
@@ -242,10 +244,26 @@ def load_gripper(name_or_path: str | os.PathLike[str]) -> GripperDescription:
     path = _find_yaml(name_or_path).absolute()
     try:
         raw = path.read_bytes()
-        data = yaml.safe_load(raw.decode("utf-8"))
+    except OSError as exc:
+        raise GripperError(f"{path}: cannot read the gripper description ({exc}).") from exc
+    return _from_bytes(raw, path, require_urdf=True)
+
+
+def gripper_from_copy(yaml_text: str, source: str | os.PathLike[str]) -> GripperDescription:
+    """The gripper described by ``yaml_text``, a copy kept in a batch's results, as if read
+    from ``source`` (its ``urdf:`` resolves from there).  The URDF need not exist any more:
+    the copy's TCP, opening range and box model are what the trials used; ``digest`` is then
+    empty.  Raises :class:`GripperError` like :func:`load_gripper` for a malformed copy."""
+    return _from_bytes(yaml_text.encode("utf-8"), Path(source).absolute(), require_urdf=False)
+
+
+def _from_bytes(raw: bytes, path: Path, require_urdf: bool) -> GripperDescription:
+    try:
+        text = raw.decode("utf-8")
+        data = yaml.safe_load(text)
     except UnicodeDecodeError:
         raise GripperError(f"{path}: not a UTF-8 text file, so not a gripper description (YAML).") from None
-    except (OSError, yaml.YAMLError) as exc:
+    except yaml.YAMLError as exc:
         raise GripperError(f"{path}: cannot read the gripper description ({exc}).") from exc
     if not isinstance(data, Mapping):
         raise GripperError(f"{path}: expected a mapping at the top level.")
@@ -253,7 +271,7 @@ def load_gripper(name_or_path: str | os.PathLike[str]) -> GripperDescription:
     name = data.get("name", path.parent.name)
     if not isinstance(name, str) or not name:
         raise GripperError(f"{where}: 'name' must be a non-empty string.")
-    urdf = _resolve_urdf(data.get("urdf"), path)
+    urdf = _resolve_urdf(data.get("urdf"), path, must_exist=require_urdf)
     root_link = data.get("root_link")
     if not isinstance(root_link, str) or not root_link:
         raise GripperError(f"{where}: 'root_link' must name the hand's root link in the URDF.")
@@ -316,7 +334,8 @@ def load_gripper(name_or_path: str | os.PathLike[str]) -> GripperDescription:
     return GripperDescription(
         name=name, source=path, urdf_path=urdf, root_link=root_link, finger_joints=tuple(joints),
         opening_offset=offset, opening_range=(float(rng[0]), float(rng[1])), tcp=tcp,
-        box_model=box_model, actuation=actuation, digest=_digest(raw, urdf),
+        box_model=box_model, actuation=actuation,
+        digest=_digest(raw, urdf) if urdf.is_file() else "", yaml_text=text,
     )
 
 

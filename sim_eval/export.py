@@ -52,17 +52,21 @@ def _mesh_file(record: dict) -> str:
 
 
 def _gripper_of(record: dict):
-    """The gripper a record was made with: its gripper.yaml (checked against the recorded
-    digest), else the shipped gripper of that name for records older than the digest."""
+    """The gripper a record was made with: the copy of its gripper.yaml stored in the record
+    (what the trials used, even if the file has changed or gone since), else - for records
+    older than the copy - the recorded yaml file checked against the recorded digest, else the
+    shipped gripper of that name."""
     from graspkit.errors import GripperError
-    from graspkit.gripper import load_gripper
+    from graspkit.gripper import gripper_from_copy, load_gripper
 
     source = record.get("gripper_file")
+    if record.get("gripper_yaml"):
+        return gripper_from_copy(record["gripper_yaml"], source or "gripper.yaml")
     if not source:
         return load_gripper(record["gripper"])
     if not Path(source).is_file():
-        raise GripperError(f"the batch used the gripper description {source}, which no longer exists; "
-                           "restore it or run the batch again")
+        raise GripperError(f"the batch used the gripper description {source}, which no longer exists and the "
+                           "results hold no copy of it; run the batch again")
     grip = load_gripper(source)
     if record.get("gripper_sha256") and grip.digest != record["gripper_sha256"]:
         raise GripperError(f"the gripper description {source} (or its URDF) changed after the batch ran; "
@@ -89,7 +93,8 @@ def object_grasps(obj_dir: Path, record: dict) -> dict[str, Any]:
         scale = scale[0]
     return {"transforms": transforms, "grasp_frames": frames, "object_in_gripper": success.astype(np.float64),
             "outcomes": outcomes, "costs": costs, "open_lengths": widths, "object_pose": object_pose, "tcp": tcp,
-            "mesh_file": _mesh_file(record), "scale": scale, "gripper": grip.name, "width": float(grip.max_opening)}
+            "mesh_file": _mesh_file(record), "scale": scale, "gripper": grip.name, "width": float(grip.max_opening),
+            "gripper_yaml": grip.yaml_text, "gripper_sha256": record.get("gripper_sha256") or grip.digest}
 
 
 def _write_acronym(path: Path, g: dict) -> None:
@@ -111,6 +116,8 @@ def _write_acronym(path: Path, g: dict) -> None:
             f["gripper/width"] = g["width"]
             f["gripper/configuration"] = g["open_lengths"]
             f["gripper/tcp"] = g["tcp"]
+            f["gripper/description"] = g["gripper_yaml"]  # the gripper.yaml the trials used
+            f["gripper/sha256"] = g["gripper_sha256"]
             f.attrs["frames"] = "transforms: gripper root link in the object mesh frame (ACRONYM convention)"
             f.attrs["source"] = "graspkit evaluate (MuJoCo close-and-lift trials)"
         os.replace(tmp, path)
@@ -122,7 +129,8 @@ def _write_acronym(path: Path, g: dict) -> None:
 def _write_graspgen(path: Path, g: dict) -> None:
     atomic_write_json(path, {
         "object": {"file": g["mesh_file"], "scale": g["scale"]},
-        "gripper": {"name": g["gripper"], "width": g["width"]},
+        "gripper": {"name": g["gripper"], "width": g["width"], "description": g["gripper_yaml"],
+                    "sha256": g["gripper_sha256"]},
         "grasps": {"transforms": g["transforms"].tolist(),
                    "object_in_gripper": [bool(x) for x in g["object_in_gripper"]],
                    "open_lengths": g["open_lengths"].tolist(), "outcomes": g["outcomes"]},

@@ -19,7 +19,7 @@ log = logging.getLogger(__name__)
 
 __all__ = ["ObjectJob", "run_object", "load_object", "generator_cfg"]
 
-RECORD_VERSION = 1
+RECORD_VERSION = 2  # 2: the gripper.yaml copy (gripper_yaml), its file and digest
 
 
 @dataclass
@@ -103,6 +103,9 @@ def run_object(job: ObjectJob) -> tuple[dict, dict[str, np.ndarray], dict]:
         "mesh": str(Path(job.mesh).resolve()),
         "scale": scale if np.isscalar(scale) else list(map(float, scale)),
         "gripper": grip.name,
+        "gripper_file": str(grip.source),
+        "gripper_sha256": grip.digest,
+        "gripper_yaml": grip.yaml_text,  # the description as the trials used it
         "approach": list(map(float, job.approach)),
         "object_pose": ev.object_pose.tolist(),
         "settings": {"top_k": job.top_k, "n_sample": job.n_sample, "workers": job.workers,
@@ -123,6 +126,7 @@ def run_object(job: ObjectJob) -> tuple[dict, dict[str, np.ndarray], dict]:
         "poses": P.astype(np.float32), "open_lengths": W.astype(np.float32), "costs": C.astype(np.float32),
         "success": succ, "outcomes": np.array([r.outcome for r in results], dtype="U24"),
         "object_pose": ev.object_pose.astype(np.float64),
+        "gripper_yaml": np.array(grip.yaml_text), "gripper_sha256": np.array(grip.digest),
     }
     extras = {"vertices": ev.vertices, "triangles": ev.triangles, "hulls": ev.hulls, "pairs": pairs.cpu().numpy(),
               "object_pose": ev.object_pose, "results": results, "gripper": grip,

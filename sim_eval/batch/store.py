@@ -42,7 +42,7 @@ __all__ = ["OBJECTS_DIR", "BATCH_FILES", "OBJECT_FILES", "RESULT_KEY_VERSION", "
 OBJECTS_DIR = "objects"
 BATCH_FILES = ("batch.json", "summary.csv", "summary.md", "summary.png")
 OBJECT_FILES = ("results.json", "grasps.npz", "run.rrd", "traceback.txt")
-RESULT_KEY_VERSION = 2
+RESULT_KEY_VERSION = 3  # 3: records carry a copy of the gripper.yaml
 
 
 def object_dir(out: Path, name: str) -> Path:

@@ -30,7 +30,6 @@ def object_task(job: dict, obj_dir: str, rerun: bool) -> tuple[dict, dict]:
                    name=job["name"], record=rerun)
     record, arrays, extras = run_object(oj)
     record["settings"].pop("workers", None)  # how it ran, not what it computed
-    record["gripper_file"], record["gripper_sha256"] = job["gripper"], job["gripper_sha256"]
     if rerun:
         from ..rerun_log import log_object_run
 

@@ -205,3 +205,17 @@ def test_loader_does_not_import_assembly_or_sim_eval():
             "bad = [m for m in ('assembly', 'sim_eval') if m in sys.modules]; "
             "assert not bad, bad")
     subprocess.run([sys.executable, "-c", code], check=True, cwd=Path(__file__).resolve().parents[2])
+
+
+def test_a_stored_copy_of_a_description_loads_without_its_files(tmp_path):
+    from graspkit.errors import GripperError
+    from graspkit.gripper import gripper_from_copy, load_gripper
+
+    g = load_gripper("parallel_jaw")
+    assert g.yaml_text == (g.source).read_text() and len(g.digest) == 64
+    copy = gripper_from_copy(g.yaml_text, tmp_path / "gone" / "gripper.yaml")  # the URDF is not there
+    assert copy.name == g.name and copy.digest == ""
+    np.testing.assert_array_equal(copy.tcp, g.tcp)
+    assert copy.box_model == g.box_model and copy.opening_range == g.opening_range
+    with pytest.raises(GripperError, match="gripper.yaml"):
+        gripper_from_copy("name: [broken", tmp_path / "gripper.yaml")

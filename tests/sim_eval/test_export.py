@@ -92,3 +92,35 @@ def test_export_errors(tmp_path, capsys):
     assert "does not exist" in capsys.readouterr().err
     (tmp_path / "empty").mkdir()
     assert cli_main(["export", str(tmp_path / "empty"), "--format", "graspgen", "--out", str(tmp_path / "x")]) == 2
+
+
+def test_results_and_exports_carry_the_gripper_they_were_made_with(tmp_path):
+    """A batch with the user's own gripper.yaml, which is edited (another TCP) and then deleted
+    after the batch: the export still uses the copy stored with the results, so its transforms
+    are those of the trials, and the files hold that copy and its digest."""
+    import shutil
+
+    gdir = tmp_path / "my_gripper"
+    shutil.copytree(ROOT / "data" / "grippers" / "parallel_jaw", gdir)
+    yaml_path = gdir / "gripper.yaml"
+    original = yaml_path.read_text()
+    grip = load_gripper(yaml_path)
+    out = tmp_path / "batch"
+    rc = cli_main(["evaluate", str(OBJ / "box.obj"), "--gripper", str(yaml_path), "--top-k", "2", "--n-sample", "3000",
+                   "--out", str(out), "--quiet"])
+    assert rc == 0
+    rec = json.loads((out / "objects" / "box" / "results.json").read_text())
+    assert rec["gripper_yaml"] == original and rec["gripper_sha256"] == grip.digest
+    with np.load(out / "objects" / "box" / "grasps.npz", allow_pickle=False) as z:
+        assert str(z["gripper_yaml"]) == original
+    yaml_path.write_text(original.replace("xyz: [0.0, 0.0, 0.12]", "xyz: [0.0, 0.0, 0.2]"))
+    assert np.asarray(load_gripper(yaml_path).tcp)[2, 3] == pytest.approx(0.2)
+    yaml_path.unlink()
+    assert cli_main(["export", str(out), "--format", "acronym", "--out", str(tmp_path / "ds"), "--quiet"]) == 0
+    poses = np.array([t["pose"] for t in rec["trials"]])
+    want = np.linalg.inv(np.asarray(rec["object_pose"]))[None] @ poses @ np.linalg.inv(np.asarray(grip.tcp))[None]
+    with h5py.File(tmp_path / "ds" / "box.h5", "r") as f:
+        np.testing.assert_allclose(f["grasps/transforms"][()], want, atol=1e-9)
+        assert f["gripper/description"][()].decode() == original
+        assert f["gripper/sha256"][()].decode() == grip.digest
+        np.testing.assert_allclose(f["gripper/tcp"][()], grip.tcp, atol=0)

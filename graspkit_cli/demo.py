@@ -39,7 +39,9 @@ def run(args) -> int:
     from .evaluate import print_trials
 
     gripper = args.gripper or ("franka_hand" if importlib.util.find_spec("pybullet_data") else "parallel_jaw")
-    load_gripper(gripper)
+    from sim_eval.scene import check_gripper
+
+    check_gripper(load_gripper(gripper))  # a gripper MuJoCo cannot simulate is a bad input (rc 2)
     quiet = getattr(args, "quiet", False)
     t0 = time.perf_counter()
     if not quiet:

@@ -29,7 +29,8 @@ from .errors import SimulationError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["MOUNT_URDF", "MOUNT_JOINTS", "SceneIndex", "robot_urdf", "hull_mass_properties", "build_scene"]
+__all__ = ["MOUNT_URDF", "MOUNT_JOINTS", "SceneIndex", "robot_urdf", "hull_mass_properties", "build_scene",
+           "check_gripper"]
 
 MOUNT_URDF = Path(__file__).resolve().parent.parent / "data" / "mounts" / "floating_6dof.urdf"
 MOUNT_JOINTS = ("mount_x_joint", "mount_y_joint", "mount_z_joint", "mount_roll_joint", "mount_pitch_joint", "mount_yaw_joint")
@@ -210,6 +211,26 @@ def build_scene(
     route_mujoco_warnings()
     with robot_model_file(gripper) as urdf:
         return _build_scene(gripper, urdf, hulls, object_pose, cfg)
+
+
+def check_gripper(gripper: GripperDescription) -> None:
+    """The cheap part of checking a gripper, before any object is touched: its merged robot
+    loads and compiles in MuJoCo with its finger joints, finger actuators and finger collision
+    geometry (a 1 cm cube stands in for the object).  Raises :class:`GripperError` naming the
+    gripper.yaml and the problem; also leaves the merged robot in the cache."""
+    from assembly.errors import AssemblyError
+    from graspkit.errors import GripperError
+
+    h = 0.005
+    cube = np.array([[x, y, z] for x in (-h, h) for y in (-h, h) for z in (-h, h)])
+    faces = np.array([[0, 2, 1], [1, 2, 3], [4, 5, 6], [5, 7, 6], [0, 1, 4], [1, 5, 4],
+                      [2, 6, 3], [3, 6, 7], [0, 4, 2], [2, 4, 6], [1, 3, 5], [3, 7, 5]])
+    pose = np.eye(4)
+    pose[2, 3] = h
+    try:
+        build_scene(gripper, [(cube, faces)], pose, GraspTrialCfg())
+    except (SimulationError, AssemblyError) as exc:
+        raise GripperError(f"{gripper.source}: gripper {gripper.name!r} cannot be simulated: {exc}") from exc
 
 
 def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg) -> tuple[mujoco.MjModel, SceneIndex]:

@@ -85,6 +85,9 @@ def run_batch(objects: Sequence[BatchObject], out: str | os.PathLike, *, gripper
     t0 = time.perf_counter()
     out = check_out_dir(out)
     grip = load_gripper(gripper)  # fails early on a bad gripper
+    from ..scene import check_gripper
+
+    check_gripper(grip)  # ... and on one MuJoCo cannot simulate, before any object is touched
     out.mkdir(parents=True, exist_ok=True)
     procs = min(workers, len(objects))
     run_id = uuid.uuid4().hex[:12]

@@ -205,3 +205,19 @@ def test_world_poses_far_from_the_origin_keep_millimetres(evaluator):
     """The evaluator keeps float64: a pose 1 km away is not rounded to float32 (6 cm steps)."""
     P, W = evaluator.check_grasps(np.array([[[1, 0, 0, 1000.0004], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]]), [0.05])
     assert P.dtype == np.float64 and P[0, 0, 3] == 1000.0004
+
+
+def test_a_gripper_mujoco_cannot_simulate_is_refused_before_any_object(tmp_path, capsys, monkeypatch):
+    """A gripper.yaml naming a finger joint its URDF lacks: rc 2 up front, naming the file and the
+    joint, instead of a failure per object after the grasps were generated."""
+    monkeypatch.setenv("GRASPKIT_CACHE_DIR", str(tmp_path / "cache"))
+    gdir = tmp_path / "g"
+    shutil.copytree(ROOT / "data" / "grippers" / "parallel_jaw", gdir)
+    y = gdir / "gripper.yaml"
+    y.write_text(y.read_text().replace("{name: right_finger_joint,", "{name: rihgt_finger_joint,"))
+    out = tmp_path / "out"
+    rc = main(["evaluate", str(BOX), "--gripper", str(y), "--top-k", "1", "--out", str(out), "--no-progress"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "rihgt_finger_joint" in err and str(y) in err and "cannot be simulated" in err
+    assert not (out / "objects").exists()
+    assert not (tmp_path / "cache" / "hulls").exists()  # no object was decomposed

@@ -146,6 +146,15 @@ def _safe(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9._-]", "_", name).lstrip(".-")[:60] or "gripper"
 
 
+ROBOT_CACHE_WARNING = "the robot cache"
+
+
+def robot_cache_usable() -> bool:
+    """Whether ``$GRASPKIT_CACHE_DIR/robots`` can be written (else robots are built in a
+    temporary folder, with a warning)."""
+    return _usable_dir(cache_dir("robots"))
+
+
 @contextlib.contextmanager
 def robot_model_file(gripper: GripperDescription):
     """The merged robot URDF for the duration of a ``with`` block: from the robot cache when
@@ -155,7 +164,7 @@ def robot_model_file(gripper: GripperDescription):
     if _usable_dir(root):
         yield robot_urdf(gripper, root)
         return
-    log.warning("the robot cache %s cannot be written (set GRASPKIT_CACHE_DIR to a writable folder to reuse "
+    log.warning(ROBOT_CACHE_WARNING + " %s cannot be written (set GRASPKIT_CACHE_DIR to a writable folder to reuse "
                 "merged robots); building the robot in a temporary folder", root)
     with tempfile.TemporaryDirectory(prefix="graspkit-robot-") as tmp:
         yield robot_urdf(gripper, Path(tmp))

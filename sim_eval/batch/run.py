@@ -85,9 +85,10 @@ def run_batch(objects: Sequence[BatchObject], out: str | os.PathLike, *, gripper
     t0 = time.perf_counter()
     out = check_out_dir(out)
     grip = load_gripper(gripper)  # fails early on a bad gripper
-    from ..scene import check_gripper
+    from ..scene import check_gripper, robot_cache_usable
 
     check_gripper(grip)  # ... and on one MuJoCo cannot simulate, before any object is touched
+    robot_cache_warned = not robot_cache_usable()  # check_gripper said so: the workers need not repeat it
     out.mkdir(parents=True, exist_ok=True)
     procs = min(workers, len(objects))
     run_id = uuid.uuid4().hex[:12]
@@ -96,7 +97,7 @@ def run_batch(objects: Sequence[BatchObject], out: str | os.PathLike, *, gripper
                 "top_k": top_k, "n_sample": n_sample, "approach": approach,
                 "trial_workers": max(1, workers // procs), "torch_threads": max(1, (os.cpu_count() or 1) // procs),
                 "cache_dir": os.environ.get("GRASPKIT_CACHE_DIR"), "configs": configs,
-                "log_level": logging.getLogger().getEffectiveLevel()}
+                "log_level": logging.getLogger().getEffectiveLevel(), "robot_cache_warned": robot_cache_warned}
     atomic_write_json(out / "batch.json", {
         "version": BATCH_VERSION, "run_id": run_id, "gripper": grip.name, "gripper_file": str(grip.source),
         "gripper_sha256": grip.digest, "top_k": top_k, "n_sample": n_sample, "approach": approach,

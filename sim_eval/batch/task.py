@@ -64,6 +64,10 @@ def _setup_worker_logging(job: dict) -> None:
         root.removeHandler(h)
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
+    if job.get("robot_cache_warned"):  # the driver already said the robot cache cannot be written
+        from ..scene import ROBOT_CACHE_WARNING
+
+        handler.addFilter(lambda r: not (r.name == "sim_eval.scene" and r.getMessage().startswith(ROBOT_CACHE_WARNING)))
     root.addHandler(handler)
     root.setLevel(level)
 

@@ -24,13 +24,20 @@ def test_help_imports_no_heavy_package(argv):
 def _options(sub) -> dict[str, list[str]]:
     parser = build_parser()
     action = next(a for a in parser._actions if a.dest == "command")
-    return {opt: a for a in action.choices[sub]._actions for opt in a.option_strings}
+    p = action.choices[sub]
+    nested = [a for a in p._actions if a.dest == "gripper_command"]
+    if nested:  # `graspkit gripper check`: the action's own parser
+        p = nested[0].choices["check"]
+    return {opt: a for a in p._actions for opt in a.option_strings}
+
+
+WRITES_NOTHING = {"gripper"}  # `gripper check` only reads and reports: no --out
 
 
 @pytest.mark.parametrize("sub", SUBCOMMANDS)
 def test_every_subcommand_has_the_common_flags_and_hyphens(sub):
     opts = _options(sub)
-    for flag in ("-v", "--verbose", "-q", "--quiet", "--out", "--help"):
+    for flag in ("-v", "--verbose", "-q", "--quiet", "--help") + (() if sub in WRITES_NOTHING else ("--out",)):
         assert flag in opts, (sub, flag)
     visible = [o for o, a in opts.items() if o.startswith("--") and a.help != "==SUPPRESS=="]
     assert not [o for o in visible if "_" in o and o not in _aliases(opts, o)], (sub, visible)

@@ -1,0 +1,148 @@
+"""``graspkit gripper check``: is a gripper description usable, before any object is touched?
+
+Each check returns a :class:`Check` (name, ok, message naming the file, link or joint).  The
+cheap ones read the files (yaml, URDF with yourdfpy, MuJoCo compile); the last one runs a
+sim self-test: the generator's top grasps on a box sized to the gripper, grasped across its
+narrow side from above, must all hold.
+"""
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+__all__ = ["Check", "check_gripper_description", "self_test_box"]
+
+
+@dataclass
+class Check:
+    name: str
+    ok: bool
+    message: str
+
+
+def self_test_box(gripper) -> tuple[np.ndarray, np.ndarray]:
+    """A closed box mesh ``(vertices (8, 3), faces (12, 3))`` sized to ``gripper``: its narrow
+    side (x) half the largest opening, its depth (y) 4 cm, its height 1.5 finger lengths (at
+    least 6 cm), resting on z = 0."""
+    box = gripper.box_model
+    sx = 0.5 * gripper.max_opening
+    sy = 0.04
+    sz = max(1.5 * box.finger_length, 0.06)
+    v = np.array([[x, y, z] for x in (-sx / 2, sx / 2) for y in (-sy / 2, sy / 2) for z in (0.0, sz)])
+    f = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                  [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    return v, f
+
+
+def _urdf_checks(g) -> list[Check]:
+    import yourdfpy
+
+    out: list[Check] = []
+    try:
+        robot = yourdfpy.URDF.load(str(g.urdf_path), build_scene_graph=False, load_meshes=False,
+                                   build_collision_scene_graph=False, load_collision_meshes=False)
+    except Exception as exc:  # yourdfpy raises many kinds
+        return [Check("urdf", False, f"{g.urdf_path}: yourdfpy cannot load it ({type(exc).__name__}: {exc})")]
+    out.append(Check("urdf", True, f"{g.urdf_path} loads ({len(robot.link_map)} links, {len(robot.joint_map)} joints)"))
+    if g.root_link not in robot.link_map:
+        out.append(Check("root_link", False, f"{g.source}: root_link {g.root_link!r} is not a link of {g.urdf_path}"))
+        return out
+    out.append(Check("root_link", True, f"root link {g.root_link!r}"))
+    children: dict[str, list] = {}
+    for j in robot.joint_map.values():
+        children.setdefault(j.parent, []).append(j)
+    sub, stack = set(), [g.root_link]
+    while stack:
+        link = stack.pop()
+        sub.add(link)
+        stack += [j.child for j in children.get(link, [])]
+    problems = []
+    for fj in g.finger_joints:
+        j = robot.joint_map.get(fj.name)
+        if j is None:
+            problems.append(f"finger joint {fj.name!r} is not in {g.urdf_path}")
+            continue
+        if j.child not in sub:
+            problems.append(f"finger joint {fj.name!r} is not below root_link {g.root_link!r}")
+        if j.type not in ("prismatic", "revolute"):
+            problems.append(f"finger joint {fj.name!r} is {j.type}, not prismatic or revolute")
+            continue
+        if j.limit is None or j.limit.lower is None or j.limit.upper is None:
+            problems.append(f"finger joint {fj.name!r} has no <limit lower upper>")
+            continue
+        for opening in g.opening_range:
+            q = g.joint_values(opening)[fj.name]
+            if not j.limit.lower - 1e-6 <= q <= j.limit.upper + 1e-6:
+                problems.append(f"opening {opening} m needs {fj.name}={q:.4g}, outside its limits "
+                                f"[{j.limit.lower}, {j.limit.upper}] (check gains, opening_offset, opening_range)")
+    out.append(Check("finger_joints", not problems, "; ".join(problems) or
+                     f"{len(g.finger_joints)} finger joint(s) within their limits over {list(g.opening_range)} m"))
+    moving = {j.child for j in robot.joint_map.values() if j.type != "fixed" and j.child in sub}
+    massless = sorted(n for n in moving if robot.link_map[n].inertial is None or robot.link_map[n].inertial.mass is None
+                      or not robot.link_map[n].inertial.mass > 0)
+    out.append(Check("masses", not massless, f"moving link(s) {massless} have no <inertial><mass>; add one "
+                     "(the assembly computes a missing <inertia> from it)" if massless else
+                     f"{len(moving)} moving link(s) have a mass"))
+    pads = []
+    for fj in g.finger_joints:
+        j = robot.joint_map.get(fj.name)
+        if j is None:
+            continue
+        below, stack = [], [j.child]
+        while stack:
+            link = stack.pop()
+            below.append(link)
+            stack += [c.child for c in children.get(link, [])]
+        if not any(robot.link_map[n].collisions for n in below):
+            pads.append(f"finger joint {fj.name!r}: no link at or below {j.child!r} has collision geometry "
+                        "(a gripper body sold without fingertips?)")
+    out.append(Check("pads", not pads, "; ".join(pads) or "every finger has collision geometry"))
+    return out
+
+
+def check_gripper_description(name_or_path, sim_trials: int = 10) -> list[Check]:
+    """Run every check on a gripper (shipped name or gripper.yaml); stops early when a check
+    makes the later ones meaningless (the yaml does not load, MuJoCo cannot compile it)."""
+    from graspkit import GraspGenerator
+    from graspkit.errors import GraspkitError
+    from graspkit.gripper import load_gripper
+
+    from .evaluator import GraspEvaluator
+    from .scene import check_gripper
+
+    try:
+        g = load_gripper(name_or_path)
+    except GraspkitError as exc:
+        return [Check("description", False, str(exc))]
+    checks = [Check("description", True, f"{g.source}: {g.name}, opening {list(g.opening_range)} m, "
+                    f"{g.actuation.max_finger_force:g} N per finger")]
+    checks += _urdf_checks(g)
+    if not all(c.ok for c in checks):
+        return checks
+    try:
+        check_gripper(g)
+    except GraspkitError as exc:
+        return checks + [Check("mujoco", False, str(exc))]
+    checks.append(Check("mujoco", True, "the merged robot compiles in MuJoCo"))
+    if sim_trials <= 0:
+        return checks
+    v, f = self_test_box(g)
+    ev = GraspEvaluator(v, f, gripper=g)
+    gen = GraspGenerator(v, f, gripper_collision_cfg=g.collision_cfg(), hulls=ev.hulls, use_cache=False)
+    gen.generate()
+    ok, P, W, _ = gen.get_valid_grasp_poses(ev.object_pose, [0, 0, -1])
+    if not ok:
+        return checks + [Check("self_test", False, "no collision-free grasp on the self-test box "
+                               f"({np.ptp(v, axis=0).round(3).tolist()} m) from above: is the box model right?")]
+    P, W = P[:sim_trials].cpu().numpy(), W[:sim_trials].cpu().numpy()
+    results = ev.evaluate(P, W)
+    held = sum(r.success for r in results)
+    outcomes = sorted({r.outcome for r in results if not r.success})
+    msg = (f"{held}/{len(results)} grasps of the self-test box ({np.ptp(v, axis=0).round(3).tolist()} m) held"
+           + (f"; others: {outcomes} ({results[[r.success for r in results].index(False)].detail})" if held < len(results) else ""))
+    return checks + [Check("self_test", held == len(results), msg)]

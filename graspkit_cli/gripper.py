@@ -16,9 +16,20 @@ def add_parser(sub) -> None:
     c.add_argument("gripper", metavar="NAME|YAML", help="shipped gripper name, gripper folder or gripper.yaml")
     c.add_argument("--trials", type=int, default=10, help="self-test trials (0: the file checks only)")
     add_common(c, progress=False)
+    i = actions.add_parser("init", help="write DIR/gripper.yaml measured from a URDF (forward kinematics)",
+                           formatter_class=Formatter, epilog=EXIT_CODES_HELP + " (1: the URDF cannot be described "
+                           "automatically; the message says why)")
+    i.add_argument("urdf", metavar="URDF", help="the gripper's URDF, or a robot's URDF with --root-link")
+    i.add_argument("--root-link", default=None, help="the hand's root link (default: the URDF's root)")
+    i.add_argument("--name", default=None, help="gripper name (default: the URDF's file name)")
+    i.add_argument("--out", default=None, help="folder for gripper.yaml (default out/gripper/<name>)")
+    i.add_argument("--force", action="store_true", help="replace an existing gripper.yaml")
+    add_common(i, progress=False)
 
 
 def run(args) -> int:
+    if args.gripper_command == "init":
+        return run_init(args)
     from .common import UsageError
 
     if args.trials < 0:
@@ -34,3 +45,30 @@ def run(args) -> int:
     if not quiet:
         print("all checks passed" if not bad else f"{len(bad)} check(s) failed")
     return 1 if bad else 0
+
+
+def run_init(args) -> int:
+    from pathlib import Path
+
+    from .common import check_out
+
+    urdf = Path(args.urdf)
+    if not urdf.is_file():
+        raise FileNotFoundError(f"URDF {str(urdf)!r} does not exist")
+    name = args.name or urdf.stem
+    out = check_out(args.out or Path("out") / "gripper" / name)
+    from sim_eval.gripper_init import GripperInitError, measure_gripper, write_description
+
+    try:
+        m = measure_gripper(urdf, root_link=args.root_link, name=name)
+        path = write_description(m, out, force=args.force)
+    except GripperInitError as exc:
+        import sys
+
+        print(f"graspkit gripper init: {exc}", file=sys.stderr)
+        return 1
+    if not getattr(args, "quiet", False):
+        for line in m.report:
+            print(line)
+        print(f"wrote {path}; check it with: graspkit gripper check {path}")
+    return 0

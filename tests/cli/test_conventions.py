@@ -26,12 +26,12 @@ def _options(sub) -> dict[str, list[str]]:
     action = next(a for a in parser._actions if a.dest == "command")
     p = action.choices[sub]
     nested = [a for a in p._actions if a.dest == "gripper_command"]
-    if nested:  # `graspkit gripper check`: the action's own parser
-        p = nested[0].choices["check"]
+    if nested:  # `graspkit gripper check|init`: the actions' own parsers (init's flags checked here)
+        p = nested[0].choices["init"]
     return {opt: a for a in p._actions for opt in a.option_strings}
 
 
-WRITES_NOTHING = {"gripper"}  # `gripper check` only reads and reports: no --out
+WRITES_NOTHING: set = set()  # `gripper check` only reads (no --out); `gripper init` is the one checked
 
 
 @pytest.mark.parametrize("sub", SUBCOMMANDS)

@@ -136,6 +136,13 @@ def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, 
             raise GripperInitError(f"{urdf}: joint {n!r} has no usable <limit lower upper>")
         lims[n] = (float(lim.lower), float(lim.upper))
     points = {ln: p for ln in sub if (p := _link_points(robot, ln, urdf.parent)) is not None}
+    bare = [robot.joint_map[n].child for n in driven
+            if not any(ln in points for ln in _subtree(robot, robot.joint_map[n].child))]
+    if bare:
+        raise GripperInitError(
+            f"{urdf}: the finger link(s) {bare} moved by {driven} have no collision geometry: a gripper body sold "
+            "without fingertips? Attach the fingertips' URDF to them (graspkit assemble, as sensors or parts) and run "
+            "init on the assembled URDF")
     if len(points) < 2:
         raise GripperInitError(f"{urdf}: fewer than two links with collision geometry below {root!r}")
     ts = np.linspace(0.0, 1.0, SAMPLES)

@@ -85,3 +85,12 @@ def test_init_refuses_to_overwrite_and_bad_inputs(tmp_path, capsys):
         measure_gripper(PANDA, root_link="nope")
     with pytest.raises(GripperInitError, match="no prismatic or revolute"):
         measure_gripper(PANDA, root_link="panda_leftfinger")
+
+
+def test_a_gripper_body_without_fingertips_is_told_so():
+    """airo-models' Schunk EGK40 ships the jaws as bare mounts (the issue's first example)."""
+    import airo_models
+
+    urdf = Path(airo_models.get_urdf_path("robotiq_2f_85")).parents[2] / "schunk_egk40" / "urdf" / "schunk_egk40.urdf"
+    with pytest.raises(GripperInitError, match=r"'right_finger_mount'.*no collision geometry.*without fingertips"):
+        measure_gripper(urdf)

@@ -174,7 +174,7 @@ def speed_section(raw: dict, grip, objects: list[dict], specs) -> dict:
     from sim_eval import GraspEvaluator
 
     ev, P, W = raw["evaluator"], raw["poses"], raw["widths"]
-    out: dict = {"object": SPEED_OBJECT, "n_trials": int(P.shape[0]), "gripper": GRIPPER}
+    out: dict = {"object": SPEED_OBJECT, "n_trials": int(P.shape[0]), "gripper": grip.name}
     t0 = time.perf_counter()
     r1 = ev.evaluate(P, W, workers=1)
     wall1 = time.perf_counter() - t0
@@ -309,7 +309,7 @@ def main(argv=None) -> dict:
     report = {
         "benchmark": "bench_sim",
         "quick": bool(args.quick),
-        "gripper": GRIPPER,
+        "gripper": grip.name, "gripper_file": str(grip.source), "gripper_sha256": grip.digest,
         "approach": list(APPROACH),
         "ranking": "default (seed cost of GraspGenerator)",
         "machine": {"python": platform.python_version(), "mujoco": mujoco.__version__, "torch": torch.__version__,

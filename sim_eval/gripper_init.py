@@ -17,7 +17,6 @@ Forward kinematics (yourdfpy) of the hand's subtree, driven over the finger join
 from __future__ import annotations
 
 import logging
-import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path

@@ -105,7 +105,6 @@ def load_urdf_object(urdf_path: str | os.PathLike, which: str = "collision",
     urdf = Path(urdf_path)
     if not urdf.is_file():
         raise MeshError(f"URDF {str(urdf)!r} does not exist or is not a file")
-    parser = urdf_parser()
     try:
         text = urdf.read_bytes()
         # pybullet_data's URDFs declare <?xml version="0.0" ?>, which libxml2 rejects: drop a
@@ -113,9 +112,12 @@ def load_urdf_object(urdf_path: str | os.PathLike, which: str = "collision",
         m = _XML_DECL.match(text)
         if m is not None and not m.group(1).startswith(b"1."):
             text = text[m.end():]
-        root = etree.fromstring(text, parser)
+        # the assembly's safe parser: no entities, and undeclared prefixes (drake:) tolerated
+        from assembly.xmlio import parse_xml_bytes
+
+        root = parse_xml_bytes(text, str(urdf))
     except (etree.XMLSyntaxError, OSError, ValueError) as exc:
-        raise MeshError(f"cannot read URDF {str(urdf)!r}: {exc}; it must be well-formed XML") from exc
+        raise MeshError(f"cannot read URDF {str(urdf)!r}: {exc}") from exc
     if root is None or root.tag != "robot":
         tag = None if root is None else root.tag
         raise MeshError(f"URDF {str(urdf)!r}: the root element is {tag!r}, expected <robot>")

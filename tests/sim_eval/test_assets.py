@@ -161,3 +161,17 @@ def test_external_entities_are_not_resolved(tmp_path):
     with pytest.raises(MeshError) as info:
         load_urdf_object(p)
     assert "SECRET_TEXT" not in str(info.value)
+
+
+def test_an_object_urdf_with_undeclared_drake_tags_loads(tmp_path, blob_obj):
+    """What yourdfpy and MuJoCo accept, the object loader accepts too (issue F: URDF tolerance)."""
+    import trimesh
+
+    p = tmp_path / "o.urdf"
+    p.write_text(f'<?xml version="1.0"?><robot name="o"><link name="b"><collision><geometry>'
+                 f'<mesh filename="{blob_obj}" scale="0.5"/></geometry><drake:proximity_properties>'
+                 f'<drake:hydroelastic_modulus value="5e7"/></drake:proximity_properties></collision></link></robot>')
+    v, f, scale, mesh = load_urdf_object(p)
+    ref = trimesh.load(str(blob_obj), force="mesh", process=False)
+    assert scale == 0.5 and Path(mesh) == Path(blob_obj)
+    np.testing.assert_allclose(v.numpy(), np.asarray(ref.vertices) * 0.5, atol=1e-6)

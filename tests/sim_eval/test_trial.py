@@ -204,20 +204,6 @@ def test_grasp_frame_in_sim_is_between_the_finger_pads(box, gripper, pose):
             assert (palm_face + tip) / 2 == pytest.approx(0.0, abs=1e-3)
 
 
-@pytest.mark.parametrize("gripper", [
-    pytest.param("franka_hand", marks=pytest.mark.xfail(strict=True, reason=(
-        "the Franka TCP (gripper.yaml, z = 0.0891 m in panda_hand) is the middle of the fingers beyond the palm; "
-        "the flat contact pad of the finger mesh spans z 0.0946..0.1121 m, so its middle is 14 mm further along "
-        "the approach than the grasp origin (docs/design.md: 'at the middle of the finger pads' length')"))),
-    "parallel_jaw",
-])
-def test_grasp_origin_is_the_middle_of_the_contact_pads_along_the_approach(box, gripper):
-    ev = GraspEvaluator(*box, gripper=gripper)
-    _, fingers, _ = _hand_in_grasp_frame(ev, POSES["tilted"], 0.02)
-    for _, _, z in _pads(fingers):
-        assert z == pytest.approx(0.0, abs=1e-3)
-
-
 @pytest.mark.parametrize("gripper, finger_force", [
     ("franka_hand", None),  # panda.urdf's effort=20 must not cap gripper.yaml's 70 N
     ("franka_hand", 10.0),

@@ -5,7 +5,7 @@ on first use (PEP 562): ``import sim_eval.batch.inputs`` does not load MuJoCo.
 """
 from __future__ import annotations
 
-import importlib
+from graspkit.lazy import lazy_exports
 
 _EXPORTS = {
     "OUTCOMES": "config", "GraspTrialCfg": "config", "SimulationError": "errors",
@@ -16,13 +16,4 @@ _EXPORTS = {
 __all__ = sorted(_EXPORTS)
 
 
-def __getattr__(name: str):
-    if name in _EXPORTS:
-        value = getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'sim_eval' has no attribute {name!r}")
-
-
-def __dir__():
-    return sorted(set(globals()) | set(_EXPORTS))
+__getattr__, __dir__ = lazy_exports(__name__, globals(), _EXPORTS)

@@ -39,6 +39,18 @@ def _isolated_graspkit_cache(graspkit_cache_root, monkeypatch):
     yield
 
 
+@pytest.fixture
+def fresh_cache(tmp_path, monkeypatch) -> Path:
+    """An empty cache folder of this test's own (``GRASPKIT_CACHE_DIR``), for tests that count
+    or damage cache files."""
+    from graspkit.cache import cache_dir
+
+    root = tmp_path / "cache"
+    monkeypatch.setenv("GRASPKIT_CACHE_DIR", str(root))
+    assert cache_dir() == root
+    return root
+
+
 @functools.lru_cache(maxsize=None)
 def _load_project(name: str):
     import graspkit

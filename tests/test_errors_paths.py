@@ -26,16 +26,9 @@ SQUARE = (np.array([[0.0, 0.0, 0.0], [0.05, 0.0, 0.0], [0.05, 0.05, 0.0], [0.0, 
           np.array([[0, 1, 2], [0, 2, 3]]))
 
 
-@pytest.fixture
-def empty_cache(tmp_path, monkeypatch):
-    root = tmp_path / "cache"
-    monkeypatch.setenv("GRASPKIT_CACHE_DIR", str(root))
-    return root
-
-
 # --- DecompositionError ---------------------------------------------------------------------
 
-def test_a_single_triangle_gives_no_usable_hull(empty_cache):
+def test_a_single_triangle_gives_no_usable_hull(fresh_cache):
     """CoACD runs on the open triangle and returns nothing with volume: no hull to check against."""
     with pytest.raises(DecompositionError, match="no usable hull") as info:
         decompose(*TRIANGLE, max_hulls=4)
@@ -45,11 +38,11 @@ def test_a_single_triangle_gives_no_usable_hull(empty_cache):
     gen = GraspGenerator(*TRIANGLE)
     with pytest.raises(DecompositionError):
         gen.hulls
-    assert not list(empty_cache.rglob("*.npz"))  # a failure is not cached
+    assert not list(fresh_cache.rglob("*.npz"))  # a failure is not cached
 
 
 @pytest.mark.filterwarnings("ignore:invalid value encountered in divide:RuntimeWarning")  # trimesh, flat square
-def test_unknown_coacd_options_are_refused_before_coacd_runs(empty_cache):
+def test_unknown_coacd_options_are_refused_before_coacd_runs(fresh_cache):
     """An option CoACD does not know is an InputError naming it, raised before any work (CoACD
     itself would raise a bare TypeError, and hangs on some bad values such as threshold=-1)."""
     from graspkit.errors import InputError
@@ -58,10 +51,10 @@ def test_unknown_coacd_options_are_refused_before_coacd_runs(empty_cache):
         decompose(*SQUARE, max_hulls=4, params={"no_such_option": 1})
     with pytest.raises(InputError, match="no_such_option"):
         GripperCollisionChecker(*SQUARE, coacd_params={"no_such_option": 1})
-    assert not list(empty_cache.rglob("*.npz"))
+    assert not list(fresh_cache.rglob("*.npz"))
 
 
-def test_convex_meshes_never_reach_coacd(empty_cache):
+def test_convex_meshes_never_reach_coacd(fresh_cache):
     """A closed convex box is its own hull: CoACD's settings do not matter for it."""
     import trimesh
 

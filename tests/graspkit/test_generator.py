@@ -21,7 +21,6 @@ from graspkit import (
     GripperCollisionCfg,
     InputError,
 )
-from graspkit.cache import cache_dir
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 from benchmarks.exact_reference import design_boxes  # noqa: E402
@@ -394,14 +393,6 @@ def test_largest_connected_component(tmp_path):
 
 
 # --- cache ------------------------------------------------------------------------------------------
-
-@pytest.fixture
-def fresh_cache(tmp_path, monkeypatch):
-    root = tmp_path / "cache"
-    monkeypatch.setenv("GRASPKIT_CACHE_DIR", str(root))
-    assert cache_dir() == root
-    return root
-
 
 def test_cache_hit_and_keys(box_mesh, fresh_cache):
     first = GraspGenerator(*box_mesh, cfg=_cfg())

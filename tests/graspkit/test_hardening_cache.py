@@ -11,21 +11,12 @@ import torch
 import trimesh
 
 from graspkit import AntipodalSamplerCfg, GraspGenerator, GraspGeneratorCfg
-from graspkit.cache import cache_dir
 
 DOWN = [0.0, 0.0, -1.0]
 
 
 def _cfg(n_sample=3000, seed=0):
     return GraspGeneratorCfg(antipodal_sampler_cfg=AntipodalSamplerCfg(n_sample=n_sample, seed=seed))
-
-
-@pytest.fixture
-def fresh_cache(tmp_path, monkeypatch):
-    root = tmp_path / "cache"
-    monkeypatch.setenv("GRASPKIT_CACHE_DIR", str(root))
-    assert cache_dir() == root
-    return root
 
 
 def _only(folder):

@@ -40,7 +40,7 @@ from assembly.transforms import as_rigid_transform, format_floats, xyz_rpy_from_
 from assembly.tree import KinematicTree, read_tree, select_subtree, single_leaf, validate_robot
 from assembly.xmlio import atomic_write_bytes, parse_xml_bytes, parse_xml_file, to_lxml, xml_bytes
 
-__all__ = ["URDFAssemblyManager", "AssemblyComponent", "AttachedSensor", "signature_path"]
+__all__ = ["URDFAssemblyManager", "AssemblyComponent", "AttachedSensor", "signature_path", "output_is_current"]
 
 logger = logging.getLogger(__name__)
 
@@ -555,6 +555,14 @@ def _as_robot(element: etree._Element, sensor_name: str) -> etree._Element:
     raise URDFError(
         f"sensor '{sensor_name}': the element is <{element.tag}>; pass a <robot> or a <link>."
     )
+
+
+def output_is_current(output_path: str | os.PathLike[str], signature: str) -> bool:
+    """Whether ``output_path`` was written by an assembly with ``signature`` (see
+    :meth:`URDFAssemblyManager.signature`) and is unchanged since: its signature file matches,
+    the URDF's sha256 is the recorded one, and every mesh it names is there."""
+    out = Path(output_path).expanduser().absolute()
+    return _signature_matches(signature_path(out), out, signature)
 
 
 def _signature_matches(sig_file: Path, out_path: Path, signature: str) -> bool:

@@ -8,7 +8,6 @@ maps straight to the six mount joints.  Physics constants live in :class:`GraspT
 from __future__ import annotations
 
 import contextlib
-import json
 import logging
 import os
 import re
@@ -102,18 +101,15 @@ def robot_urdf(gripper: GripperDescription, out_root: Path | None = None) -> Pat
     different files never share a folder.  A folder is built under a temporary name and
     renamed into place, so a concurrent run sees a complete robot or none.  Raises
     :class:`OSError` when ``out_root`` cannot be written (see :func:`robot_model_file`)."""
-    from assembly.manager import signature_path
+    from assembly.manager import output_is_current
 
     mgr = _robot_manager(gripper)
     root = Path(out_root) if out_root is not None else cache_dir("robots")
     sig = mgr.signature("robot.urdf")
     final = root / f"{_safe(gripper.name)}-{sig[:16]}"
     path = final / "robot.urdf"
-    try:
-        if json.loads(signature_path(path).read_text()).get("signature") == sig and path.is_file():
-            return path
-    except (OSError, ValueError, AttributeError):
-        pass
+    if output_is_current(path, sig):
+        return path
     root.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.", suffix=".tmp", dir=root))
     try:
@@ -121,7 +117,7 @@ def robot_urdf(gripper: GripperDescription, out_root: Path | None = None) -> Pat
         try:
             os.rename(tmp, final)
         except OSError:  # another process put a complete folder there first, or a stale one is in the way
-            if not _complete_robot(final, sig):
+            if not output_is_current(path, sig):
                 old = final.with_name(f".{final.name}.{os.getpid()}.old.tmp")
                 try:
                     os.rename(final, old)
@@ -131,15 +127,6 @@ def robot_urdf(gripper: GripperDescription, out_root: Path | None = None) -> Pat
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return path
-
-
-def _complete_robot(folder: Path, sig: str) -> bool:
-    from assembly.manager import signature_path
-
-    try:
-        return json.loads(signature_path(folder / "robot.urdf").read_text()).get("signature") == sig
-    except (OSError, ValueError, AttributeError):
-        return False
 
 
 def _safe(name: str) -> str:

@@ -41,6 +41,8 @@ def self_test_box(gripper) -> tuple[np.ndarray, np.ndarray]:
 def _urdf_checks(g) -> list[Check]:
     import yourdfpy
 
+    from .gripper_init import subtree_links
+
     out: list[Check] = []
     try:
         robot = yourdfpy.URDF.load(str(g.urdf_path), build_scene_graph=False, load_meshes=False,
@@ -52,14 +54,7 @@ def _urdf_checks(g) -> list[Check]:
         out.append(Check("root_link", False, f"{g.source}: root_link {g.root_link!r} is not a link of {g.urdf_path}"))
         return out
     out.append(Check("root_link", True, f"root link {g.root_link!r}"))
-    children: dict[str, list] = {}
-    for j in robot.joint_map.values():
-        children.setdefault(j.parent, []).append(j)
-    sub, stack = set(), [g.root_link]
-    while stack:
-        link = stack.pop()
-        sub.add(link)
-        stack += [j.child for j in children.get(link, [])]
+    sub = set(subtree_links(robot, g.root_link))
     problems = []
     for fj in g.finger_joints:
         j = robot.joint_map.get(fj.name)
@@ -92,12 +87,7 @@ def _urdf_checks(g) -> list[Check]:
         j = robot.joint_map.get(fj.name)
         if j is None:
             continue
-        below, stack = [], [j.child]
-        while stack:
-            link = stack.pop()
-            below.append(link)
-            stack += [c.child for c in children.get(link, [])]
-        if not any(robot.link_map[n].collisions for n in below):
+        if not any(robot.link_map[n].collisions for n in subtree_links(robot, j.child)):
             pads.append(f"finger joint {fj.name!r}: no link at or below {j.child!r} has collision geometry "
                         "(a gripper body sold without fingertips?)")
     out.append(Check("pads", not pads, "; ".join(pads) or "every finger has collision geometry"))

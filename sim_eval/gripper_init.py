@@ -25,7 +25,8 @@ import numpy as np
 
 log = logging.getLogger(__name__)
 
-__all__ = ["GripperInitError", "MeasuredGripper", "measure_gripper", "description_yaml", "write_description"]
+__all__ = ["GripperInitError", "MeasuredGripper", "measure_gripper", "description_yaml", "write_description",
+           "subtree_links"]
 
 LINEAR_TOL = 5e-4  # m: largest deviation of the measured opening from the linear fit
 SAMPLES = 11
@@ -81,7 +82,8 @@ def _link_points(robot, link, urdf_dir: Path) -> np.ndarray | None:
     return np.concatenate(pts) if pts else None
 
 
-def _subtree(robot, root: str) -> list[str]:
+def subtree_links(robot, root: str) -> list[str]:
+    """The link ``root`` of a yourdfpy URDF and every link below it."""
     kids: dict[str, list[str]] = {}
     for j in robot.joint_map.values():
         kids.setdefault(j.parent, []).append(j.child)
@@ -114,7 +116,7 @@ def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, 
     root = root_link or robot.base_link
     if root not in robot.link_map:
         raise GripperInitError(f"{urdf}: no link {root!r}; links: {sorted(robot.link_map)}")
-    sub = _subtree(robot, root)
+    sub = subtree_links(robot, root)
     report = [f"URDF {urdf}, hand subtree under {root!r} ({len(sub)} links)"]
     inside = {n for n, j in robot.joint_map.items() if j.parent in sub and j.child in sub}
     driven = [n for n in robot.actuated_joint_names
@@ -136,7 +138,7 @@ def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, 
         lims[n] = (float(lim.lower), float(lim.upper))
     points = {ln: p for ln in sub if (p := _link_points(robot, ln, urdf.parent)) is not None}
     bare = [robot.joint_map[n].child for n in driven
-            if not any(ln in points for ln in _subtree(robot, robot.joint_map[n].child))]
+            if not any(ln in points for ln in subtree_links(robot, robot.joint_map[n].child))]
     if bare:
         raise GripperInitError(
             f"{urdf}: the finger link(s) {bare} moved by {driven} have no collision geometry: a gripper body sold "

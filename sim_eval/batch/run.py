@@ -122,19 +122,22 @@ def run_batch(objects: Sequence[BatchObject], out: str | os.PathLike, *, gripper
         else:
             pending.append((i, job, odir))
 
-    show = sys.stderr.isatty() if progress is None else bool(progress)
+    enabled = progress is None or bool(progress)
     bar = None
-    if show and sys.stderr.isatty():
+    if enabled and sys.stderr.isatty():
         from tqdm import tqdm
 
         bar = tqdm(total=len(objects), initial=len(skipped), unit="obj", desc="evaluate", dynamic_ncols=True,
                    bar_format="{desc} {n_fmt}/{total_fmt} |{bar}| {elapsed}<{remaining} {postfix}")
-    line = (lambda msg: bar.write(msg, file=sys.stderr)) if bar is not None else (
-        (lambda msg: print(msg, file=sys.stderr, flush=True)) if progress is None or progress else (lambda msg: None))
+
+    def line(msg: str) -> None:
+        if bar is not None:
+            bar.write(msg, file=sys.stderr)
+        elif enabled:
+            print(msg, file=sys.stderr, flush=True)
     if skipped:
         line(f"resume: {len(skipped)} object(s) already complete, skipped")
     current: dict[int, str] = {}
-    done = [len(skipped)]
 
     def on_start(idx, job):
         current[idx] = job["name"]
@@ -148,7 +151,6 @@ def run_batch(objects: Sequence[BatchObject], out: str | os.PathLike, *, gripper
             outcome = ("error", error_record(job, kind, message), tb)
             log.info("%s failed: %s: %s", job["name"], kind, message)
         records[idx] = rec = store_outcome(odir, outcome, keys[idx])
-        done[0] += 1
         if rec["status"] != "ok":
             status = f"FAILED ({rec['error']['type']}: {rec['error']['message']})"
         else:
@@ -160,7 +162,7 @@ def run_batch(objects: Sequence[BatchObject], out: str | os.PathLike, *, gripper
             if rec["status"] != "ok":
                 line(f"{job['name']}: {status}")
         else:
-            line(f"[{done[0]}/{len(objects)}] {job['name']}: {status}")
+            line(f"[{sum(r is not None for r in records)}/{len(objects)}] {job['name']}: {status}")
 
     try:
         if pending:

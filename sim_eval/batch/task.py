@@ -4,7 +4,6 @@ from __future__ import annotations
 import logging
 import os
 import sys
-import secrets
 import time
 import traceback
 from pathlib import Path
@@ -33,14 +32,8 @@ def object_task(job: dict, obj_dir: str, rerun: bool) -> tuple[dict, dict]:
     if rerun:
         from ..rerun_log import log_object_run
 
-        t = time.perf_counter()
-        final = Path(obj_dir) / "run.rrd"
-        tmp = final.with_name(f".{final.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
-        try:
-            log_object_run(tmp, record, extras, recording_id=job.get("recording_id"))
-            os.replace(tmp, final)
-        finally:
-            tmp.unlink(missing_ok=True)
+        t = time.perf_counter()  # written atomically by log_object_run (.run.rrd.<pid>.<hex>.tmp, then renamed)
+        log_object_run(Path(obj_dir) / "run.rrd", record, extras, recording_id=job.get("recording_id"))
         record["timings"]["logging"] = round(time.perf_counter() - t, 4)
     else:
         record["timings"]["logging"] = 0.0

@@ -20,7 +20,7 @@ from graspkit.mesh import load_mesh
 
 log = logging.getLogger(__name__)
 
-__all__ = ["load_urdf_object", "pybullet_data_path", "pybullet_object", "urdf_parser"]
+__all__ = ["load_urdf_object", "pybullet_data_path", "pybullet_object", "read_urdf", "urdf_mesh_files", "urdf_parser"]
 
 _WHICH = ("collision", "visual")
 _XML_DECL = re.compile(rb"\s*<\?xml\s[^>]*?version\s*=\s*[\"']([^\"']*)[\"'][^>]*\?>")
@@ -85,6 +85,39 @@ def urdf_parser():
     return etree.XMLParser(resolve_entities=False, no_network=True, remove_comments=True)
 
 
+def read_urdf(urdf: Path):
+    """The ``<robot>`` element of a URDF file (lxml), read with the assembly's safe parser (no
+    entities; undeclared prefixes such as ``drake:`` dropped); :class:`MeshError` if unreadable."""
+    from lxml import etree
+
+    from assembly.xmlio import parse_xml_bytes
+
+    try:
+        text = urdf.read_bytes()
+        # pybullet_data's URDFs declare <?xml version="0.0" ?>, which libxml2 rejects: drop a
+        # declaration whose version is not 1.x (the files are ASCII, so nothing else is lost)
+        m = _XML_DECL.match(text)
+        if m is not None and not m.group(1).startswith(b"1."):
+            text = text[m.end():]
+        return parse_xml_bytes(text, str(urdf))
+    except (etree.XMLSyntaxError, OSError, ValueError) as exc:
+        raise MeshError(f"cannot read URDF {str(urdf)!r}: {exc}") from exc
+
+
+def urdf_mesh_files(urdf: str | os.PathLike) -> list[tuple[str, Path | None]]:
+    """Every ``<mesh filename>`` of a URDF in file order, with the file it names (None where
+    it cannot be resolved, e.g. ``package://``); :class:`MeshError` if the URDF is unreadable."""
+    urdf = Path(urdf)
+    out: list[tuple[str, Path | None]] = []
+    for mesh in read_urdf(urdf).iter("mesh"):
+        name = mesh.get("filename", "")
+        try:
+            out.append((name, _resolve_filename(name, urdf)))
+        except MeshError:
+            out.append((name, None))
+    return out
+
+
 def load_urdf_object(urdf_path: str | os.PathLike, which: str = "collision",
                      ) -> tuple[torch.Tensor, torch.Tensor, float | tuple[float, float, float], Path]:
     """Load the mesh of an object URDF: ``(vertices (V, 3) float32, triangles (F, 3) int64,
@@ -98,26 +131,12 @@ def load_urdf_object(urdf_path: str | os.PathLike, which: str = "collision",
     logged as a warning.  Raises :class:`graspkit.errors.MeshError` when the URDF is missing,
     unreadable, not a ``<robot>``, has no such mesh, or the mesh cannot be loaded.
     """
-    from lxml import etree
-
     if which not in _WHICH:
         raise ValueError(f"which must be one of {_WHICH}, got {which!r}")
     urdf = Path(urdf_path)
     if not urdf.is_file():
         raise MeshError(f"URDF {str(urdf)!r} does not exist or is not a file")
-    try:
-        text = urdf.read_bytes()
-        # pybullet_data's URDFs declare <?xml version="0.0" ?>, which libxml2 rejects: drop a
-        # declaration whose version is not 1.x (the files are ASCII, so nothing else is lost)
-        m = _XML_DECL.match(text)
-        if m is not None and not m.group(1).startswith(b"1."):
-            text = text[m.end():]
-        # the assembly's safe parser: no entities, and undeclared prefixes (drake:) tolerated
-        from assembly.xmlio import parse_xml_bytes
-
-        root = parse_xml_bytes(text, str(urdf))
-    except (etree.XMLSyntaxError, OSError, ValueError) as exc:
-        raise MeshError(f"cannot read URDF {str(urdf)!r}: {exc}") from exc
+    root = read_urdf(urdf)
     if root is None or root.tag != "robot":
         tag = None if root is None else root.tag
         raise MeshError(f"URDF {str(urdf)!r}: the root element is {tag!r}, expected <robot>")

@@ -26,7 +26,6 @@ import hashlib
 import json
 import logging
 import os
-import re
 from pathlib import Path
 from typing import Any
 
@@ -66,20 +65,17 @@ def object_digest(path: str | os.PathLike) -> str:
     h = hashlib.sha256()
     file_digest(path, h)
     if path.suffix.lower() == ".urdf":
-        from lxml import etree
+        from graspkit.errors import MeshError
 
-        from ..assets import urdf_parser
+        from ..assets import urdf_mesh_files
 
-        data = re.sub(rb"^\s*<\?xml[^>]*\?>", b"", path.read_bytes())  # pybullet_data declares version 0.0
         try:
-            names = [m.get("filename", "") for m in etree.fromstring(data, urdf_parser()).iter("mesh")]
-        except (etree.XMLSyntaxError, ValueError):
-            names = []
-        for name in names:
-            mesh = Path(name[7:] if name.startswith("file://") else name)
-            mesh = mesh if mesh.is_absolute() else path.parent / mesh
+            meshes = urdf_mesh_files(path)
+        except MeshError:  # the task reports why the URDF cannot be read
+            meshes = []
+        for name, mesh in meshes:
             h.update(name.encode())
-            if mesh.is_file():
+            if mesh is not None and mesh.is_file():
                 file_digest(mesh, h)
     return h.hexdigest()
 

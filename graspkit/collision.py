@@ -39,7 +39,7 @@ import torch
 from .arrays import as_tensor, check_rigid, device_of
 from .config import check_int, check_positive, configclass
 from .convex import HULL_MAX_VERTICES, ConvexCollisionChecker, HullSet, points_signed_distance
-from .errors import InputError
+from .errors import ConfigError, InputError
 
 log = logging.getLogger(__name__)
 
@@ -78,12 +78,24 @@ class GripperCollisionCfg:
     decomposition_max_faces: int | None = None
     """Pre-simplify what CoACD decomposes to about this many faces (quadric decimation);
     None: as it is.  CoACD takes 30-60 s per 100k faces (2 cores); 20000 is a good value."""
+    finger_extension: float = 0.0
+    """How much further (m) the finger boxes reach towards the palm than ``finger_length / 2``
+    below the grasp frame; the palm box starts below them.  For fingers whose contact pads sit
+    near their tips, with bare finger between the pads and the palm (the grasp frame at the pad
+    middle, the finger boxes still covering the whole finger).  0: docs/design.md's box model."""
+    tcp_shift: tuple[tuple[float, float], ...] | None = None
+    """``(open_length, dz)`` pairs, open lengths increasing: how far (m, along the approach)
+    the pad middle at that opening lies beyond where it is at the widest opening.  Linkage
+    grippers (Robotiq 2F-85) move their pads along the approach as they close; the grasp frame
+    follows the pads, so the palm box sits ``dz`` further back and the finger boxes reach
+    down to it.  None: fingers that translate along the closing axis only (refinement of
+    docs/design.md; ``GripperDescription.collision_cfg`` fills it from the kinematics table)."""
 
     def __post_init__(self):
         check_positive(
             self, "max_open_length", "finger_length", "y_thickness", "x_thickness", "root_z_width", "point_sample_dense"
         )
-        check_positive(self, "open_check_margin", allow_zero=True)
+        check_positive(self, "open_check_margin", "finger_extension", allow_zero=True)
         check_int(self, "max_decomposition_hulls", minimum=1)
         check_int(self, "max_hull_vertices", minimum=8)
         if self.decomposition_max_faces is not None:
@@ -91,6 +103,37 @@ class GripperCollisionCfg:
         for name in ("root_x_width", "root_y_thickness"):
             if getattr(self, name) is not None:
                 check_positive(self, name)
+        if self.tcp_shift is not None:
+            try:
+                table = np.asarray(self.tcp_shift, dtype=np.float64)
+            except (TypeError, ValueError):
+                table = np.zeros((0,))
+            if (table.ndim != 2 or table.shape[1] != 2 or len(table) < 2 or not np.isfinite(table).all()
+                    or not np.all(np.diff(table[:, 0]) > 0)):
+                raise ConfigError("GripperCollisionCfg.tcp_shift must be >= 2 (open_length, dz) pairs with "
+                                  f"increasing open lengths, got {self.tcp_shift!r}")
+            self.tcp_shift = tuple((float(a), float(b)) for a, b in table)
+
+    def shift_at(self, open_lengths: torch.Tensor) -> torch.Tensor:
+        """``dz (B,)`` of :attr:`tcp_shift` at each open length (linear, clamped at the ends);
+        zeros without a table."""
+        if self.tcp_shift is None:
+            return torch.zeros_like(open_lengths)
+        t = torch.as_tensor(self.tcp_shift, dtype=open_lengths.dtype, device=open_lengths.device)
+        x, y = t[:, 0].contiguous(), t[:, 1].contiguous()
+        w = open_lengths.clamp(x[0], x[-1])
+        i = torch.searchsorted(x, w.contiguous()).clamp(1, len(x) - 1)
+        x0, x1, y0, y1 = x[i - 1], x[i], y[i - 1], y[i]
+        return y0 + (w - x0) * (y1 - y0) / (x1 - x0)
+
+    @property
+    def finger_reach(self) -> float:
+        """How far (m) the finger boxes extend below ``-finger_length / 2``: the
+        ``finger_extension`` plus, when the pads move out along the approach, the largest
+        positive ``dz`` (so they meet the palm at every opening)."""
+        if self.tcp_shift is None:
+            return self.finger_extension
+        return self.finger_extension + max(0.0, max(dz for _, dz in self.tcp_shift))
 
     @property
     def palm_size(self) -> tuple[float, float, float]:
@@ -102,18 +145,25 @@ class GripperCollisionCfg:
 
 def gripper_boxes(open_lengths: torch.Tensor, cfg: GripperCollisionCfg) -> tuple[torch.Tensor, torch.Tensor]:
     """Centres ``(B, 3, 3)`` (grasp frame; boxes: left finger, right finger, palm) and
-    half-extents ``(3, 3)`` of the box model for each opening ``(B,)``."""
+    half-extents ``(3, 3)`` of the box model for each opening ``(B,)``.  With
+    ``cfg.finger_extension`` the fingers reach that much further down and the palm starts below
+    them; with ``cfg.tcp_shift`` the palm sits ``dz(open_length)`` further back and the finger
+    boxes reach down to it (their tips stay at ``finger_length / 2``)."""
     w = open_lengths + cfg.open_check_margin
     B = w.shape[0]
     c = torch.zeros((B, 3, 3), dtype=w.dtype, device=w.device)
     fx = w / 2 + cfg.x_thickness / 2
+    reach = cfg.finger_reach  # 0 unless the pads move along the approach (cfg.tcp_shift)
     c[:, 0, 0] = -fx
     c[:, 1, 0] = fx
-    c[:, 2, 2] = -(cfg.finger_length + cfg.root_z_width) / 2
+    c[:, :2, 2] = -reach / 2
+    c[:, 2, 2] = -(cfg.finger_length + cfg.root_z_width) / 2 - cfg.finger_extension
+    if cfg.tcp_shift is not None:
+        c[:, 2, 2] -= cfg.shift_at(open_lengths)
     half = torch.tensor(
         [
-            [cfg.x_thickness / 2, cfg.y_thickness / 2, cfg.finger_length / 2],
-            [cfg.x_thickness / 2, cfg.y_thickness / 2, cfg.finger_length / 2],
+            [cfg.x_thickness / 2, cfg.y_thickness / 2, (cfg.finger_length + reach) / 2],
+            [cfg.x_thickness / 2, cfg.y_thickness / 2, (cfg.finger_length + reach) / 2],
             [cfg.palm_size[0] / 2, cfg.palm_size[1] / 2, cfg.root_z_width / 2],
         ],
         dtype=w.dtype,

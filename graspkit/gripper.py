@@ -1,26 +1,48 @@
 """Gripper descriptions: ``data/grippers/<name>/gripper.yaml`` loaded into a dataclass.
 
 One file describes a gripper for the generator (its box model), the assembly (URDF and root
-link) and the simulator (finger joints, opening map, TCP, actuation). Format::
+link) and the simulator (drive joints, opening table, TCP, actuation).
 
-    name: parallel_jaw
-    urdf: parallel_jaw.urdf            # relative to the yaml, absolute, or pybullet_data://REL
-    root_link: palm                    # the hand's root link inside the URDF
-    fingers:
-      joints:                          # opening = opening_offset + sum(gain * q)
-        - {name: left_finger_joint, gain: 1.0}
-        - {name: right_finger_joint, gain: 1.0}
-      opening_offset: 0.0              # m
-      opening_range: [0.0, 0.1]        # m, closed .. fully open
-    tcp: {xyz: [0, 0, 0.12], rpy: [0, 0, 0]}   # root link -> grasp frame (docs/design.md)
-    box_model: {max_open_length: 0.1, ...}     # GripperCollisionCfg fields
-    actuation: {max_finger_force: 60.0, speed: 0.1}   # N and m/s, per finger
+**Version 2** (written by ``graspkit gripper init``; any parallel gripper)::
+
+    version: 2
+    name: robotiq_2f_85
+    urdf: pkg://airo_models/grippers/robotiq_2f_85/urdf/robotiq_2f_85.urdf  # or a path, pybullet_data://REL
+    root_link: base_link
+    axes: {approach: [0, 0, 1], closing: [1, 0, 0]}   # of the root link (= tcp columns z and x)
+    drive:
+      joints: [finger_joint]          # driven joints; <mimic> joints follow them (URDF)
+      mimics: [left_inner_knuckle_joint, ...]          # informational
+      force: 10.6                     # per driven joint, its own units (N or N m)
+      speed: 1.9                      # joint units per s
+      jaw_force: 100.0                # N, the equivalent squeeze of the pads (reported)
+    pads: [left_inner_finger_pad, right_inner_finger_pad]   # links that touch the object
+    kinematics:                       # forward kinematics, rows from open to closed
+      q: [[0.0], [0.04], ...]         # drive joint values (one column per driven joint)
+      opening: [0.0857, ...]          # m between the pads' contact surfaces
+      tcp: [[0, 0, 0.136], ...]       # pad middle in the root link (m)
+    opening_range: [0.0, 0.0857]      # m, within the table's openings
+    tcp: {xyz: [...], rpy: [...]}     # root link -> grasp frame at the widest opening
+    box_model: {max_open_length: 0.0857, ...}        # GripperCollisionCfg fields
+    actuation: ...                    # not in version 2 (see drive)
+
+Joint values for an opening and the pad middle for an opening are interpolated in the table,
+so linkages, mimic joints, offsets, opposite-sign jaws and "q = 0 is open" need no formula.
+When the pads move along the approach as the jaws close, the grasp frame follows the pad
+middle (``tcp_offset``): the simulator places the hand for each open length accordingly and
+the generator's palm box moves with it (``GripperCollisionCfg.tcp_shift``).
+
+**Version 1** (no ``version:`` key; still read): ``fingers: {joints: [{name, gain}],
+opening_offset, opening_range}`` with ``opening = opening_offset + sum(gain * q)`` for fingers
+that move alike, and ``actuation: {max_finger_force: N, speed: m/s}`` per finger.  It is read
+into the same table (two rows), so the rest of the pipeline sees one format.
 
 This module does not import ``assembly`` or ``sim_eval``.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import os
 from collections.abc import Mapping, Sequence
@@ -45,17 +67,20 @@ __all__ = [
     "load_gripper",
     "gripper_from_copy",
     "list_grippers",
+    "resolve_asset_uri",
 ]
 
 #: Where the shipped grippers live (``data/grippers/<name>/gripper.yaml``).
 GRIPPERS_DIR = Path(__file__).resolve().parents[1] / "data" / "grippers"
 
 _PYBULLET = "pybullet_data://"
+_PKG = "pkg://"
 
 
 @dataclass(frozen=True)
 class FingerJoint:
-    """A finger joint and its contribution to the jaw opening: ``gain`` metres per joint unit."""
+    """A driven joint and its share of the jaw opening: ``gain`` metres of opening per joint
+    unit (version 1: exact; version 2: the table's mean slope, signed)."""
 
     name: str
     gain: float
@@ -75,17 +100,23 @@ class GripperBoxModel:
     open_check_margin: float
     root_x_width: float | None = None  # palm size along the closing axis (None: docs/design.md's)
     root_y_thickness: float | None = None  # palm size across it (None: y_thickness)
+    finger_extension: float | None = None  # fingers reach this much below -finger_length/2 (None: 0)
 
 
-OPTIONAL_BOX_FIELDS = ("root_x_width", "root_y_thickness")
+OPTIONAL_BOX_FIELDS = ("root_x_width", "root_y_thickness", "finger_extension")
 
 
 @dataclass(frozen=True)
 class GripperActuation:
-    """Finger actuation limits: ``max_finger_force`` in N and ``speed`` in m/s, per finger."""
+    """Drive limits.  ``force`` and ``speed`` are per driven joint in the joint's own units (N
+    and m/s for prismatic, N m and rad/s for revolute joints); ``max_finger_force`` (N) and
+    ``jaw_speed`` (m/s per pad) are the equivalent at the pads.  Version 1 files give the
+    latter; the former follow from the gains."""
 
     max_finger_force: float
-    speed: float
+    speed: float  # per driven joint, joint units per s
+    force: float = 0.0  # per driven joint, joint units
+    jaw_speed: float = 0.0  # m/s per pad
 
 
 @dataclass(frozen=True, eq=False)
@@ -96,24 +127,66 @@ class GripperDescription:
     source: Path  # the gripper.yaml
     urdf_path: Path  # absolute
     root_link: str
-    finger_joints: tuple[FingerJoint, ...]
-    opening_offset: float
+    finger_joints: tuple[FingerJoint, ...]  # the driven joints
+    opening_offset: float  # version 1's offset (0.0 for version 2)
     opening_range: tuple[float, float]
-    tcp: np.ndarray  # (4, 4) root link -> grasp frame
+    tcp: np.ndarray  # (4, 4) root link -> grasp frame at the widest opening
     box_model: GripperBoxModel
     actuation: GripperActuation
     digest: str = ""  # sha256 of the gripper.yaml and URDF bytes: changes when either changes
     yaml_text: str = ""  # the gripper.yaml as read (results and exports keep a copy)
+    version: int = 1
+    table_q: np.ndarray | None = None  # (S, D) drive joint values, openings increasing
+    table_opening: np.ndarray | None = None  # (S,) m, strictly increasing
+    table_tcp: np.ndarray | None = None  # (S, 3) pad middle in the root link
+    pads: tuple[str, ...] = ()  # links that touch the object ((): the driven joints' child links)
+    mimics: tuple[str, ...] = ()
 
     def collision_cfg(self) -> "GripperCollisionCfg":
-        """The generator's ``GripperCollisionCfg`` for this gripper."""
+        """The generator's ``GripperCollisionCfg`` for this gripper (with ``tcp_shift`` when
+        the pad middle moves along the approach as the jaws close)."""
         from graspkit.collision import GripperCollisionCfg
 
-        return GripperCollisionCfg(**{f.name: getattr(self.box_model, f.name) for f in fields(self.box_model)})
+        kw = {f.name: getattr(self.box_model, f.name) for f in fields(self.box_model)
+              if getattr(self.box_model, f.name) is not None}
+        shift = self.tcp_offset(self.table_opening)[:, 2]
+        if np.abs(shift).max() > 1e-6:
+            kw["tcp_shift"] = tuple((float(o), float(s)) for o, s in zip(self.table_opening, shift))
+        return GripperCollisionCfg(**kw)
+
+    # --- kinematics -------------------------------------------------------------------------
+    @property
+    def drive_joints(self) -> tuple[str, ...]:
+        return tuple(j.name for j in self.finger_joints)
+
+    @property
+    def closing_sign(self) -> np.ndarray:
+        """(D,) +1 where a driven joint's value grows as the jaws close, -1 where it falls."""
+        return np.sign(self.table_q[0] - self.table_q[-1])
+
+    @property
+    def jaw_ratio(self) -> np.ndarray:
+        """(D,) metres of opening per joint unit of each driven joint (the mean over the table,
+        all joints sharing the motion): the lever between joint and jaw units."""
+        dq = np.abs(self.table_q[-1] - self.table_q[0])
+        return (self.table_opening[-1] - self.table_opening[0]) / (len(dq) * dq)
+
+    def joint_values(self, opening: float) -> dict[str, float]:
+        """Driven joint values that give the jaw ``opening`` in metres (interpolated in the
+        kinematics table).  Raises :class:`GripperError` outside ``opening_range``."""
+        lo, hi = self.opening_range
+        if not (lo - 1e-9 <= opening <= hi + 1e-9):
+            raise GripperError(
+                f"gripper '{self.name}': opening {opening:.4f} m is outside its range "
+                f"[{lo}, {hi}] m; clamp it or use a gripper that opens wider."
+            )
+        return {j.name: float(np.interp(opening, self.table_opening, self.table_q[:, k]))
+                for k, j in enumerate(self.finger_joints)}
 
     def opening_from_joints(self, q: Mapping[str, float] | Sequence[float]) -> float:
-        """Jaw opening in metres from finger joint values (a name->value map or a sequence in
-        ``finger_joints`` order)."""
+        """Jaw opening in metres from driven joint values (a name->value map or a sequence in
+        ``finger_joints`` order): each joint's share as in the table, averaged (exact when the
+        joints are where the table puts them; for version 1, ``offset + sum(gain * q)``)."""
         if isinstance(q, Mapping):
             missing = [j.name for j in self.finger_joints if j.name not in q]
             if missing:
@@ -126,22 +199,45 @@ class GripperDescription:
                     f"gripper '{self.name}': expected {len(self.finger_joints)} joint values, "
                     f"got {len(values)}."
                 )
-        return self.opening_offset + sum(j.gain * v for j, v in zip(self.finger_joints, values))
+        if self.version == 1:
+            return self.opening_offset + sum(j.gain * v for j, v in zip(self.finger_joints, values))
+        return float(np.mean(self.openings_of_joints(np.asarray(values)[None])))
 
-    def joint_values(self, opening: float) -> dict[str, float]:
-        """Joint values (all fingers moving alike) that give the jaw ``opening`` in metres.
+    def openings_of_joints(self, q: np.ndarray) -> np.ndarray:
+        """(N,) openings of (N, D) driven joint values (vectorised :meth:`opening_from_joints`,
+        extrapolating linearly past the table's ends)."""
+        q = np.asarray(q, dtype=np.float64)
+        out = np.zeros(len(q))
+        for k in range(q.shape[1]):
+            col, op = self.table_q[:, k], self.table_opening
+            order = np.argsort(col)
+            c, o = col[order], op[order]
+            v = np.interp(q[:, k], c, o)
+            lo_slope = (o[1] - o[0]) / (c[1] - c[0])
+            hi_slope = (o[-1] - o[-2]) / (c[-1] - c[-2])
+            v = np.where(q[:, k] < c[0], o[0] + (q[:, k] - c[0]) * lo_slope, v)
+            v = np.where(q[:, k] > c[-1], o[-1] + (q[:, k] - c[-1]) * hi_slope, v)
+            out += v
+        return out / q.shape[1]
 
-        Raises :class:`GripperError` for an opening outside ``opening_range``.
-        """
-        lo, hi = self.opening_range
-        if not (lo - 1e-9 <= opening <= hi + 1e-9):
-            raise GripperError(
-                f"gripper '{self.name}': opening {opening:.4f} m is outside its range "
-                f"[{lo}, {hi}] m; clamp it or use a gripper that opens wider."
-            )
-        total_gain = sum(j.gain for j in self.finger_joints)
-        q = (opening - self.opening_offset) / total_gain
-        return {j.name: q for j in self.finger_joints}
+    def tcp_offset(self, opening: float | np.ndarray) -> np.ndarray:
+        """Where the pad middle is at ``opening``, relative to where it is at the widest opening,
+        in the grasp frame (m; (3,) or (N, 3)): zero for fingers that translate along the
+        closing axis only; a linkage's pads move along the approach (z) as they close."""
+        o = np.asarray(opening, dtype=np.float64)
+        p = np.stack([np.interp(o, self.table_opening, self.table_tcp[:, k]) for k in range(3)], axis=-1)
+        return (p - self.table_tcp[-1]) @ self.tcp[:3, :3]
+
+    def tcp_at(self, opening: float) -> np.ndarray:
+        """(4, 4) root link -> grasp frame when the pads are ``opening`` apart."""
+        T = np.array(self.tcp, dtype=np.float64)
+        T[:3, 3] += T[:3, :3] @ self.tcp_offset(float(opening))
+        return T
+
+    @property
+    def pad_links(self) -> tuple[str, ...]:
+        """The links whose contact with the object counts as a finger touching it."""
+        return self.pads
 
     @property
     def max_opening(self) -> float:
@@ -176,24 +272,37 @@ def _find_yaml(name_or_path: str | os.PathLike[str]) -> Path:
     raise GripperError(f"gripper description '{text}' not found; pass a gripper name or a gripper.yaml path.")
 
 
-def _resolve_urdf(value: Any, yaml_path: Path, must_exist: bool = True) -> Path:
-    if not isinstance(value, str) or not value.strip():
-        raise GripperError(f"{yaml_path}: 'urdf' must be a path string.")
+def resolve_asset_uri(value: str, base: Path) -> Path:
+    """A file named in a gripper.yaml: ``pybullet_data://REL`` (the pybullet package's data),
+    ``pkg://PACKAGE/REL`` (an installed Python package's folder), an absolute path, or a path
+    relative to ``base``.  Raises :class:`GripperError` when the package is not installed."""
     if value.startswith(_PYBULLET):
         try:
             import pybullet_data
         except ImportError as exc:
-            raise GripperError(
-                f"{yaml_path}: urdf '{value}' needs the pybullet package; `pip install pybullet`."
-            ) from exc
-        path = Path(pybullet_data.getDataPath()) / value[len(_PYBULLET):]
-    else:
-        path = Path(value).expanduser()
-        if not path.is_absolute():
-            path = yaml_path.parent / path
+            raise GripperError(f"'{value}' needs the pybullet package; `pip install pybullet`.") from exc
+        return (Path(pybullet_data.getDataPath()) / value[len(_PYBULLET):]).absolute()
+    if value.startswith(_PKG):
+        package, _, rel = value[len(_PKG):].partition("/")
+        spec = importlib.util.find_spec(package) if package.isidentifier() else None
+        if spec is None or not spec.submodule_search_locations:
+            raise GripperError(f"'{value}' needs the Python package {package!r}, which is not installed "
+                               f"(`pip install {package.replace('_', '-')}`).")
+        return (Path(list(spec.submodule_search_locations)[0]) / rel).absolute()
+    path = Path(value).expanduser()
+    return Path(os.path.normpath((path if path.is_absolute() else base / path).absolute()))
+
+
+def _resolve_urdf(value: Any, yaml_path: Path, must_exist: bool = True) -> Path:
+    if not isinstance(value, str) or not value.strip():
+        raise GripperError(f"{yaml_path}: 'urdf' must be a path string.")
+    try:
+        path = resolve_asset_uri(value, yaml_path.parent)
+    except GripperError as exc:
+        raise GripperError(f"{yaml_path}: urdf {exc}") from None
     if must_exist and not path.is_file():
         raise GripperError(f"{yaml_path}: urdf '{value}' resolves to '{path}', which does not exist.")
-    return path.absolute()
+    return path
 
 
 def _section(data: Mapping[str, Any], key: str, where: Path) -> Mapping[str, Any]:
@@ -222,6 +331,19 @@ def _vector3(value: Any, key: str, where: str) -> np.ndarray:
     return arr
 
 
+def _matrix(value: Any, key: str, where: str, cols: int | None = None) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise GripperError(f"{where}: '{key}' must be a list of numbers (rows of {cols or 'equal length'}).") from None
+    if arr.ndim == 1 and cols in (None, 1):
+        arr = arr[:, None]
+    if arr.ndim != 2 or (cols is not None and arr.shape[1] != cols) or not np.isfinite(arr).all():
+        raise GripperError(f"{where}: '{key}' must be rows of {cols or 'equal length'} finite numbers, "
+                           f"got shape {arr.shape}.")
+    return arr
+
+
 def _pose(xyz: np.ndarray, rpy: np.ndarray) -> np.ndarray:
     r, p, y = rpy
     cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
@@ -236,10 +358,10 @@ def _pose(xyz: np.ndarray, rpy: np.ndarray) -> np.ndarray:
 
 
 def load_gripper(name_or_path: str | os.PathLike[str]) -> GripperDescription:
-    """Load a gripper by shipped name (``"parallel_jaw"``, ``"franka_hand"``), folder or yaml path.
+    """Load a gripper by shipped name (``"parallel_jaw"``, ``"franka_hand"``, ...), folder or yaml path.
 
     Raises :class:`~graspkit.errors.GripperError` for a missing file, a missing or malformed
-    field, or inconsistent values (e.g. an opening range beyond the box model's max opening).
+    field, or inconsistent values (e.g. an opening range beyond the kinematics table).
     """
     path = _find_yaml(name_or_path).absolute()
     try:
@@ -252,9 +374,45 @@ def load_gripper(name_or_path: str | os.PathLike[str]) -> GripperDescription:
 def gripper_from_copy(yaml_text: str, source: str | os.PathLike[str]) -> GripperDescription:
     """The gripper described by ``yaml_text``, a copy kept in a batch's results, as if read
     from ``source`` (its ``urdf:`` resolves from there).  The URDF need not exist any more:
-    the copy's TCP, opening range and box model are what the trials used; ``digest`` is then
+    the copy's TCP, kinematics and box model are what the trials used; ``digest`` is then
     empty.  Raises :class:`GripperError` like :func:`load_gripper` for a malformed copy."""
     return _from_bytes(yaml_text.encode("utf-8"), Path(source).absolute(), require_urdf=False)
+
+
+def _box_model(data: Mapping[str, Any], path: Path) -> GripperBoxModel:
+    where = str(path)
+    box = _section(data, "box_model", path)
+    expected = {f.name for f in fields(GripperBoxModel)}
+    unknown = set(box) - expected
+    required = expected - set(OPTIONAL_BOX_FIELDS)
+    if unknown or required - set(box):
+        raise GripperError(
+            f"{where}: 'box_model' must have exactly the fields {sorted(expected)}; unknown "
+            f"{sorted(unknown)}, missing {sorted(required - set(box))}."
+        )
+    hulls = box["max_decomposition_hulls"]
+    if isinstance(hulls, bool) or not isinstance(hulls, int) or hulls < 1:
+        raise GripperError(f"{where}: 'box_model.max_decomposition_hulls' must be an integer >= 1.")
+    return GripperBoxModel(
+        max_open_length=_number(box, "max_open_length", where, positive=True),
+        finger_length=_number(box, "finger_length", where, positive=True),
+        y_thickness=_number(box, "y_thickness", where, positive=True),
+        x_thickness=_number(box, "x_thickness", where, positive=True),
+        root_z_width=_number(box, "root_z_width", where, positive=True),
+        point_sample_dense=_number(box, "point_sample_dense", where, positive=True),
+        max_decomposition_hulls=hulls,
+        open_check_margin=_number(box, "open_check_margin", where, minimum=0.0),
+        **{k: _number(box, k, where, positive=k != "finger_extension", minimum=0.0)
+           for k in OPTIONAL_BOX_FIELDS if box.get(k) is not None},
+    )
+
+
+def _opening_range(rng: Any, where: str, key: str) -> tuple[float, float]:
+    if (not isinstance(rng, Sequence) or isinstance(rng, str) or len(rng) != 2
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in rng)
+            or not 0 <= rng[0] < rng[1]):
+        raise GripperError(f"{where}: '{key}' must be [min, max] with 0 <= min < max, got {rng!r}.")
+    return float(rng[0]), float(rng[1])
 
 
 def _from_bytes(raw: bytes, path: Path, require_urdf: bool) -> GripperDescription:
@@ -268,6 +426,9 @@ def _from_bytes(raw: bytes, path: Path, require_urdf: bool) -> GripperDescriptio
     if not isinstance(data, Mapping):
         raise GripperError(f"{path}: expected a mapping at the top level.")
     where = str(path)
+    version = data.get("version", 1)
+    if version not in (1, 2) or isinstance(version, bool):
+        raise GripperError(f"{where}: 'version' must be 1 or 2 (this graspkit reads both), got {version!r}.")
     name = data.get("name", path.parent.name)
     if not isinstance(name, str) or not name:
         raise GripperError(f"{where}: 'name' must be a non-empty string.")
@@ -275,7 +436,34 @@ def _from_bytes(raw: bytes, path: Path, require_urdf: bool) -> GripperDescriptio
     root_link = data.get("root_link")
     if not isinstance(root_link, str) or not root_link:
         raise GripperError(f"{where}: 'root_link' must name the hand's root link in the URDF.")
+    tcp_sec = _section(data, "tcp", path)
+    tcp = _pose(_vector3(tcp_sec.get("xyz"), "tcp.xyz", where), _vector3(tcp_sec.get("rpy"), "tcp.rpy", where))
+    box_model = _box_model(data, path)
+    if version == 1:
+        if "drive" in data or "kinematics" in data:
+            raise GripperError(f"{where}: 'drive'/'kinematics' are version-2 sections; add 'version: 2' "
+                               "(or describe the fingers with version 1's 'fingers' and 'actuation').")
+        kw = _parse_v1(data, path, box_model)
+    else:
+        if "fingers" in data or "actuation" in data:
+            raise GripperError(f"{where}: 'fingers'/'actuation' are version-1 sections; a version-2 file "
+                               "describes the drive in 'drive' and the kinematics in 'kinematics'.")
+        kw = _parse_v2(data, path, box_model, tcp)
+    if abs(box_model.max_open_length - kw["opening_range"][1]) > 1e-9:
+        raise GripperError(
+            f"{where}: box_model.max_open_length ({box_model.max_open_length}) must equal the "
+            f"largest opening in the opening range ({kw['opening_range'][1]})."
+        )
+    for key in ("table_q", "table_opening", "table_tcp"):
+        kw[key].setflags(write=False)
+    tcp.setflags(write=False)
+    return GripperDescription(
+        name=name, source=path, urdf_path=urdf, root_link=root_link, tcp=tcp, box_model=box_model,
+        digest=_digest(raw, urdf) if urdf.is_file() else "", yaml_text=text, version=int(version), **kw)
 
+
+def _parse_v1(data: Mapping[str, Any], path: Path, box_model: GripperBoxModel) -> dict:
+    where = str(path)
     fingers = _section(data, "fingers", path)
     raw_joints = fingers.get("joints")
     if not isinstance(raw_joints, Sequence) or isinstance(raw_joints, str) or not raw_joints:
@@ -286,57 +474,83 @@ def _from_bytes(raw: bytes, path: Path, require_urdf: bool) -> GripperDescriptio
             raise GripperError(f"{where}: each finger joint needs a 'name' (and a 'gain'), got {item!r}.")
         joints.append(FingerJoint(item["name"], _number(item, "gain", f"{where}: joint {item['name']}")))
     if sum(j.gain for j in joints) == 0:
-        raise GripperError(f"{where}: the finger joint gains sum to 0; the opening cannot change.")
+        raise GripperError(
+            f"{where}: the finger joint gains sum to 0, so version 1 (fingers moving alike) cannot "
+            "change the opening; jaws whose joints move in opposite senses need version 2 "
+            "(`graspkit gripper init URDF` writes one).")
     offset = _number({"opening_offset": fingers.get("opening_offset", 0.0)}, "opening_offset", where)
-    rng = fingers.get("opening_range")
-    if (not isinstance(rng, Sequence) or isinstance(rng, str) or len(rng) != 2
-            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in rng)
-            or not 0 <= rng[0] < rng[1]):
-        raise GripperError(f"{where}: 'fingers.opening_range' must be [min, max] with 0 <= min < max, got {rng!r}.")
-
-    tcp_sec = _section(data, "tcp", path)
-    tcp = _pose(_vector3(tcp_sec.get("xyz"), "tcp.xyz", where), _vector3(tcp_sec.get("rpy"), "tcp.rpy", where))
-    tcp.setflags(write=False)
-
-    box = _section(data, "box_model", path)
-    expected = {f.name for f in fields(GripperBoxModel)}
-    unknown = set(box) - expected
-    required = expected - set(OPTIONAL_BOX_FIELDS)
-    if unknown or required - set(box):
-        raise GripperError(
-            f"{where}: 'box_model' must have exactly the fields {sorted(expected)}; unknown "
-            f"{sorted(unknown)}, missing {sorted(required - set(box))}."
-        )
-    hulls = box["max_decomposition_hulls"]
-    if isinstance(hulls, bool) or not isinstance(hulls, int) or hulls < 1:
-        raise GripperError(f"{where}: 'box_model.max_decomposition_hulls' must be an integer >= 1.")
-    box_model = GripperBoxModel(
-        max_open_length=_number(box, "max_open_length", where, positive=True),
-        finger_length=_number(box, "finger_length", where, positive=True),
-        y_thickness=_number(box, "y_thickness", where, positive=True),
-        x_thickness=_number(box, "x_thickness", where, positive=True),
-        root_z_width=_number(box, "root_z_width", where, positive=True),
-        point_sample_dense=_number(box, "point_sample_dense", where, positive=True),
-        max_decomposition_hulls=hulls,
-        open_check_margin=_number(box, "open_check_margin", where, minimum=0.0),
-        **{k: _number(box, k, where, positive=True) for k in OPTIONAL_BOX_FIELDS if box.get(k) is not None},
-    )
-    if abs(box_model.max_open_length - float(rng[1])) > 1e-9:
-        raise GripperError(
-            f"{where}: box_model.max_open_length ({box_model.max_open_length}) must equal the "
-            f"largest opening in fingers.opening_range ({rng[1]})."
-        )
+    lo, hi = _opening_range(fingers.get("opening_range"), where, "fingers.opening_range")
     act = _section(data, "actuation", path)
-    actuation = GripperActuation(
-        max_finger_force=_number(act, "max_finger_force", where, positive=True),
-        speed=_number(act, "speed", where, positive=True),
-    )
-    return GripperDescription(
-        name=name, source=path, urdf_path=urdf, root_link=root_link, finger_joints=tuple(joints),
-        opening_offset=offset, opening_range=(float(rng[0]), float(rng[1])), tcp=tcp,
-        box_model=box_model, actuation=actuation,
-        digest=_digest(raw, urdf) if urdf.is_file() else "", yaml_text=text,
-    )
+    force = _number(act, "max_finger_force", where, positive=True)
+    speed = _number(act, "speed", where, positive=True)
+    total = sum(j.gain for j in joints)
+    q = np.array([[(o - offset) / total] * len(joints) for o in (lo, hi)])
+    gains = np.array([abs(j.gain) for j in joints])
+    return dict(
+        finger_joints=tuple(joints), opening_offset=offset, opening_range=(lo, hi),
+        actuation=GripperActuation(max_finger_force=force, speed=float(speed / gains.max()),
+                                   force=float(force * gains.max()), jaw_speed=speed),
+        table_q=q, table_opening=np.array([lo, hi]), table_tcp=np.zeros((2, 3)),
+        pads=(), mimics=())
+
+
+def _names(value: Any, key: str, where: str, count: int | None = None) -> tuple[str, ...]:
+    if (not isinstance(value, Sequence) or isinstance(value, str)
+            or not all(isinstance(v, str) and v for v in value) or len(set(value)) != len(value)):
+        raise GripperError(f"{where}: '{key}' must be a list of distinct link/joint names, got {value!r}.")
+    if count is not None and len(value) != count:
+        raise GripperError(f"{where}: '{key}' must name exactly {count}, got {len(value)}: {list(value)}.")
+    return tuple(value)
+
+
+def _parse_v2(data: Mapping[str, Any], path: Path, box_model: GripperBoxModel, tcp: np.ndarray) -> dict:
+    where = str(path)
+    drive = _section(data, "drive", path)
+    joints = _names(drive.get("joints"), "drive.joints", where)
+    if not joints:
+        raise GripperError(f"{where}: 'drive.joints' must name at least one driven joint.")
+    mimics = _names(drive.get("mimics", []), "drive.mimics", where)
+    force = _number(drive, "force", where + ": drive", positive=True)
+    speed = _number(drive, "speed", where + ": drive", positive=True)
+    pads = _names(data.get("pads"), "pads", where, count=2)
+    kin = _section(data, "kinematics", path)
+    q = _matrix(kin.get("q"), "kinematics.q", where, cols=len(joints))
+    opening = _matrix(kin.get("opening"), "kinematics.opening", where, cols=1)[:, 0]
+    ptcp = _matrix(kin.get("tcp"), "kinematics.tcp", where, cols=3)
+    if not (len(q) == len(opening) == len(ptcp) >= 2):
+        raise GripperError(f"{where}: 'kinematics' q, opening and tcp must have the same number of rows "
+                           f"(>= 2), got {len(q)}, {len(opening)}, {len(ptcp)}.")
+    step = np.diff(opening)
+    if not (np.all(step > 0) or np.all(step < 0)):
+        raise GripperError(f"{where}: 'kinematics.opening' must change monotonically along the table "
+                           f"(rows from open to closed); it does not: {np.round(opening, 4).tolist()}.")
+    if step[0] < 0:  # rows from open to closed: kept with the opening increasing
+        q, opening, ptcp = q[::-1], opening[::-1], ptcp[::-1]
+    for k, name in enumerate(joints):
+        dq = np.diff(q[:, k])
+        if not (np.all(dq > 0) or np.all(dq < 0)):
+            raise GripperError(f"{where}: joint {name!r} in 'kinematics.q' must move one way from open to closed.")
+    lo, hi = _opening_range(data.get("opening_range"), where, "opening_range")
+    if lo < opening[0] - 1e-6 or hi > opening[-1] + 1e-6:
+        raise GripperError(f"{where}: opening_range [{lo}, {hi}] m is not covered by the kinematics table "
+                           f"({opening[0]:.4f} .. {opening[-1]:.4f} m).")
+    axes = _section(data, "axes", path)
+    approach = _vector3(axes.get("approach"), "axes.approach", where)
+    closing = _vector3(axes.get("closing"), "axes.closing", where)
+    for key, axis, col in (("approach", approach, 2), ("closing", closing, 0)):
+        n = np.linalg.norm(axis)
+        if n < 1e-9 or np.linalg.norm(axis / n - tcp[:3, col]) > 1e-4:
+            raise GripperError(f"{where}: axes.{key} {axis.tolist()} must be the tcp's "
+                               f"{'z' if col == 2 else 'x'} axis {np.round(tcp[:3, col], 6).tolist()}.")
+    share = (opening[-1] - opening[0]) / (len(joints) * np.abs(q[-1] - q[0]))  # m per joint unit
+    sign = np.sign(q[-1] - q[0])  # opening grows with q: +
+    jaw_force = float(drive["jaw_force"]) if isinstance(drive.get("jaw_force"), (int, float)) else float(force / share.max())
+    return dict(
+        finger_joints=tuple(FingerJoint(n, float(s * g)) for n, s, g in zip(joints, sign, share)),
+        opening_offset=0.0, opening_range=(lo, hi),
+        actuation=GripperActuation(max_finger_force=jaw_force, speed=speed, force=force,
+                                   jaw_speed=float(speed * share.min())),
+        table_q=q, table_opening=opening, table_tcp=ptcp, pads=pads, mimics=mimics)
 
 
 def _digest(yaml_bytes: bytes, urdf: Path) -> str:

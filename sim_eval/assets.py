@@ -104,6 +104,22 @@ def read_urdf(urdf: Path):
         raise MeshError(f"cannot read URDF {str(urdf)!r}: {exc}") from exc
 
 
+def load_yourdfpy(urdf: Path, **kwargs):
+    """``yourdfpy.URDF`` of a URDF file read with :func:`read_urdf` (so ``drake:`` and other
+    undeclared prefixes are dropped with one warning, not logged as errors by yourdfpy).
+    Meshes are not loaded (``filename_handler_null``) unless ``kwargs`` say otherwise."""
+    import io
+
+    import yourdfpy
+    from lxml import etree
+
+    data = etree.tostring(read_urdf(Path(urdf)))
+    kwargs.setdefault("filename_handler", yourdfpy.filename_handler_null)
+    kwargs.setdefault("load_meshes", False)
+    kwargs.setdefault("load_collision_meshes", False)
+    return yourdfpy.URDF.load(io.BytesIO(data), mesh_dir=str(Path(urdf).parent), **kwargs)
+
+
 def urdf_mesh_files(urdf: str | os.PathLike) -> list[tuple[str, Path | None]]:
     """Every ``<mesh filename>`` of a URDF in file order, with the file it names (None where
     it cannot be resolved, e.g. ``package://``); :class:`MeshError` if the URDF is unreadable."""

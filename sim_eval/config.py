@@ -10,7 +10,7 @@ from graspkit.config import check_int, check_positive, configclass
 from graspkit.errors import ConfigError
 
 __all__ = ["GraspTrialCfg", "OUTCOMES", "MOUNT_KP_LINEAR", "MOUNT_KV_LINEAR", "MOUNT_KP_ANGULAR", "MOUNT_KV_ANGULAR",
-           "FINGER_KP", "FINGER_KV"]
+           "FINGER_KP", "FINGER_KV", "FINGER_ARMATURE_ANGULAR"]
 
 # Tuned constants of the scene's servos (not per-trial settings: they are part of the robot model).
 # Servo gains of the floating mount, tuned for a ~1 kg hand at a 2 ms step: stiff enough that a
@@ -23,6 +23,11 @@ MOUNT_KV_ANGULAR = 8.0  # N m s/rad
 # finger force ~7 mm after contact (kp = 1e4 N/m), then the grip force is constant.
 FINGER_KP = 10000.0
 FINGER_KV = 60.0
+# Armature (reflected motor inertia, kg m^2) of the hand's revolute joints: a linkage's parts
+# are light (the Robotiq 2F-85's inner finger: 1.6e-5 kg m^2) and, coupled by mimic equalities
+# and a stiff servo, blow up at a 2 ms step without it (closing on nothing: `unstable`); 1e-3 is
+# stable and adds < 0.1 kg equivalent at the jaws.  Prismatic joints get none (Franka unchanged).
+FINGER_ARMATURE_ANGULAR = 1e-3
 
 
 #: Trial outcomes, in the order they are decided.
@@ -61,7 +66,9 @@ class GraspTrialCfg:
     object_mass: float | None = None
     """Total object mass (kg); overrides the density."""
     finger_force: float | None = None
-    """Closing force per finger (N); None: the gripper description's ``max_finger_force``."""
+    """Squeeze per pad (N), converted to each driven joint's units through the gripper's
+    ``jaw_ratio``; None: the gripper description's drive force (``drive.force``, version 1:
+    ``max_finger_force``)."""
     # --- phases ---
     pregrasp_distance: float = 0.05
     """The approach from this far behind the grasp (along -z) is checked for collisions."""

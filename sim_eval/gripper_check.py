@@ -39,14 +39,12 @@ def self_test_box(gripper) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _urdf_checks(g) -> list[Check]:
-    import yourdfpy
-
+    from .assets import load_yourdfpy
     from .gripper_init import subtree_links
 
     out: list[Check] = []
     try:
-        robot = yourdfpy.URDF.load(str(g.urdf_path), build_scene_graph=False, load_meshes=False,
-                                   build_collision_scene_graph=False, load_collision_meshes=False)
+        robot = load_yourdfpy(g.urdf_path, build_scene_graph=False, build_collision_scene_graph=False)
     except Exception as exc:  # yourdfpy raises many kinds
         return [Check("urdf", False, f"{g.urdf_path}: yourdfpy cannot load it ({type(exc).__name__}: {exc})")]
     out.append(Check("urdf", True, f"{g.urdf_path} loads ({len(robot.link_map)} links, {len(robot.joint_map)} joints)"))
@@ -56,7 +54,7 @@ def _urdf_checks(g) -> list[Check]:
     out.append(Check("root_link", True, f"root link {g.root_link!r}"))
     sub = set(subtree_links(robot, g.root_link))
     problems = []
-    for fj in g.finger_joints:
+    for k, fj in enumerate(g.finger_joints):
         j = robot.joint_map.get(fj.name)
         if j is None:
             problems.append(f"finger joint {fj.name!r} is not in {g.urdf_path}")
@@ -73,24 +71,79 @@ def _urdf_checks(g) -> list[Check]:
             q = g.joint_values(opening)[fj.name]
             if not j.limit.lower - 1e-6 <= q <= j.limit.upper + 1e-6:
                 problems.append(f"opening {opening} m needs {fj.name}={q:.4g}, outside its limits "
-                                f"[{j.limit.lower}, {j.limit.upper}] (check gains, opening_offset, opening_range)")
+                                f"[{j.limit.lower}, {j.limit.upper}] (check the gains/offset or the kinematics table)")
+        if g.version == 1 and j.mimic is not None and j.mimic.joint in g.drive_joints:
+            continue
+        if j.mimic is not None:
+            problems.append(f"finger joint {fj.name!r} mimics {j.mimic.joint!r} in the URDF; drive its leader")
+    for name in g.mimics:
+        j = robot.joint_map.get(name)
+        if j is None or j.mimic is None:
+            problems.append(f"drive.mimics: {name!r} is not a <mimic> joint of {g.urdf_path}")
     out.append(Check("finger_joints", not problems, "; ".join(problems) or
-                     f"{len(g.finger_joints)} finger joint(s) within their limits over {list(g.opening_range)} m"))
+                     f"{len(g.finger_joints)} driven joint(s) within their limits over {list(g.opening_range)} m"))
     moving = {j.child for j in robot.joint_map.values() if j.type != "fixed" and j.child in sub}
-    massless = sorted(n for n in moving if robot.link_map[n].inertial is None or robot.link_map[n].inertial.mass is None
-                      or not robot.link_map[n].inertial.mass > 0)
-    out.append(Check("masses", not massless, f"moving link(s) {massless} have no <inertial><mass>; add one "
-                     "(the assembly computes a missing <inertia> from it)" if massless else
+    fixed_kids: dict[str, list[str]] = {}
+    for j in robot.joint_map.values():
+        if j.type == "fixed":
+            fixed_kids.setdefault(j.parent, []).append(j.child)
+
+    def rigid_mass(link: str) -> float:  # the link and what is welded to it
+        inertial = robot.link_map[link].inertial
+        m = float(inertial.mass) if inertial is not None and inertial.mass is not None else 0.0
+        return m + sum(rigid_mass(c) for c in fixed_kids.get(link, []))
+
+    massless = sorted(n for n in moving if not rigid_mass(n) > 0)
+    out.append(Check("masses", not massless, f"moving link(s) {massless} have no <inertial><mass> (nor does anything "
+                     "fixed to them); add one (the assembly computes a missing <inertia> from it)" if massless else
                      f"{len(moving)} moving link(s) have a mass"))
     pads = []
-    for fj in g.finger_joints:
-        j = robot.joint_map.get(fj.name)
-        if j is None:
-            continue
-        if not any(robot.link_map[n].collisions for n in subtree_links(robot, j.child)):
-            pads.append(f"finger joint {fj.name!r}: no link at or below {j.child!r} has collision geometry "
-                        "(a gripper body sold without fingertips?)")
-    out.append(Check("pads", not pads, "; ".join(pads) or "every finger has collision geometry"))
+    if g.pads:
+        for p in g.pads:
+            if p not in robot.link_map:
+                pads.append(f"pad link {p!r} is not in {g.urdf_path}")
+            elif p not in sub:
+                pads.append(f"pad link {p!r} is not below root_link {g.root_link!r}")
+            elif not robot.link_map[p].collisions:
+                pads.append(f"pad link {p!r} has no collision geometry (a gripper body sold without fingertips?)")
+    else:
+        for fj in g.finger_joints:
+            j = robot.joint_map.get(fj.name)
+            if j is not None and not any(robot.link_map[n].collisions for n in subtree_links(robot, j.child)):
+                pads.append(f"finger joint {fj.name!r}: no link at or below {j.child!r} has collision geometry "
+                            "(a gripper body sold without fingertips?)")
+    out.append(Check("pads", not pads, "; ".join(pads) or "every pad has collision geometry"))
+    if problems or pads:
+        return out
+    out += _kinematics_checks(g)
+    return out
+
+
+KINEMATICS_TOL = 1e-3  # m: the table's openings against forward kinematics of the URDF
+MIN_COVERAGE = 0.9  # share of the collision vertices the box model must cover at every table row
+
+
+def _kinematics_checks(g) -> list[Check]:
+    from .gripper_init import GripperInitError, box_model_coverage, fk_openings
+
+    try:
+        fk, _ = fk_openings(g)
+        cov = box_model_coverage(g)
+    except GripperInitError as exc:
+        return [Check("kinematics", False, f"{g.source}: {exc}")]
+    err = np.abs(fk - g.table_opening)
+    k = int(np.argmax(err))
+    ok = bool(err.max() <= KINEMATICS_TOL)
+    out = [Check("kinematics", ok, (f"the opening table matches forward kinematics of {g.urdf_path} within "
+                                    f"{err.max() * 1000:.2f} mm over {len(fk)} rows") if ok else
+                 (f"{g.source}: the opening table says {g.table_opening[k] * 1000:.1f} mm at "
+                  f"{dict(zip(g.drive_joints, np.round(g.table_q[k], 5).tolist()))}, forward kinematics of the URDF "
+                  f"gives {fk[k] * 1000:.1f} mm (re-run `graspkit gripper init`)"))]
+    ok = cov["fraction"] >= MIN_COVERAGE
+    msg = (f"the box model covers {cov['fraction'] * 100:.1f} % of the collision vertices over {cov['rows']} table rows "
+           f"(worst: link {cov['worst_link']!r}, {cov['worst_outside'] * 1000:.1f} mm outside)")
+    out.append(Check("box_model", ok, msg if ok else f"{g.source}: {msg}; below {MIN_COVERAGE * 100:.0f} %: grasps the "
+                     "generator calls free would hit the object in sim (enlarge box_model or re-run gripper init)"))
     return out
 
 
@@ -108,8 +161,8 @@ def check_gripper_description(name_or_path, sim_trials: int = 10) -> list[Check]
         g = load_gripper(name_or_path)
     except GraspkitError as exc:
         return [Check("description", False, str(exc))]
-    checks = [Check("description", True, f"{g.source}: {g.name}, opening {list(g.opening_range)} m, "
-                    f"{g.actuation.max_finger_force:g} N per finger")]
+    checks = [Check("description", True, f"{g.source}: {g.name} (version {g.version}), opening "
+                    f"{list(g.opening_range)} m, {g.actuation.max_finger_force:g} N at the jaws")]
     checks += _urdf_checks(g)
     if not all(c.ok for c in checks):
         return checks

@@ -1,22 +1,30 @@
-"""``graspkit gripper init URDF``: a gripper.yaml measured from the URDF and its meshes.
+"""``graspkit gripper init URDF``: a gripper.yaml (version 2) measured from the URDF and its meshes.
 
-Forward kinematics (yourdfpy) of the hand's subtree, driven over the finger joints' range:
+Forward kinematics (yourdfpy, which follows ``<mimic>`` joints) of the hand's subtree:
 
-* the two **pad links** are the links with collision geometry that approach each other most;
-* the **closing axis** runs between them, the **approach axis** from the root link's origin
-  towards the pads, orthogonal to it;
-* the **opening** is the distance between the pads' facing surfaces along the closing axis,
-  tabulated over the drive and fitted as ``offset + sum(gain * q)`` (gripper.yaml version 1);
-  a drive whose opening is not linear within 0.5 mm (linkages such as the Robotiq 2F-85) is
-  refused with that reason: version 2 (FK tables) is not there yet;
-* the **TCP** is the middle of the pads' contact patches (where they face each other) at the
-  widest opening; the **box model** covers the fingers' and the palm's collision geometry;
-* **actuation** is the URDF's effort and velocity limits (often not the rated grip force: the
-  report says so).
+* the **driven joints** are the hand's actuated (non-mimic) prismatic/revolute joints; each one
+  is swept alone (the others at mid-range) to see which links it moves;
+* the two **pad links** are the links with collision geometry that approach each other most
+  over those sweeps (ties within 2 mm: the pair with the smaller gap, i.e. the surfaces that
+  touch the object, not the knuckles behind them); each joint's **closing direction** is the
+  sense in which it brings them together, so opposite-sign jaws and "q = 0 is open" just work;
+* the **closing axis** is the pads' relative motion, the **approach axis** points from the
+  root link's origin to the pads, orthogonal to it;
+* the **kinematics table**: every driven joint moved from its open to its closed end in
+  ``SAMPLES`` steps; per step the opening (the distance between the pads' facing surfaces
+  along the closing axis) and the pad middle (TCP), so a linkage's non-linear opening and its
+  pads moving along the approach are tabulated, not fitted;
+* the **TCP** is the pad middle at the widest opening; the **box model** covers the moving
+  links and the palm there (the finger boxes sized over the whole table), and its coverage of
+  the collision geometry over the table is reported (:func:`box_model_coverage`);
+* the **drive** force and speed are the URDF's effort and velocity limits, with the jaw force
+  they are equivalent to; an effort that gives an implausible jaw force (Robotiq URDFs say
+  1000 N m) is replaced by 100 N at the jaws, and the report says so.
 """
 from __future__ import annotations
 
 import logging
+import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,10 +34,14 @@ import numpy as np
 log = logging.getLogger(__name__)
 
 __all__ = ["GripperInitError", "MeasuredGripper", "measure_gripper", "description_yaml", "write_description",
-           "subtree_links"]
+           "subtree_links", "box_model_coverage", "fk_openings"]
 
-LINEAR_TOL = 5e-4  # m: largest deviation of the measured opening from the linear fit
-SAMPLES = 11
+SAMPLES = 21  # rows of the kinematics table
+TIE = 0.002  # m: pad pairs approaching within this of the best are told apart by their gap
+PATCH = 0.002  # m: pad vertices this close to the facing surface make the contact patch
+MAX_JAW_FORCE = 1000.0  # N: an effort giving more than this at the jaws is not a real limit
+GUESS_JAW_FORCE = 100.0  # N
+GUESS_JAW_SPEED = 0.05  # m/s
 
 
 class GripperInitError(ValueError):
@@ -41,14 +53,20 @@ class MeasuredGripper:
     name: str
     urdf: Path
     root_link: str
-    joints: list[tuple[str, float]]  # (name, gain)
-    offset: float
+    drive: list[str]
+    mimics: list[str]
+    table_q: np.ndarray  # (S, D) rows from open to closed
+    table_opening: np.ndarray  # (S,)
+    table_tcp: np.ndarray  # (S, 3) pad middle in the root link
     opening_range: tuple[float, float]
-    tcp: np.ndarray  # (4, 4) root link -> grasp frame
+    tcp: np.ndarray  # (4, 4) root link -> grasp frame at the widest opening
     box: dict
-    force: float
-    speed: float
+    force: float  # per driven joint, joint units
+    speed: float  # joint units per s
+    jaw_force: float  # N
+    jaw_speed: float  # m/s per pad
     pads: tuple[str, str]
+    units: str
     report: list[str] = field(default_factory=list)
 
 
@@ -101,18 +119,52 @@ def _rpy(R: np.ndarray) -> list[float]:
     return [float(a) for a in Rotation.from_matrix(R).as_euler("xyz")]
 
 
-def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, name: str | None = None) -> MeasuredGripper:
-    """Measure a parallel gripper from its URDF (see the module docstring)."""
-    import yourdfpy
+def _load(urdf: Path):
+    from .assets import load_yourdfpy
 
-    urdf = Path(urdf_path).absolute()
     if not urdf.is_file():
         raise GripperInitError(f"URDF {str(urdf)!r} does not exist")
     try:
-        robot = yourdfpy.URDF.load(str(urdf), build_scene_graph=True, load_meshes=False,
-                                   filename_handler=yourdfpy.filename_handler_null)  # meshes: resolved here
+        return load_yourdfpy(urdf, build_scene_graph=True)  # meshes: resolved here
     except Exception as exc:  # yourdfpy raises many kinds
         raise GripperInitError(f"{urdf}: yourdfpy cannot read it ({type(exc).__name__}: {exc})") from exc
+
+
+class _Hand:
+    """Forward kinematics of a hand's links with collision geometry (points in the root frame)."""
+
+    def __init__(self, robot, root: str, urdf: Path):
+        self.robot, self.root = robot, root
+        sub = subtree_links(robot, root)
+        self.points = {ln: p for ln in sub if (p := _link_points(robot, ln, urdf.parent)) is not None}
+
+    def world(self, q: dict[str, float]) -> dict[str, np.ndarray]:
+        self.robot.update_cfg(q)
+        out = {}
+        for ln, p in self.points.items():
+            T = self.robot.get_transform(ln, self.root)
+            out[ln] = p @ T[:3, :3].T + T[:3, 3]
+        return out
+
+
+def _gap(pa: np.ndarray, pb: np.ndarray, x: np.ndarray) -> float:
+    """Distance between the facing surfaces of point sets a (on -x) and b (on +x) along x."""
+    return float((pb @ x).min() - (pa @ x).max())
+
+
+def _pad_middle(pa: np.ndarray, pb: np.ndarray, x: np.ndarray, y: np.ndarray, z: np.ndarray) -> np.ndarray:
+    ax, bx = pa @ x, pb @ x
+    patch = np.concatenate([pa[ax > ax.max() - PATCH], pb[bx < bx.min() + PATCH]])
+    mx = 0.5 * (ax.max() + bx.min())
+    my = 0.5 * ((patch @ y).min() + (patch @ y).max())
+    mz = 0.5 * ((patch @ z).min() + (patch @ z).max())
+    return mx * x + my * y + mz * z
+
+
+def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, name: str | None = None) -> MeasuredGripper:
+    """Measure a parallel gripper from its URDF (see the module docstring)."""
+    urdf = Path(urdf_path).absolute()
+    robot = _load(urdf)
     root = root_link or robot.base_link
     if root not in robot.link_map:
         raise GripperInitError(f"{urdf}: no link {root!r}; links: {sorted(robot.link_map)}")
@@ -123,20 +175,19 @@ def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, 
               if n in inside and robot.joint_map[n].type in ("prismatic", "revolute")]
     if not driven:
         raise GripperInitError(f"{urdf}: no prismatic or revolute joint below {root!r}; give --root-link of the hand")
-    followers = [j for n, j in robot.joint_map.items() if j.mimic is not None and j.mimic.joint in driven and n in inside]
-    for j in followers:
-        if abs(j.mimic.multiplier - 1.0) > 1e-9 or abs(j.mimic.offset or 0.0) > 1e-12:
-            raise GripperInitError(
-                f"{urdf}: joint {j.name!r} mimics {j.mimic.joint!r} with multiplier {j.mimic.multiplier} and offset "
-                f"{j.mimic.offset}: a linkage; gripper.yaml version 1 can only describe fingers that move alike "
-                "(version 2, FK tables, is still to come)")
+    odd = [n for n in robot.actuated_joint_names if n in inside and n not in driven]
+    if odd:
+        raise GripperInitError(f"{urdf}: joint(s) {odd} below {root!r} are {[robot.joint_map[n].type for n in odd]}, "
+                               "not prismatic or revolute with limits; a parallel gripper's drive cannot be told")
+    mimics = sorted(n for n, j in robot.joint_map.items() if j.mimic is not None and n in inside)
     lims = {}
     for n in driven:
         lim = robot.joint_map[n].limit
         if lim is None or lim.lower is None or lim.upper is None or not lim.upper > lim.lower:
             raise GripperInitError(f"{urdf}: joint {n!r} has no usable <limit lower upper>")
         lims[n] = (float(lim.lower), float(lim.upper))
-    points = {ln: p for ln in sub if (p := _link_points(robot, ln, urdf.parent)) is not None}
+    hand = _Hand(robot, root, urdf)
+    points = hand.points
     bare = [robot.joint_map[n].child for n in driven
             if not any(ln in points for ln in subtree_links(robot, robot.joint_map[n].child))]
     if bare:
@@ -146,158 +197,309 @@ def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, 
             "init on the assembled URDF")
     if len(points) < 2:
         raise GripperInitError(f"{urdf}: fewer than two links with collision geometry below {root!r}")
-    ts = np.linspace(0.0, 1.0, SAMPLES)
-
-    def pose_all(t: float) -> dict[str, np.ndarray]:
-        robot.update_cfg({n: lo + t * (hi - lo) for n, (lo, hi) in lims.items()})
-        return {ln: robot.get_transform(ln, root) for ln in points}
-
-    poses = [pose_all(t) for t in ts]
-    centre = {ln: np.array([P[ln][:3, :3] @ points[ln].mean(0) + P[ln][:3, 3] for P in poses]) for ln in points}
-    moving = [ln for ln in points if np.ptp(centre[ln], axis=0).max() > 1e-4]
-    best, pair = 0.0, None
-    for i, a in enumerate(moving):
-        for b in moving[i + 1:]:
-            d = np.linalg.norm(centre[a] - centre[b], axis=1)
-            if np.ptp(d) > best:
-                best, pair = float(np.ptp(d)), (a, b)
-    if pair is None:
+    mid = {n: 0.5 * (lo + hi) for n, (lo, hi) in lims.items()}
+    # 1. each driven joint alone: how the distance between every two links' centres changes
+    names = list(points)
+    delta = {}
+    for n, (lo, hi) in lims.items():
+        ends = []
+        for v in (lo, hi):
+            w = hand.world({**mid, n: v})
+            ends.append(np.array([w[ln].mean(0) for ln in names]))
+        d0 = np.linalg.norm(ends[0][:, None] - ends[0][None], axis=-1)
+        d1 = np.linalg.norm(ends[1][:, None] - ends[1][None], axis=-1)
+        delta[n] = d1 - d0  # (L, L): > 0 when the joint's upper end separates the two links
+    score = sum(np.abs(d) for d in delta.values())
+    np.fill_diagonal(score, 0.0)
+    if score.max() < 1e-4:
         raise GripperInitError(f"{urdf}: no two links approach each other when {driven} move; is it a parallel gripper?")
-    a, b = pair
-    k_open = int(np.argmax(np.linalg.norm(centre[a] - centre[b], axis=1)))
-    k_closed = int(np.argmin(np.linalg.norm(centre[a] - centre[b], axis=1)))
-    # the closing axis is the pads' relative motion (the joint axis for prismatic jaws), not the
-    # line between their centroids (finger meshes are rarely symmetric)
-    x = (centre[b][k_open] - centre[b][k_closed]) - (centre[a][k_open] - centre[a][k_closed])
-    if np.linalg.norm(x) < 1e-9:
-        x = centre[b][k_open] - centre[a][k_open]
-    x /= np.linalg.norm(x)
+    # 2. closing direction per joint (towards the pair that approaches most), then the open pose
+    i, j = np.unravel_index(int(np.argmax(score)), score.shape)
+    open_q, closed_q = {}, {}
+    for n, (lo, hi) in lims.items():
+        dn = delta[n][i, j]
+        if abs(dn) < 1e-5:
+            raise GripperInitError(f"{urdf}: joint {n!r} does not move the links {names[i]!r} and {names[j]!r} that "
+                                   "the other drive joints bring together; not a parallel gripper's drive")
+        open_q[n], closed_q[n] = (hi, lo) if dn > 0 else (lo, hi)
+    w_open, w_closed = hand.world(open_q), hand.world(closed_q)
+    # 3. the pads: pairs that approach within TIE of the best, the one with the smallest gap wins
+    cands = [(a, b) for a in range(len(names)) for b in range(a + 1, len(names)) if score[a, b] > score.max() - TIE]
+    best = None
+    for a, b in cands:
+        la, lb = names[a], names[b]
+        x = (w_open[lb].mean(0) - w_open[la].mean(0)) - (w_closed[lb].mean(0) - w_closed[la].mean(0))
+        if np.linalg.norm(x) < 1e-9:
+            continue
+        x /= np.linalg.norm(x)
+        gap = _gap(w_open[la], w_open[lb], x)
+        if best is None or gap < best[0] - 1e-6:
+            best = (gap, la, lb, x)
+    if best is None:
+        raise GripperInitError(f"{urdf}: the links that approach each other do not move apart along one axis")
+    _, a, b, x = best
     if x[int(np.argmax(np.abs(x)))] < 0:  # deterministic: the closing axis along the root's positive axis
         a, b, x = b, a, -x
-    mid = 0.5 * (centre[a][k_open] + centre[b][k_open])
-    z = mid - (mid @ x) * x
+    # 4. the table, open -> closed
+    ts = np.linspace(0.0, 1.0, SAMPLES)
+    rows = [{n: open_q[n] + t * (closed_q[n] - open_q[n]) for n in driven} for t in ts]
+    worlds = [hand.world(r) for r in rows]
+    openings = np.array([_gap(w[a], w[b], x) for w in worlds])
+    step = np.diff(openings)
+    if not np.all(step < 0):
+        k = int(np.argmax(step >= 0))  # first row after which the opening stops falling
+        if k < 2:
+            raise GripperInitError(f"{urdf}: the opening between pads {a!r} and {b!r} does not fall as {driven} close "
+                                   f"({np.round(openings * 1000, 1).tolist()} mm)")
+        report.append(f"guessed: the opening stops falling after row {k} ({openings[k] * 1000:.1f} mm); "
+                      "the table ends there")
+        rows, worlds, openings = rows[:k + 1], worlds[:k + 1], openings[:k + 1]
+    mid_open = 0.5 * (worlds[0][a].mean(0) + worlds[0][b].mean(0))
+    z = mid_open - (mid_open @ x) * x
     if np.linalg.norm(z) < 1e-6:
-        raise GripperInitError(f"{urdf}: the pads {pair} sit at the root link's origin; cannot tell the approach axis")
+        raise GripperInitError(f"{urdf}: the pads ({a!r}, {b!r}) sit at the root link's origin; cannot tell the approach axis")
     z /= np.linalg.norm(z)
     y = np.cross(z, x)
-
-    def world(ln: str, k: int) -> np.ndarray:
-        P = poses[k][ln]
-        return points[ln] @ P[:3, :3].T + P[:3, 3]
-
-    openings = []
-    for k in range(SAMPLES):
-        pa, pb = world(a, k) @ x, world(b, k) @ x
-        openings.append(float(pb.min() - pa.max()))
-    openings = np.array(openings)
-    qs = np.array([[lo + t * (hi - lo) for (lo, hi) in lims.values()] for t in ts])  # (S, D)
-    joints = list(lims) + [j.name for j in followers]
-    qsum = qs.sum(1) + np.array([sum(q[driven.index(j.mimic.joint)] for j in followers) for q in qs])
-    A = np.stack([np.ones(SAMPLES), qsum], axis=1)
-    (offset, slope), *_ = np.linalg.lstsq(A, openings, rcond=None)
-    resid = float(np.abs(A @ [offset, slope] - openings).max())
-    if resid > LINEAR_TOL:
-        raise GripperInitError(
-            f"{urdf}: the opening between pads {a!r} and {b!r} is not linear in the drive (off by {resid * 1000:.1f} mm): "
-            "a linkage gripper; gripper.yaml version 1 cannot describe it (version 2, FK tables, is still to come)")
-    # one gain per joint: all move alike, so each carries its share of the slope
-    same_q = all(abs(lims[n][0] - lims[driven[0]][0]) < 1e-12 and abs(lims[n][1] - lims[driven[0]][1]) < 1e-12 for n in driven)
-    if not same_q:
-        raise GripperInitError(f"{urdf}: the finger joints {driven} have different ranges; version 1 moves them alike")
-    gain = float(slope) * (qsum[-1] - qsum[0]) / (len(joints) * (qs[-1, 0] - qs[0, 0]))
-    lo_open, hi_open = float(openings.min()), float(openings.max())
-    report.append(f"measured: pads {a!r} and {b!r}; drive {driven}" + (f" with mimics {[j.name for j in followers]}" if followers else ""))
-    report.append(f"measured: opening {lo_open * 1000:.1f} .. {hi_open * 1000:.1f} mm, linear within {resid * 1000:.2f} mm "
-                  f"(offset {offset:.4f} m, gain {gain:+.4f} per joint)")
-    if lo_open < 0:
-        report.append(f"guessed: the pads overlap by {-lo_open * 1000:.1f} mm when closed; the range starts at 0")
-        lo_open = 0.0
-    # TCP: middle of the pads' facing patches (within 2 mm of their inner surfaces) at the widest opening
-    k = int(np.argmax(openings))
-    pa, pb = world(a, k), world(b, k)
-    patch_a = pa[pa @ x > (pa @ x).max() - 0.002]
-    patch_b = pb[pb @ x < (pb @ x).min() + 0.002]
-    patch = np.concatenate([patch_a, patch_b])
-    origin_x = 0.5 * ((pa @ x).max() + (pb @ x).min())
-    origin_z = 0.5 * ((patch @ z).min() + (patch @ z).max())
-    origin_y = 0.5 * ((patch @ y).min() + (patch @ y).max())
+    ptcp = np.array([_pad_middle(w[a], w[b], x, y, z) for w in worlds])
     R = np.stack([x, y, z], axis=1)
     tcp = np.eye(4)
     tcp[:3, :3] = R
-    tcp[:3, 3] = origin_x * x + origin_y * y + origin_z * z
-    report.append(f"measured: TCP at the middle of the pad patches, {np.round(tcp[:3, 3], 4).tolist()} m in {root!r}")
-    # box model in the grasp frame
-    fingers = np.concatenate([world(ln, k) for ln in moving]) - tcp[:3, 3]
-    still = [ln for ln in points if ln not in moving]
-    palm = np.concatenate([world(ln, k) for ln in still]) - tcp[:3, 3] if still else None
-    fz, fy = fingers @ z, fingers @ y
-    half = max(fz.max(), -fz.min() if palm is None else min(-fz.min(), -(palm @ z).max()))
-    finger_length = 2.0 * float(max(fz.max(), half))
-    x_thickness = float(max((pa @ x).max() - (pa @ x).min(), (pb @ x).max() - (pb @ x).min()))
-    x_thickness = min(x_thickness, 0.05)
-    y_thickness = float(np.ptp(fy))
-    if palm is not None:
-        pz = palm @ z
-        root_z_width = float(max(-finger_length / 2 - pz.min(), 0.005))
-        root_x_width, root_y_thickness = float(np.ptp(palm @ x)), float(np.ptp(palm @ y))
-    else:
-        root_z_width, root_x_width, root_y_thickness = 0.01, None, None
-        report.append("guessed: no palm geometry; a 1 cm palm box")
-    box = {"max_open_length": round(float(hi_open), 6), "finger_length": round(finger_length, 6),
-           "y_thickness": round(y_thickness, 6), "x_thickness": round(x_thickness, 6),
-           "root_z_width": round(root_z_width, 6), "point_sample_dense": 0.01, "max_decomposition_hulls": 16,
-           "open_check_margin": 0.01}
-    if root_x_width is not None:
-        box["root_x_width"], box["root_y_thickness"] = round(root_x_width, 6), round(root_y_thickness, 6)
-    report.append(f"measured: box model covering the fingers and the palm: {box}")
+    tcp[:3, 3] = ptcp[0]
+    hi_open = float(openings[0])
+    lo_open = float(max(openings[-1], 0.0))
+    along = (ptcp - ptcp[0]) @ z
+    report.append(f"measured: pads {a!r} and {b!r}; drive {driven}" + (f" with mimics {mimics}" if mimics else "")
+                  + "; closing " + ", ".join(f"{n} {open_q[n]:+.4g} -> {closed_q[n]:+.4g}" for n in driven))
+    report.append(f"measured: opening {openings[0] * 1000:.1f} mm (open) .. {openings[-1] * 1000:.1f} mm (closed) over "
+                  f"{len(openings)} rows; pad middle moves {np.ptp(along) * 1000:.1f} mm along the approach")
+    if openings[-1] < 0:
+        report.append(f"measured: the pads overlap by {-openings[-1] * 1000:.1f} mm when closed; the range starts at 0")
+    report.append(f"measured: TCP at the pad middle when open, {np.round(tcp[:3, 3], 4).tolist()} m in {root!r}; "
+                  f"approach {np.round(z, 4).tolist()}, closing {np.round(x, 4).tolist()}")
+    box = _box_model(points, worlds, ptcp, R, a, b, openings, report)
+    # 5. drive limits
+    D = len(driven)
+    ratio = np.array([abs(openings[0] - openings[-1]) / (D * abs(closed_q[n] - open_q[n])) for n in driven])
+    types = {robot.joint_map[n].type for n in driven}
+    units = "N" if types == {"prismatic"} else ("N m" if types == {"revolute"} else "joint units")
     lim0 = robot.joint_map[driven[0]].limit
-    force = float(lim0.effort) if lim0.effort else 20.0
-    velocity = float(lim0.velocity) if lim0.velocity else 0.05
-    speed = float(abs(gain) * velocity)
-    report.append(f"from the URDF: {force:g} N per finger (<limit effort>) and {speed:.3g} m/s; URDF efforts are often "
-                  "not the rated grip force: edit actuation.max_finger_force if the datasheet says otherwise")
-    return MeasuredGripper(name=name or urdf.stem, urdf=urdf, root_link=root,
-                           joints=[(n, gain) for n in joints], offset=float(offset),
-                           opening_range=(round(float(lo_open), 6), round(float(hi_open), 6)), tcp=tcp, box=box,
-                           force=force, speed=round(speed, 6), pads=(a, b), report=report)
+    effort = float(lim0.effort) if lim0.effort else 0.0
+    jaw_force = effort / ratio.max() if effort > 0 else 0.0
+    if not 1.0 <= jaw_force <= MAX_JAW_FORCE:
+        report.append(f"guessed: the URDF effort ({effort:g} {units}) gives {jaw_force:.3g} N at the jaws, not a real "
+                      f"limit; using {GUESS_JAW_FORCE:g} N (edit drive.force if the datasheet says otherwise)")
+        jaw_force = GUESS_JAW_FORCE
+        force = GUESS_JAW_FORCE * float(ratio.max())
+    else:
+        force = effort
+        report.append(f"from the URDF: {force:g} {units} per driven joint (<limit effort>) = {jaw_force:.3g} N at the "
+                      "jaws; URDF efforts are often not the rated grip force: edit drive.force if the datasheet "
+                      "says otherwise")
+    velocity = float(lim0.velocity) if lim0.velocity else 0.0
+    if velocity > 0:
+        speed = velocity
+        report.append(f"from the URDF: {speed:g} {'rad' if units == 'N m' else 'm'}/s per driven joint "
+                      f"(<limit velocity>) = {speed * ratio.min() * 1000:.0f} mm/s per pad")
+    else:
+        speed = GUESS_JAW_SPEED / float(ratio.min())
+        report.append(f"guessed: no <limit velocity>; {GUESS_JAW_SPEED * 1000:.0f} mm/s per pad")
+    q_table = np.array([[r[n] for n in driven] for r in rows])
+    return MeasuredGripper(
+        name=name or urdf.stem, urdf=urdf, root_link=root, drive=driven, mimics=mimics,
+        table_q=np.round(q_table, 7), table_opening=np.round(openings, 7), table_tcp=np.round(ptcp, 7),
+        opening_range=(math.ceil(round(lo_open, 7) * 1e6) / 1e6, math.floor(round(hi_open, 7) * 1e6) / 1e6), tcp=tcp, box=box, force=round(float(force), 6),
+        speed=round(float(speed), 6), jaw_force=round(float(jaw_force), 3),
+        jaw_speed=round(float(speed * ratio.min()), 6), pads=(a, b), units=units, report=report)
+
+
+def _box_model(points, worlds, ptcp, R, a, b, openings, report) -> dict:
+    """The box model, sized over the whole table: each row's collision vertices in that row's
+    grasp frame (origin at the pad middle at that opening).  Finger boxes reach from the
+    fingertips (``finger_length / 2`` above the pad middle, docs/design.md) down to a boundary
+    fixed to the palm (``finger_extension`` below ``-finger_length / 2``); what lies below the
+    boundary (the palm, a linkage's knuckles) sizes the palm box, what lies above it the finger
+    boxes' thickness beyond the pads.  The boundary is the one giving the smallest total box
+    volume among those that leave no vertex between the finger boxes, so thin fingers standing
+    out of a wide palm get finger boxes and a linkage's knuckles between them a palm box."""
+    moving = [ln for ln in points if np.ptp([w[ln].mean(0) for w in worlds], axis=0).max() > 1e-4]
+    frames = [(np.concatenate(list(w.values())) - p) @ R for w, p in zip(worlds, ptcp)]
+    top = max(float(((np.concatenate([w[ln] for ln in moving]) - p) @ R)[:, 2].max()) for w, p in zip(worlds, ptcp))
+    top = max(top, 5e-4)
+    dz = (ptcp - ptcp[0]) @ R[:, 2]  # pad middle along the approach, relative to the widest opening
+    reach_dz = max(0.0, float(dz.max()))
+    zmin = min(float(f[:, 2].min() + s) for f, s in zip(frames, dz))  # in the widest row's frame
+    best = None
+    for zb in np.linspace(-top, zmin, 200):  # boundary, widest row's frame (fixed to the palm)
+        x_th, y_half, px, py, depth, inner = 1e-3, 1e-3, 0.0, 0.0, 0.0, 0
+        for f, o, s in zip(frames, openings, dz):
+            face = zb - s  # this row's frame
+            above, below = f[f[:, 2] > face + 1e-6], f[f[:, 2] <= face + 1e-6]
+            inner += int(np.sum(np.abs(above[:, 0]) < 0.5 * max(o, 0.0) - 1e-3))  # between the fingers: uncovered
+            if len(above):
+                x_th = max(x_th, float((np.abs(above[:, 0]) - 0.5 * max(o, 0.0)).max()))
+                y_half = max(y_half, float(np.abs(above[:, 1]).max()))
+            if len(below):
+                px, py = max(px, float(np.abs(below[:, 0]).max())), max(py, float(np.abs(below[:, 1]).max()))
+                depth = max(depth, float(face - below[:, 2].min()))
+        vol = 2 * x_th * 2 * y_half * (top - zb + reach_dz) + 4 * px * py * depth
+        key = (inner, vol)  # cover everything first, then the least volume
+        if best is None or key < best[0]:
+            best = (key, zb, x_th, y_half, px, py, depth)
+    _, zb, x_th, y_half, px, py, depth = best
+    if x_th > 0.08:
+        report.append(f"guessed: the fingers reach {x_th * 1000:.0f} mm beyond the pads; finger boxes capped at 80 mm")
+        x_th = 0.08
+    box = {"max_open_length": math.floor(round(float(openings[0]), 7) * 1e6) / 1e6, "finger_length": round(2 * top, 6),
+           "y_thickness": round(2 * y_half, 6), "x_thickness": round(x_th, 6)}
+    if depth > 0:
+        box["root_z_width"] = round(max(depth, 0.005), 6)
+    else:
+        box["root_z_width"] = 0.01
+        report.append("guessed: no geometry below the fingers; a 1 cm palm box")
+    box.update(point_sample_dense=0.01, max_decomposition_hulls=16, open_check_margin=0.01)
+    if depth > 0:
+        box.update(root_x_width=round(2 * px, 6), root_y_thickness=round(2 * py, 6))
+    box["finger_extension"] = round(float(-top - zb), 6) + 0.0
+    report.append(f"measured: box model covering the hand over the table: {box}")
+    return box
+
+
+def fk_openings(gripper) -> tuple[np.ndarray, np.ndarray]:
+    """Forward kinematics of a loaded :class:`~graspkit.gripper.GripperDescription` at each row
+    of its kinematics table: ``(openings (S,), pad middles (S, 3))`` measured between its pads
+    along its closing axis (what the table should say)."""
+    robot = _load(Path(gripper.urdf_path))
+    hand = _Hand(robot, gripper.root_link, Path(gripper.urdf_path))
+    R = gripper.tcp[:3, :3]
+    a, b = _pads_of(gripper, robot)
+    w = hand.world(dict(zip(gripper.drive_joints, map(float, gripper.table_q[-1]))))  # widest: a on -x
+    if (_pad_points(w, a) @ R[:, 0]).mean() > (_pad_points(w, b) @ R[:, 0]).mean():
+        a, b = b, a
+    ops, mids = [], []
+    for q in gripper.table_q:
+        w = hand.world(dict(zip(gripper.drive_joints, map(float, q))))
+        pa, pb = _pad_points(w, a), _pad_points(w, b)
+        ops.append(_gap(pa, pb, R[:, 0]))
+        mids.append(_pad_middle(pa, pb, R[:, 0], R[:, 1], R[:, 2]))
+    return np.array(ops), np.array(mids)
+
+
+def _pads_of(gripper, robot) -> tuple[list[str], list[str]]:
+    """The links of each pad: version 2 names them; version 1: the driven joints' child subtrees."""
+    if gripper.pads:
+        return [gripper.pads[0]], [gripper.pads[1]]
+    kids = [subtree_links(robot, robot.joint_map[n].child) for n in gripper.drive_joints]
+    if len(kids) != 2:
+        raise GripperInitError(f"{gripper.source}: version 1 with {len(kids)} finger joints: cannot tell the two pads")
+    return kids[0], kids[1]
+
+
+def _pad_points(world: dict, links: list[str]) -> np.ndarray:
+    parts = [world[ln] for ln in links if ln in world]
+    if not parts:
+        raise GripperInitError(f"pad link(s) {links} have no collision geometry")
+    return np.concatenate(parts)
+
+
+def box_model_coverage(gripper, tolerance: float = 0.001) -> dict:
+    """How well the box model covers the hand's collision geometry over the kinematics table:
+    the hand posed at each row (forward kinematics), in that row's grasp frame, against the
+    boxes for that opening (no margin).  Returns ``{"fraction": share of collision vertices
+    within ``tolerance`` of a box (worst row), "worst_outside": m, "worst_link": name,
+    "rows": S}``."""
+    import torch
+
+    from graspkit.collision import gripper_boxes
+
+    robot = _load(Path(gripper.urdf_path))
+    hand = _Hand(robot, gripper.root_link, Path(gripper.urdf_path))
+    cfg = gripper.collision_cfg().replace(open_check_margin=0.0)
+    worst_frac, worst_out, worst_link = 1.0, 0.0, ""
+    for q, o in zip(gripper.table_q, gripper.table_opening):
+        if o < 0:
+            continue
+        w = hand.world(dict(zip(gripper.drive_joints, map(float, q))))
+        T = gripper.tcp_at(float(o))
+        c, half = gripper_boxes(torch.tensor([float(o)], dtype=torch.float64), cfg)
+        c, half = c[0].numpy(), half.numpy()
+        names = list(w)
+        pts = np.concatenate([w[n] for n in names])
+        owner = np.concatenate([[k] * len(w[n]) for k, n in enumerate(names)])
+        g = (pts - T[:3, 3]) @ T[:3, :3]
+        out = np.min(np.max(np.abs(g[:, None, :] - c[None]) - half[None], axis=-1), axis=1)  # (P,) > 0 outside all boxes
+        frac = float(np.mean(out <= tolerance))
+        if frac < worst_frac or (frac == worst_frac and out.max() > worst_out):
+            worst_frac = min(worst_frac, frac)
+        if out.max() > worst_out:
+            worst_out, worst_link = float(out.max()), names[int(owner[int(np.argmax(out))])]
+    return {"fraction": worst_frac, "worst_outside": worst_out, "worst_link": worst_link, "rows": len(gripper.table_q)}
 
 
 def description_yaml(m: MeasuredGripper, out_dir: Path) -> str:
-    """The gripper.yaml text for ``m`` (URDF path relative to ``out_dir`` when it can be)."""
+    """The gripper.yaml (version 2) text for ``m`` (URDF path as ``pybullet_data://`` or
+    ``pkg://`` where it lies in such a package, else relative to ``out_dir`` when it can be)."""
     import yaml
 
+    ref = _urdf_reference(m.urdf, out_dir)
+    data = {
+        "version": 2, "name": m.name, "urdf": ref, "root_link": m.root_link,
+        "axes": {"approach": [round(float(v), 9) + 0.0 for v in m.tcp[:3, 2]],
+                 "closing": [round(float(v), 9) + 0.0 for v in m.tcp[:3, 0]]},
+        "drive": {"joints": list(m.drive), "mimics": list(m.mimics), "force": m.force, "speed": m.speed,
+                  "units": m.units, "jaw_force": m.jaw_force, "jaw_speed": m.jaw_speed},
+        "pads": list(m.pads),
+        "kinematics": {"q": [[float(v) + 0.0 for v in r] for r in m.table_q],
+                       "opening": [float(v) + 0.0 for v in m.table_opening],
+                       "tcp": [[float(v) + 0.0 for v in r] for r in m.table_tcp]},
+        "opening_range": list(m.opening_range),
+        "tcp": {"xyz": [round(float(v), 7) + 0.0 for v in m.tcp[:3, 3]],
+                "rpy": [round(a, 9) + 0.0 for a in _rpy(m.tcp[:3, :3])]},
+        "box_model": m.box,
+    }
+    head = "".join(f"# {line}\n" for line in ["Written by `graspkit gripper init`; check it with `graspkit gripper check`.",
+                                               *[line.replace(str(m.urdf), ref) for line in m.report]])
+    return head + yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=120)
+
+
+def _urdf_reference(urdf: Path, out_dir: Path) -> str:
     try:
         import pybullet_data
 
         pb = Path(pybullet_data.getDataPath()).absolute()
+        if pb in urdf.parents:
+            return "pybullet_data://" + urdf.relative_to(pb).as_posix()
     except ImportError:  # pragma: no cover
-        pb = None
-    if pb is not None and pb in m.urdf.parents:
-        urdf = "pybullet_data://" + m.urdf.relative_to(pb).as_posix()
-    else:
-        try:
-            urdf = os.path.relpath(m.urdf, out_dir.absolute())
-        except ValueError:
-            urdf = str(m.urdf)
-    data = {
-        "name": m.name, "urdf": urdf, "root_link": m.root_link,
-        "fingers": {"joints": [{"name": n, "gain": round(float(g), 9)} for n, g in m.joints],
-                    "opening_offset": round(float(m.offset), 9) + 0.0, "opening_range": list(m.opening_range)},
-        "tcp": {"xyz": [round(float(v), 6) for v in m.tcp[:3, 3]], "rpy": [round(a, 9) for a in _rpy(m.tcp[:3, :3])]},
-        "box_model": m.box,
-        "actuation": {"max_finger_force": m.force, "speed": m.speed},
-    }
-    head = "".join(f"# {line}\n" for line in ["Written by `graspkit gripper init`; check it with `graspkit gripper check`.",
-                                               *m.report])
-    return head + yaml.safe_dump(data, sort_keys=False)
+        pass
+    import site
+    import sysconfig
+
+    roots = {Path(p).absolute() for p in [*site.getsitepackages(), sysconfig.get_paths()["purelib"]] if p}
+    for root in roots:
+        if root in urdf.parents:
+            rel = urdf.relative_to(root).as_posix()
+            package = rel.split("/", 1)[0]
+            if package.isidentifier():
+                return f"pkg://{rel}"
+    try:
+        return os.path.relpath(urdf, out_dir.absolute())
+    except ValueError:
+        return str(urdf)
 
 
 def write_description(m: MeasuredGripper, out_dir: str | os.PathLike, force: bool = False) -> Path:
-    """Write ``out_dir/gripper.yaml`` (nothing else); refuses to overwrite unless ``force``."""
+    """Write ``out_dir/gripper.yaml`` (nothing else); refuses to overwrite unless ``force``.
+    The written file is read back (its coverage added to the report) before it is kept."""
     from graspkit.fileio import atomic_write_text
+    from graspkit.gripper import gripper_from_copy
 
     out = Path(out_dir)
     path = out / "gripper.yaml"
     if path.exists() and not force:
         raise GripperInitError(f"{path} exists; pass --force to replace it")
+    text = description_yaml(m, out)
+    g = gripper_from_copy(text, path)  # the file as a user will load it
+    cov = box_model_coverage(g)
+    line = (f"measured: the box model covers {cov['fraction'] * 100:.1f} % of the collision vertices over the "
+            f"{cov['rows']} table rows (worst: {cov['worst_link']!r}, {cov['worst_outside'] * 1000:.1f} mm outside)")
+    m.report.append(line)
     return atomic_write_text(path, description_yaml(m, out))

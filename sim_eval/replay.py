@@ -257,7 +257,7 @@ def hand_link_poses(geometry: GripperGeometry, gripper, pose: np.ndarray, openin
     """World poses ``(B, 7)`` of ``geometry.link_names`` with the grasp frame at ``pose (4, 4)``
     and the jaw opened to ``opening`` m (clipped to the gripper's range): MuJoCo forward
     kinematics of the robot the trials ran on."""
-    from .scene import MOUNT_JOINTS
+    from .scene import MOUNT_JOINTS, apply_couplings, joint_couplings
     from .trial import mount_joint_values
 
     m = geometry.model
@@ -268,6 +268,7 @@ def hand_link_poses(geometry: GripperGeometry, gripper, pose: np.ndarray, openin
     lo, hi = gripper.opening_range
     for name, value in gripper.joint_values(float(np.clip(opening, lo, hi))).items():
         d.qpos[m.jnt_qposadr[m.joint(name).id]] = value
+    apply_couplings(d.qpos, joint_couplings(m))
     mujoco.mj_kinematics(m, d)
     ids = [m.body(n).id for n in geometry.link_names]
     return np.concatenate([d.xpos[ids], d.xquat[ids]], axis=1)

@@ -23,12 +23,12 @@ import numpy as np
 from graspkit.cache import cache_dir
 from graspkit.gripper import GripperDescription
 
-from .config import FINGER_KP, FINGER_KV, MOUNT_KP_ANGULAR, MOUNT_KP_LINEAR, MOUNT_KV_ANGULAR, MOUNT_KV_LINEAR, GraspTrialCfg
+from .config import FINGER_ARMATURE_ANGULAR, FINGER_KP, FINGER_KV, MOUNT_KP_ANGULAR, MOUNT_KP_LINEAR, MOUNT_KV_ANGULAR, MOUNT_KV_LINEAR, GraspTrialCfg
 from .errors import SimulationError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["MOUNT_URDF", "MOUNT_JOINTS", "SceneIndex", "robot_urdf", "hull_mass_properties", "build_scene",
+__all__ = ["MOUNT_URDF", "MOUNT_JOINTS", "SceneIndex", "robot_urdf", "hull_mass_properties", "build_scene", "joint_couplings", "apply_couplings",
            "check_gripper"]
 
 MOUNT_URDF = Path(__file__).resolve().parent.parent / "data" / "mounts" / "floating_6dof.urdf"
@@ -43,10 +43,14 @@ class SceneIndex:
     mount_qpos: np.ndarray  # (6,) qpos addresses of the mount joints
     mount_dof: np.ndarray  # (6,)
     mount_act: np.ndarray  # (6,) actuator ids
-    finger_qpos: np.ndarray  # (n_fingers,)
+    finger_qpos: np.ndarray  # (D,) qpos addresses of the driven joints
     finger_dof: np.ndarray
     finger_act: np.ndarray
-    finger_gain: np.ndarray  # opening = finger_offset + sum(gain * q)
+    table_q: np.ndarray  # (S, D) driven joint values of the gripper's kinematics table (openings increasing)
+    table_opening: np.ndarray  # (S,) m
+    table_offset: np.ndarray  # (S, 3) pad middle relative to the widest opening, grasp frame (m)
+    closing_sign: np.ndarray  # (D,) +1: the joint value grows as the jaws close
+    jaw_ratio: np.ndarray  # (D,) m of opening per joint unit
     object_body: int
     object_qpos: int  # free joint: 7 qpos from here
     object_geoms: np.ndarray
@@ -55,7 +59,28 @@ class SceneIndex:
     floor_geom: int = -1
     flange_body: int = -1
     object_mass: float = 0.0
-    finger_offset: float = 0.0  # m, the opening at q = 0
+    couplings: np.ndarray = None  # (K, 4) follower qpos, leader qpos, c0, c1: q_f = c0 + c1 q_l (URDF <mimic>)
+
+
+def joint_couplings(model: mujoco.MjModel) -> np.ndarray:
+    """``(K, 4)`` rows ``(follower qpos, leader qpos, c0, c1)`` of the model's linear joint
+    equalities (MuJoCo's translation of URDF ``<mimic>``: ``q_f = c0 + c1 q_l``)."""
+    rows = []
+    for e in range(model.neq):
+        if model.eq_type[e] != mujoco.mjtEq.mjEQ_JOINT or model.eq_obj2id[e] < 0:
+            continue
+        c = model.eq_data[e]
+        if np.abs(c[2:5]).max() > 0:  # a polynomial coupling: not a URDF mimic
+            continue
+        rows.append((model.jnt_qposadr[model.eq_obj1id[e]], model.jnt_qposadr[model.eq_obj2id[e]], c[0], c[1]))
+    return np.array(rows, dtype=np.float64).reshape(-1, 4)
+
+
+def apply_couplings(qpos: np.ndarray, couplings: np.ndarray) -> None:
+    """Set every mimic joint in ``qpos`` from its leader (in place; chains resolved)."""
+    for _ in range(3):
+        for f, l, c0, c1 in couplings:
+            qpos[int(f)] = c0 + c1 * qpos[int(l)]
 
 
 def _log_mujoco_warning(message: str) -> None:
@@ -229,6 +254,33 @@ def check_gripper(gripper: GripperDescription) -> None:
         raise GripperError(f"{gripper.source}: gripper {gripper.name!r} cannot be simulated: {exc}") from exc
 
 
+def _subtree_joints(body):
+    out = list(body.joints)
+    for child in body.bodies:
+        out += _subtree_joints(child)
+    return out
+
+
+def _welded_group(body) -> list:
+    """``body`` and the bodies rigidly attached to it (no joint in between), up and down."""
+    top = body
+    while not top.joints and top.parent is not None and top.parent.name not in ("world", "flange"):
+        top = top.parent
+    group, stack = [], [top]
+    while stack:
+        b = stack.pop()
+        group.append(b)
+        stack += [c for c in b.bodies if not c.joints]
+    return group
+
+
+def _subtree_geoms(body):
+    out = list(body.geoms)
+    for child in body.bodies:
+        out += _subtree_geoms(child)
+    return out
+
+
 def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg) -> tuple[mujoco.MjModel, SceneIndex]:
     try:
         spec = mujoco.MjSpec.from_file(str(urdf))
@@ -243,7 +295,13 @@ def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg) -> tuple[mujoco.M
     for body in spec.bodies:  # the floating robot is weightless: the servos only carry the object
         if body.name not in ("world",):
             body.gravcomp = 1.0
-    finger_force = cfg.finger_force if cfg.finger_force is not None else gripper.actuation.max_finger_force
+    # drive: per joint in its own units; the servo gains scale with the lever (m of opening per
+    # joint unit) squared so every gripper's jaws feel the same stiffness; cfg.finger_force is N
+    ratio = np.abs(gripper.jaw_ratio)
+    if cfg.finger_force is not None:
+        drive_force = cfg.finger_force * ratio
+    else:
+        drive_force = np.full(len(ratio), gripper.actuation.force)
 
     # actuators: position servos on the mount, force-limited position servos on the fingers
     for name in MOUNT_JOINTS:
@@ -251,12 +309,12 @@ def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg) -> tuple[mujoco.M
         linear = name in MOUNT_JOINTS[:3]
         act.set_to_position(kp=MOUNT_KP_LINEAR if linear else MOUNT_KP_ANGULAR, kv=MOUNT_KV_LINEAR if linear else MOUNT_KV_ANGULAR)
         act.ctrllimited = 0
-    for fj in gripper.finger_joints:
+    for fj, r, f in zip(gripper.finger_joints, ratio, drive_force):
         act = spec.add_actuator(name=f"act_{fj.name}", target=fj.name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-        act.set_to_position(kp=FINGER_KP, kv=FINGER_KV)
+        act.set_to_position(kp=FINGER_KP * r * r, kv=FINGER_KV * r * r)
         act.ctrllimited = 0
         act.forcelimited = 1
-        act.forcerange = [-finger_force, finger_force]
+        act.forcerange = [-f, f]
 
     floor = spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[2.0, 2.0, 0.05])
     floor.friction = [cfg.floor_friction, cfg.torsional_friction, 1e-4]
@@ -278,24 +336,51 @@ def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg) -> tuple[mujoco.M
         g.condim = cfg.condim
         g.solref = [max(cfg.contact_timeconst, 2 * cfg.timestep), 1.0]
         g.density = 0.0
+        g.contype, g.conaffinity = 1, 3
 
     # finger pads: friction and condim of the trial
     finger_bodies = []
-    for fj in gripper.finger_joints:
+    for fj, f in zip(gripper.finger_joints, drive_force):
         j = spec.joint(fj.name)
         if j is None:
             raise SimulationError(f"finger joint {fj.name!r} of gripper {gripper.name!r} is not in {urdf}")
         # the URDF's <limit effort> becomes the joint's actuator force range in MuJoCo and would cap
         # the finger servo (pybullet's panda.urdf: 20 N); the gripper description's force rules
         j.actfrclimited = mujoco.mjtLimited.mjLIMITED_TRUE
-        j.actfrcrange = [-finger_force, finger_force]
+        j.actfrcrange = [-f, f]
         finger_bodies.append(j.parent.name)
+    if gripper.pads:  # version 2 names the links that touch the object
+        missing = [p for p in gripper.pads if spec.body(p) is None]
+        if missing:
+            raise SimulationError(f"pad link(s) {missing} of gripper {gripper.name!r} are not in {urdf}")
+        finger_bodies = list(gripper.pads)
+    # a finger is its pad and every body welded to it (no joint between): the Robotiq's pad box
+    # and the inner finger it is screwed to touch the object as one part
+    finger_groups = [_welded_group(spec.body(b)) for b in finger_bodies]
+    hand_root = spec.body("flange")
+    if hand_root is not None:  # the flange's own joint is the mount's yaw: only the bodies below it
+        for j in (j for child in hand_root.bodies for j in _subtree_joints(child)):
+            if j.type == mujoco.mjtJoint.mjJNT_HINGE:
+                j.armature = max(float(j.armature), FINGER_ARMATURE_ANGULAR)
+    grouped = {b.name for grp in finger_groups for b in grp}
     for body in spec.bodies:
-        if body.name in finger_bodies:
+        if body.name in grouped:
             for g in body.geoms:
                 g.friction = [cfg.friction, cfg.torsional_friction, 1e-4]
                 g.condim = cfg.condim
                 g.solref = [max(cfg.contact_timeconst, 2 * cfg.timestep), 1.0]
+    # the hand does not collide with itself (linkages overlap at their pivots; a URDF's own
+    # collision filters, e.g. drake:collision_filter_group, are not read by MuJoCo): robot geoms
+    # are type 2, touching type 1 (object, floor), which touch both
+    if hand_root is not None:
+        for g in _subtree_geoms(hand_root):
+            g.contype, g.conaffinity = 2, 1
+    floor.contype, floor.conaffinity = 1, 3
+    # mimic couplings (MuJoCo turns URDF <mimic> into joint equalities) as stiff as the contacts:
+    # the default 20 ms would let a squeezed linkage bend away from its kinematics
+    for eq in spec.equalities:
+        if eq.type == mujoco.mjtEq.mjEQ_JOINT:
+            eq.solref = [max(cfg.contact_timeconst, 2 * cfg.timestep), 1.0]
     try:
         model = spec.compile()
     except Exception as exc:
@@ -307,7 +392,7 @@ def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg) -> tuple[mujoco.M
     body_of_geom = model.geom_bodyid
     obj_id = model.body("object").id
     robot_bodies = {i for i in range(model.nbody) if model.body_rootid[i] != obj_id and i != 0}
-    finger_ids = [model.body(b).id for b in finger_bodies]
+    finger_ids = [[model.body(b.name).id for b in grp] for grp in finger_groups]
     idx = SceneIndex(
         mount_qpos=np.array([model.jnt_qposadr[jid(n)] for n in MOUNT_JOINTS]),
         mount_dof=np.array([model.jnt_dofadr[jid(n)] for n in MOUNT_JOINTS]),
@@ -315,12 +400,16 @@ def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg) -> tuple[mujoco.M
         finger_qpos=np.array([model.jnt_qposadr[jid(fj.name)] for fj in gripper.finger_joints]),
         finger_dof=np.array([model.jnt_dofadr[jid(fj.name)] for fj in gripper.finger_joints]),
         finger_act=np.array([model.actuator(f"act_{fj.name}").id for fj in gripper.finger_joints]),
-        finger_gain=np.array([fj.gain for fj in gripper.finger_joints], dtype=np.float64),
-        finger_offset=float(gripper.opening_offset),
+        table_q=np.array(gripper.table_q, dtype=np.float64),
+        table_opening=np.array(gripper.table_opening, dtype=np.float64),
+        table_offset=gripper.tcp_offset(gripper.table_opening),
+        closing_sign=np.array(gripper.closing_sign, dtype=np.float64),
+        jaw_ratio=np.abs(np.array(gripper.jaw_ratio, dtype=np.float64)),
+        couplings=joint_couplings(model),
         object_body=obj_id,
         object_qpos=int(model.jnt_qposadr[jid("object_free")]),
         object_geoms=np.nonzero(body_of_geom == obj_id)[0],
-        finger_geoms=[np.nonzero(body_of_geom == b)[0] for b in finger_ids],
+        finger_geoms=[np.nonzero(np.isin(body_of_geom, ids))[0] for ids in finger_ids],
         robot_geoms=np.array([g for g in range(model.ngeom) if body_of_geom[g] in robot_bodies], dtype=int),
         floor_geom=model.geom("floor").id,
         flange_body=model.body("flange").id,

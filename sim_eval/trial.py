@@ -18,7 +18,7 @@ from scipy.spatial.transform import Rotation
 
 from .config import GraspTrialCfg
 from .replay import hand_bodies
-from .scene import SceneIndex
+from .scene import SceneIndex, apply_couplings
 
 __all__ = ["TrialResult", "TrialRunner", "mount_joint_values", "PHASES", "TRAJECTORY_KEYS"]
 
@@ -100,15 +100,36 @@ class TrialRunner:
     # --- state helpers -------------------------------------------------------------------
 
     def _finger_q(self, opening: float) -> np.ndarray:
-        """Finger joint values (each finger the same share, symmetric jaws) for ``opening`` m:
-        ``opening = offset + sum(gain * q)``, so q = (opening - offset) / sum(gain)."""
-        g = self.idx.finger_gain
-        return np.full(len(g), (opening - self.idx.finger_offset) / g.sum())
+        """Driven joint values for ``opening`` m, interpolated in the gripper's kinematics table
+        (forward kinematics of its URDF: linkages, offsets and opposite-sign jaws included)."""
+        idx = self.idx
+        return np.array([np.interp(opening, idx.table_opening, idx.table_q[:, k]) for k in range(idx.table_q.shape[1])])
 
     def _opening(self) -> float:
-        """The jaw opening (m) of the current finger joint values."""
+        """The jaw opening (m) of the current driven joint values: each joint's opening in the
+        table, averaged (linear past the table's ends)."""
         idx = self.idx
-        return float(idx.finger_offset + idx.finger_gain @ self.data.qpos[idx.finger_qpos])
+        q = self.data.qpos[idx.finger_qpos]
+        out = 0.0
+        for k in range(len(q)):
+            col, op = idx.table_q[:, k], idx.table_opening
+            order = np.argsort(col)
+            c, o = col[order], op[order]
+            if q[k] < c[0]:
+                v = o[0] + (q[k] - c[0]) * (o[1] - o[0]) / (c[1] - c[0])
+            elif q[k] > c[-1]:
+                v = o[-1] + (q[k] - c[-1]) * (o[-1] - o[-2]) / (c[-1] - c[-2])
+            else:
+                v = np.interp(q[k], c, o)
+            out += v
+        return float(out / len(q))
+
+    def _hand_offset(self, open_length: float) -> np.ndarray:
+        """(3,) where the pad middle is at ``open_length``, relative to the widest opening, in
+        the grasp frame: the hand is placed that much back so the pads meet at the grasp point."""
+        idx = self.idx
+        o = float(np.clip(open_length, idx.table_opening[0], idx.table_opening[-1]))
+        return np.array([np.interp(o, idx.table_opening, idx.table_offset[:, k]) for k in range(3)])
 
     def _set_mount(self, q: np.ndarray) -> None:
         self.data.qpos[self.idx.mount_qpos] = q
@@ -207,7 +228,12 @@ class TrialRunner:
         opening = float(np.clip(open_length + self.margin, lo, hi))
         qf = self._finger_q(opening)
         d.qpos[idx.finger_qpos] = qf
+        apply_couplings(d.qpos, idx.couplings)  # mimic joints where their leaders put them
         d.ctrl[idx.finger_act] = qf
+        shift = self._hand_offset(open_length)
+        if np.abs(shift).max() > 0:  # a linkage: its pad middle at open_length lies elsewhere
+            pose = pose.copy()
+            pose[:3, 3] -= pose[:3, :3] @ shift
         q_grasp = mount_joint_values(pose)
         traj = {k: [] for k in TRAJECTORY_KEYS if k != "link_names"} if record else None
 
@@ -266,11 +292,11 @@ class TrialRunner:
                     self._record(traj, phase, *state)
             return True
 
-        # close: each finger's target ramps towards closing (against the sign of its gain) at the
-        # gripper's speed, to 5 cm of opening past fully closed; force-limited servo
-        close_dir = -np.sign(idx.finger_gain)
-        rate = self.finger_speed / np.abs(idx.finger_gain)  # joint units per s for speed m/s
-        target_end = self._finger_q(lo) + close_dir * 0.05 / np.abs(idx.finger_gain)
+        # close: each driven joint's target ramps towards closing (the table's direction) at the
+        # gripper's speed (joint units per s), to 5 cm of opening past fully closed; force-limited servo
+        close_dir = idx.closing_sign
+        rate = self.finger_speed
+        target_end = idx.table_q[0] + close_dir * 0.05 / idx.jaw_ratio
         def close(frac):
             t = frac * cfg.close_duration
             moved = qf + close_dir * rate * t

@@ -271,3 +271,38 @@ def test_non_convex_mesh_hulls_cover_it(project_mesh):
     assert outside.sum() > 100
     _, sd = chk.query_batch_points(torch.as_tensor(grid[outside], dtype=torch.float32)[None])
     assert float((sd > 0).float().mean()) > 0.95
+
+
+def test_tcp_shift_moves_the_palm_back_and_the_fingers_reach_it():
+    """A linkage's pads move along the approach as they close (tcp_shift): the palm box sits
+    dz(open_length) further back, the finger boxes keep their tips and reach down to it.
+    Measured against a slab behind the palm: its clearance shrinks by exactly dz."""
+    import torch
+
+    from graspkit.collision import GripperCollisionCfg, GripperCollisionChecker, gripper_boxes
+
+    shift = ((0.0, 0.012), (0.04, 0.006), (0.08, 0.0))
+    cfg = GripperCollisionCfg(max_open_length=0.08, finger_length=0.04, root_z_width=0.05, finger_extension=0.01,
+                              tcp_shift=shift)
+    w = torch.tensor([0.0, 0.02, 0.08], dtype=torch.float64)
+    dz = np.array([0.012, 0.009, 0.0])  # linear between the table's rows
+    c, half = gripper_boxes(w, cfg)
+    c, half = c.numpy(), half.numpy()
+    np.testing.assert_allclose(c[:, 2, 2], -(0.04 + 0.05) / 2 - 0.01 - dz, atol=1e-12)  # palm
+    np.testing.assert_allclose(c[:, 0, 2] + half[0, 2], 0.02, atol=1e-12)  # fingertips at finger_length / 2
+    finger_bottom = c[:, 0, 2] - half[0, 2]
+    palm_top = c[:, 2, 2] + half[2, 2]
+    assert np.all(finger_bottom <= palm_top + 1e-12) and finger_bottom[0] == pytest.approx(palm_top[0])
+    # a slab 30 cm wide, 1 cm thick, 0.2 m behind the grasp frame (grasp z = world -z)
+    sv = np.array([[x, y, z] for x in (-0.15, 0.15) for y in (-0.15, 0.15) for z in (0.2, 0.21)])
+    import trimesh
+
+    hull = trimesh.convex.convex_hull(sv)
+    checker = GripperCollisionChecker(hull.vertices, hull.faces, cfg=cfg, hulls=[(hull.vertices, hull.faces)])
+    G = np.tile(np.eye(4), (3, 1, 1))
+    G[:, :3, :3] = np.diag([1.0, -1.0, -1.0])  # approach along world -z: behind the palm is world +z
+    _, d = checker.query(np.eye(4), G, w.numpy(), is_filter_ground_collision=False)
+    palm_back = 0.02 + 0.01 + 0.05 + dz  # palm's far face behind the grasp frame
+    np.testing.assert_allclose(d.double().numpy(), 0.2 - palm_back, atol=1e-6)
+    with pytest.raises(Exception, match="tcp_shift"):
+        GripperCollisionCfg(tcp_shift=((0.05, 0.0), (0.01, 0.0)))

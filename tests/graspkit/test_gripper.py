@@ -219,3 +219,54 @@ def test_a_stored_copy_of_a_description_loads_without_its_files(tmp_path):
     assert copy.box_model == g.box_model and copy.opening_range == g.opening_range
     with pytest.raises(GripperError, match="gripper.yaml"):
         gripper_from_copy("name: [broken", tmp_path / "gripper.yaml")
+
+
+# --- version 2 --------------------------------------------------------------------------------
+def _write_v2(tmp_path, mutate) -> Path:
+    data = yaml.safe_load((GRIPPERS_DIR / "robotiq_2f_85" / "gripper.yaml").read_text())
+    mutate(data)
+    path = tmp_path / "v2" / "gripper.yaml"
+    path.parent.mkdir(exist_ok=True)
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+@pytest.mark.parametrize(
+    "mutate, reason",
+    [
+        (lambda d: d.update(version=3), "'version' must be 1 or 2"),
+        (lambda d: d.update(fingers={"joints": []}), "version-1 sections"),
+        (lambda d: d.pop("version"), "version-2 sections"),
+        (lambda d: d.update(urdf="pkg://no_such_package_xyz/g.urdf"), "no_such_package_xyz.*not installed"),
+        (lambda d: d["drive"].update(joints=[]), "at least one driven joint"),
+        (lambda d: d["drive"].update(force=0), "'force' must be > 0"),
+        (lambda d: d.update(pads=["left_inner_finger_pad"]), "exactly 2"),
+        (lambda d: d["kinematics"].update(q=d["kinematics"]["q"][:-1]), "same number of rows"),
+        (lambda d: d["kinematics"].update(q=[[v[0], v[0]] for v in d["kinematics"]["q"]]), "rows of 1"),
+        (lambda d: d["kinematics"]["opening"].__setitem__(5, d["kinematics"]["opening"][2]), "monotonically"),
+        (lambda d: d.update(opening_range=[0.0, 0.0860]), "not covered by the kinematics table"),
+        (lambda d: d["axes"].update(closing=[0.0, 1.0, 0.0]), "axes.closing"),
+        (lambda d: d["box_model"].update(finger_extension=-0.01), "finger_extension"),
+    ],
+)
+def test_malformed_version_2_descriptions_raise_gripper_error(tmp_path, mutate, reason):
+    with pytest.raises(GripperError, match=reason):
+        load_gripper(_write_v2(tmp_path, mutate))
+
+
+@pytest.mark.parametrize("name", ["robotiq_2f_85", "schunk_egk40"])
+def test_version_2_tables_round_trip_and_the_tcp_follows_the_pads(name):
+    g = load_gripper(name)
+    for opening in np.linspace(*g.opening_range, 7):
+        q = g.joint_values(float(opening))
+        assert g.opening_from_joints(q) == pytest.approx(opening, abs=1e-9)
+    # the TCP at an opening is the table's pad middle there (the reference TCP at the widest)
+    np.testing.assert_allclose(g.tcp_at(g.max_opening)[:3, 3], g.tcp[:3, 3], atol=1e-6)
+    for k in range(len(g.table_opening)):
+        if g.opening_range[0] <= g.table_opening[k] <= g.opening_range[1]:
+            np.testing.assert_allclose(g.tcp_at(float(g.table_opening[k]))[:3, 3],
+                                       g.table_tcp[k] + (g.tcp[:3, 3] - g.table_tcp[-1]), atol=1e-9)
+    cfg = g.collision_cfg()
+    assert (cfg.tcp_shift is not None) == (name == "robotiq_2f_85")  # the linkage's pads move along the approach
+    if cfg.tcp_shift is not None:
+        assert max(dz for _, dz in cfg.tcp_shift) == pytest.approx(0.0141, abs=5e-4)

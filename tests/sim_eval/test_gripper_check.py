@@ -87,3 +87,77 @@ def test_the_self_test_box_fits_the_gripper():
     v, _ = self_test_box(g)
     size = v.max(0) - v.min(0)
     assert size[0] == pytest.approx(0.04) and v[:, 2].min() == 0.0 and size[2] >= g.box_model.finger_length
+
+
+# --- version 2 (the Robotiq 2F-85 description shipped from `gripper init`) -------------------
+RQ = ROOT / "data" / "grippers" / "robotiq_2f_85" / "gripper.yaml"
+
+
+def _v2_variant(tmp_path, edit) -> Path:
+    import yaml
+
+    data = yaml.safe_load(RQ.read_text())
+    edit(data)
+    path = tmp_path / "rq" / "gripper.yaml"
+    path.parent.mkdir()
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def _set(*keys_value):
+    def edit(d):
+        *keys, value = keys_value
+        for k in keys[:-1]:
+            d = d[k]
+        d[keys[-1]] = value(d[keys[-1]]) if callable(value) else value
+    return edit
+
+
+def _swap_rows(rows):
+    rows = list(rows)
+    rows[3], rows[4] = rows[4], rows[3]
+    return rows
+
+
+def _off_by_5mm(rows):
+    rows = list(rows)
+    rows[10] = rows[10] + 0.005 if rows[10] + 0.005 < rows[9] else rows[10] - 0.001
+    return rows
+
+
+def _bare_schunk(d):
+    import airo_models
+
+    d["urdf"] = str(Path(airo_models.__file__).parent / "grippers" / "schunk_egk40" / "urdf" / "schunk_egk40.urdf")
+    d["root_link"] = "base_link"
+    d["drive"]["joints"], d["drive"]["mimics"] = ["right_finger_mount_joint", "left_finger_mount_joint"], []
+    d["pads"] = ["left_finger_mount", "right_finger_mount"]
+    d["kinematics"]["q"] = [[-0.05 * k / 20, 0.05 * k / 20] for k in range(21)]
+
+
+V2_CASES = {
+    "table not monotonic": (_set("kinematics", "opening", _swap_rows), "description", "monotonically"),
+    "range beyond the table": (lambda d: (_set("opening_range", [0.0015, 0.09])(d), _set("box_model", "max_open_length", 0.09)(d)),
+                               "description", "not covered by the kinematics table"),
+    "axes off the tcp": (_set("axes", "approach", [1.0, 0.0, 0.0]), "description", "axes.approach"),
+    "table off the URDF": (_set("kinematics", "opening", _off_by_5mm), "kinematics", "forward kinematics of the URDF gives"),
+    "box model too small": (lambda d: (_set("box_model", "root_x_width", 0.02)(d), _set("box_model", "x_thickness", 0.002)(d)),
+                            "box_model", "below 90 %"),
+    "pad without geometry": (_set("pads", ["base_link", "right_inner_finger_pad"]), "pads",
+                             "'base_link' has no collision geometry"),
+    "mimic that is not one": (_set("drive", "mimics", ["finger_joint"]), "finger_joints", "'finger_joint' is not a <mimic>"),
+    "driving a mimic joint": (_set("drive", "joints", ["right_outer_knuckle_joint"]), "finger_joints",
+                              "'right_outer_knuckle_joint' mimics 'finger_joint'"),
+    "body without fingertips": (_bare_schunk, "pads", "sold without fingertips"),
+}
+
+
+@pytest.mark.parametrize("case", list(V2_CASES))
+def test_gripper_check_catches_version_2_problems(case, tmp_path, capsys):
+    edit, check, message = V2_CASES[case]
+    path = _v2_variant(tmp_path, edit)
+    checks = check_gripper_description(path, sim_trials=0)
+    failed = {c.name: c.message for c in checks if not c.ok}
+    assert check in failed and message in failed[check], [(c.name, c.message) for c in checks]
+    assert str(path) in failed[check] or check in ("pads", "finger_joints")  # names the file, link or joint
+    assert main(["gripper", "check", str(path), "--trials", "0", "-q"]) == 1

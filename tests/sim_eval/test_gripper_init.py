@@ -2,8 +2,6 @@
 against descriptions measured by hand (the shipped ones) and through `gripper check`."""
 from __future__ import annotations
 
-import math
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -26,52 +24,114 @@ def _init(tmp_path, urdf, *extra) -> Path:
 
 
 def test_parallel_jaw_is_measured_as_its_hand_written_description(tmp_path):
+    """The project's box-built gripper: the measured version-2 description reproduces the
+    hand-written version-1 one (same openings, TCP, box model); its right finger mimics the
+    left, so the left joint is the drive and each pad gets half its 60 N effort."""
     shipped = load_gripper("parallel_jaw")
     g = load_gripper(_init(tmp_path, shipped.urdf_path))
-    assert [j.name for j in g.finger_joints] == [j.name for j in shipped.finger_joints]
-    assert [j.gain for j in g.finger_joints] == pytest.approx([1.0, 1.0], abs=1e-6)
-    assert g.opening_offset == pytest.approx(0.0, abs=1e-6)
+    assert g.version == 2 and g.drive_joints == ("left_finger_joint",) and g.mimics == ("right_finger_joint",)
+    assert g.pads == ("left_finger", "right_finger")
     assert g.opening_range == pytest.approx(shipped.opening_range, abs=1e-6)
     np.testing.assert_allclose(g.tcp, shipped.tcp, atol=1e-6)
     for f in ("max_open_length", "finger_length", "y_thickness", "x_thickness", "root_z_width"):
         assert getattr(g.box_model, f) == pytest.approx(getattr(shipped.box_model, f), abs=1e-6), f
-    assert (g.actuation.max_finger_force, g.actuation.speed) == pytest.approx((60.0, 0.1))
+    assert g.box_model.finger_extension == pytest.approx(0.0, abs=1e-6)
+    for opening in (0.0, 0.03, 0.1):  # q = opening / 2 for each finger: the table is the URDF's linear map
+        assert g.joint_values(opening)["left_finger_joint"] == pytest.approx(opening / 2, abs=1e-6)
+    assert (g.actuation.max_finger_force, g.actuation.speed, g.actuation.force) == pytest.approx((30.0, 0.1, 60.0))
     assert main(["gripper", "check", str(g.source), "-q"]) == 0
 
 
 def test_the_franka_hand_subtree_gets_its_tcp_at_the_pad_middle(tmp_path):
     """--root-link takes the hand out of the whole Panda; the TCP lands on the middle of the
-    contact pads (hand z 0.0946 .. 0.1121, measured by hand in franka_hand/gripper.yaml)."""
+    contact pads (hand z 0.0946 .. 0.1121, measured by hand in franka_hand/gripper.yaml), and
+    the finger boxes still reach down to the palm face (z 0.066) through finger_extension."""
     g = load_gripper(_init(tmp_path, PANDA, "--root-link", "panda_hand", "--name", "franka_init"))
     shipped = load_gripper("franka_hand")
     assert g.name == "franka_init" and g.root_link == "panda_hand"
-    assert [j.gain for j in g.finger_joints] == pytest.approx([1.0, 1.0], abs=1e-3)
+    assert g.drive_joints == ("panda_finger_joint1",) and g.mimics == ("panda_finger_joint2",)
     assert g.opening_range[1] == pytest.approx(0.08, abs=1e-3)
     assert g.tcp[2, 3] == pytest.approx((0.0946 + 0.1121) / 2, abs=1e-3)
     np.testing.assert_allclose(g.tcp[:3, 2], shipped.tcp[:3, 2], atol=1e-9)  # same approach axis
     assert abs(g.tcp[:3, 0] @ shipped.tcp[:3, 0]) == pytest.approx(1.0, abs=1e-9)  # same closing line
-    assert g.box_model.root_x_width == pytest.approx(shipped.box_model.root_x_width, abs=1e-3)
-    assert g.actuation.max_finger_force == 20.0  # the URDF's effort, and the report says to check it
+    box = g.box_model
+    assert g.tcp[2, 3] - box.finger_length / 2 - box.finger_extension == pytest.approx(0.066, abs=1e-3)  # palm face
+    assert box.root_x_width == pytest.approx(shipped.box_model.root_x_width, abs=5e-3)
+    assert g.actuation.force == 20.0  # the URDF's effort on the one driven joint, 10 N per pad
+    assert g.actuation.max_finger_force == pytest.approx(10.0, abs=0.1)
     assert main(["gripper", "check", str(g.source), "-q"]) == 0
 
 
-def test_q0_open_jaws_get_negative_gains_and_the_offset(tmp_path):
+def test_q0_open_jaws_close_with_growing_joint_values(tmp_path):
     from test_trial import _q0_open_variant  # the mirrored parallel_jaw of the trial tests
 
     variant = _q0_open_variant(tmp_path)
     m = measure_gripper(variant.parent / "parallel_jaw.urdf")
-    assert [g for _, g in m.joints] == pytest.approx([-1.0, -1.0], abs=1e-6)
-    assert m.offset == pytest.approx(0.1, abs=1e-6) and m.opening_range == pytest.approx((0.0, 0.1), abs=1e-6)
+    assert m.table_q[0, 0] == pytest.approx(0.0) and m.table_q[-1, 0] == pytest.approx(0.05)  # open -> closed
+    assert m.table_opening[0] == pytest.approx(0.1, abs=1e-6) and m.opening_range == pytest.approx((0.0, 0.1), abs=1e-6)
 
 
-def test_a_linkage_gripper_is_refused_with_the_reason(tmp_path, capsys):
+def _airo(*parts) -> Path:
     import airo_models
 
-    urdf = airo_models.get_urdf_path("robotiq_2f_85")
-    with pytest.raises(GripperInitError, match="linkage"):
-        measure_gripper(urdf)
-    assert main(["gripper", "init", str(urdf), "--out", str(tmp_path / "rq")]) == 1
-    assert "version 2" in capsys.readouterr().err and not (tmp_path / "rq" / "gripper.yaml").exists()
+    return Path(airo_models.__file__).parent.joinpath(*parts)
+
+
+def test_the_robotiq_linkage_is_tabulated_by_forward_kinematics(tmp_path, capsys):
+    """One driven revolute joint and five mimics: the opening falls non-linearly from 86 mm at
+    q = 0 to about 2 mm at q = 0.8, the pad middle moves 14 mm along the approach; reference
+    values from yourdfpy directly (pad boxes' inner faces), independent of gripper init."""
+    import trimesh
+    import yourdfpy
+
+    urdf = _airo("grippers", "robotiq_2f_85", "urdf", "robotiq_2f_85.urdf")
+    path = _init(tmp_path, urdf, "--name", "rq")
+    g = load_gripper(path)
+    assert g.drive_joints == ("finger_joint",) and len(g.mimics) == 5
+    assert g.pads == ("left_inner_finger_pad", "right_inner_finger_pad")
+    np.testing.assert_allclose(g.closing_sign, [1.0])
+    text = path.read_text()
+    assert "pad middle moves 14.1 mm along the approach" in text and "guessed: the URDF effort" in text
+    robot = yourdfpy.URDF.load(str(urdf), load_meshes=False, build_scene_graph=True,
+                               filename_handler=yourdfpy.filename_handler_null)
+
+    def pad_faces(q):
+        robot.update_cfg({"finger_joint": q})
+        xs = []
+        for pad in g.pads:
+            col = robot.link_map[pad].collisions[0]
+            corners = trimesh.creation.box(extents=col.geometry.box.size).vertices
+            T = robot.get_transform(pad, "base_link") @ col.origin
+            xs.append(corners @ T[:3, :3].T + T[:3, 3])
+        return xs
+
+    for q in (0.0, 0.3, 0.6, 0.8):
+        a, b = pad_faces(q)
+        if a[:, 0].mean() > b[:, 0].mean():
+            a, b = b, a
+        ref = b[:, 0].min() - a[:, 0].max()
+        opening = g.opening_from_joints([q])
+        assert opening == pytest.approx(ref, abs=2e-4), q
+        mid_z = 0.5 * (np.concatenate([a, b])[:, 2].min() + np.concatenate([a, b])[:, 2].max())
+        assert g.tcp_at(opening)[2, 3] == pytest.approx(mid_z, abs=5e-4), q
+    assert g.opening_from_joints([0.0]) == pytest.approx(0.086, abs=1e-3)
+    assert g.opening_from_joints([0.8]) < 0.003
+    assert np.ptp(g.table_opening[1:] - g.table_opening[:-1]) > 1e-3  # not linear in q
+
+
+def test_opposite_sign_jaws_with_mass_only_inertials_are_described(tmp_path):
+    """airo-models' Schunk EGK40 with magneto fingertips: right jaw q in [-0.05, 0], left in
+    [0, 0.05], both on +x (version 1: `gains sum to 0`); its links carry a mass only."""
+    urdf = _airo("grippers", "schunk_egk40_magneto", "schunk_egk40_magneto.urdf")
+    g = load_gripper(_init(tmp_path, urdf, "--name", "egk"))
+    assert g.drive_joints == ("right_finger_mount_joint", "left_finger_mount_joint")
+    np.testing.assert_allclose(g.closing_sign, [-1.0, 1.0])
+    q = g.joint_values(0.05)
+    assert q["right_finger_mount_joint"] == pytest.approx(-q["left_finger_mount_joint"], abs=1e-9)
+    # each jaw moves its pad q: the pads' inner faces (25 mm boxes at 34 mm) are 74 mm apart at q = 0
+    assert g.opening_range[1] == pytest.approx(2 * (0.0155 + 0.034 - 0.0125), abs=1e-4)
+    assert q["left_finger_mount_joint"] == pytest.approx((g.max_opening - 0.05) / 2, abs=1e-6)
+    assert main(["gripper", "check", str(g.source), "-q", "--trials", "0"]) == 0
 
 
 def test_init_refuses_to_overwrite_and_bad_inputs(tmp_path, capsys):

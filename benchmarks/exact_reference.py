@@ -31,11 +31,11 @@ def design_boxes(open_length: float, cfg) -> list[tuple[np.ndarray, np.ndarray]]
     """The three boxes of docs/design.md's gripper box model in the grasp frame, as ``(centre (3,),
     full size (3,))`` (left finger, right finger, palm), float64.
 
-    With ``w = open_length + open_check_margin``: finger boxes of size (x_thickness, y_thickness,
+    With ``w = min(open_length + open_check_margin, max_open_length)``: finger boxes of size (x_thickness, y_thickness,
     finger_length) centred at x = ±(w/2 + x_thickness/2), z = 0; the palm box of size
     (root_x_width or max_open_length + 2·x_thickness, root_y_thickness or y_thickness,
     root_z_width) centred at z = -(finger_length + root_z_width)/2."""
-    w = float(open_length) + float(cfg.open_check_margin)
+    w = min(float(open_length) + float(cfg.open_check_margin), float(cfg.max_open_length))
     xt, yt, fl, rz = float(cfg.x_thickness), float(cfg.y_thickness), float(cfg.finger_length), float(cfg.root_z_width)
     palm_x = cfg.root_x_width if cfg.root_x_width is not None else cfg.max_open_length + 2 * xt
     palm_y = cfg.root_y_thickness if cfg.root_y_thickness is not None else yt

@@ -1,6 +1,7 @@
 """Gripper-vs-object collision with the box model of docs/design.md.
 
-In the grasp frame, with ``w = open_length + open_check_margin``: two finger boxes
+In the grasp frame, with ``w = min(open_length + open_check_margin, max_open_length)`` (the
+fingers cannot open wider than the gripper, and the simulator does not open them wider): two finger boxes
 ``(x_thickness, y_thickness, finger_length)`` centred at ``x = ±(w/2 + x_thickness/2)``,
 ``z = 0``; a palm box ``(max_open_length + 2·x_thickness, y_thickness, root_z_width)`` centred
 at ``z = -(finger_length + root_z_width)/2``.  A gripper whose palm is wider than that may
@@ -149,7 +150,7 @@ def gripper_boxes(open_lengths: torch.Tensor, cfg: GripperCollisionCfg) -> tuple
     ``cfg.finger_extension`` the fingers reach that much further down and the palm starts below
     them; with ``cfg.tcp_shift`` the palm sits ``dz(open_length)`` further back and the finger
     boxes reach down to it (their tips stay at ``finger_length / 2``)."""
-    w = open_lengths + cfg.open_check_margin
+    w = (open_lengths + cfg.open_check_margin).clamp(max=max(cfg.max_open_length, 0.0))
     B = w.shape[0]
     c = torch.zeros((B, 3, 3), dtype=w.dtype, device=w.device)
     fx = w / 2 + cfg.x_thickness / 2

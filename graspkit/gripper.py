@@ -16,6 +16,7 @@ link) and the simulator (drive joints, opening table, TCP, actuation).
       force: 10.6                     # per driven joint, its own units (N or N m)
       speed: 1.9                      # joint units per s
       jaw_force: 100.0                # N, the equivalent squeeze of the pads (reported)
+      coupled: true                   # several driven joints move together (default); false: independent jaws
     pads: [left_inner_finger_pad, right_inner_finger_pad]   # links that touch the object
     kinematics:                       # forward kinematics, rows from open to closed
       q: [[0.0], [0.04], ...]         # drive joint values (one column per driven joint)
@@ -141,6 +142,20 @@ class GripperDescription:
     table_tcp: np.ndarray | None = None  # (S, 3) pad middle in the root link
     pads: tuple[str, ...] = ()  # links that touch the object ((): the driven joints' child links)
     mimics: tuple[str, ...] = ()
+    coupled: bool = False  # several driven joints move together (one motor): the sim couples them
+
+    def drive_coupling(self) -> list[tuple[str, str, float, float]]:
+        """``(follower, leader, c0, c1)`` with ``q_follower = c0 + c1 q_leader``: each driven joint
+        after the first as a linear function of the first, fitted to the kinematics table,
+        when ``coupled`` (empty otherwise)."""
+        if not self.coupled or len(self.finger_joints) < 2:
+            return []
+        q0 = self.table_q[:, 0]
+        out = []
+        for k in range(1, len(self.finger_joints)):
+            c1, c0 = np.polyfit(q0, self.table_q[:, k], 1)
+            out.append((self.finger_joints[k].name, self.finger_joints[0].name, float(c0), float(c1)))
+        return out
 
     def collision_cfg(self) -> "GripperCollisionCfg":
         """The generator's ``GripperCollisionCfg`` for this gripper (with ``tcp_shift`` when
@@ -545,12 +560,15 @@ def _parse_v2(data: Mapping[str, Any], path: Path, box_model: GripperBoxModel, t
     share = (opening[-1] - opening[0]) / (len(joints) * np.abs(q[-1] - q[0]))  # m per joint unit
     sign = np.sign(q[-1] - q[0])  # opening grows with q: +
     jaw_force = float(drive["jaw_force"]) if isinstance(drive.get("jaw_force"), (int, float)) else float(force / share.max())
+    coupled = drive.get("coupled", True)
+    if not isinstance(coupled, bool):
+        raise GripperError(f"{where}: 'drive.coupled' must be true or false, got {coupled!r}.")
     return dict(
         finger_joints=tuple(FingerJoint(n, float(s * g)) for n, s, g in zip(joints, sign, share)),
         opening_offset=0.0, opening_range=(lo, hi),
         actuation=GripperActuation(max_finger_force=jaw_force, speed=speed, force=force,
                                    jaw_speed=float(speed * share.min())),
-        table_q=q, table_opening=opening, table_tcp=ptcp, pads=pads, mimics=mimics)
+        table_q=q, table_opening=opening, table_tcp=ptcp, pads=pads, mimics=mimics, coupled=coupled)
 
 
 def _digest(yaml_bytes: bytes, urdf: Path) -> str:

@@ -120,7 +120,7 @@ def _urdf_checks(g) -> list[Check]:
 
 
 KINEMATICS_TOL = 1e-3  # m: the table's openings against forward kinematics of the URDF
-MIN_COVERAGE = 0.9  # share of the collision vertices the box model must cover at every table row
+MIN_COVERAGE = 0.9  # share of the collision hulls (points on them) the box model must cover at every table row
 
 
 def _kinematics_checks(g) -> list[Check]:
@@ -140,7 +140,7 @@ def _kinematics_checks(g) -> list[Check]:
                   f"{dict(zip(g.drive_joints, np.round(g.table_q[k], 5).tolist()))}, forward kinematics of the URDF "
                   f"gives {fk[k] * 1000:.1f} mm (re-run `graspkit gripper init`)"))]
     ok = cov["fraction"] >= MIN_COVERAGE
-    msg = (f"the box model covers {cov['fraction'] * 100:.1f} % of the collision vertices over {cov['rows']} table rows "
+    msg = (f"the box model covers {cov['fraction'] * 100:.1f} % of the collision hulls (points 4 mm apart) over {cov['rows']} table rows "
            f"(worst: link {cov['worst_link']!r}, {cov['worst_outside'] * 1000:.1f} mm outside)")
     out.append(Check("box_model", ok, msg if ok else f"{g.source}: {msg}; below {MIN_COVERAGE * 100:.0f} %: grasps the "
                      "generator calls free would hit the object in sim (enlarge box_model or re-run gripper init)"))

@@ -70,8 +70,15 @@ class MeasuredGripper:
     report: list[str] = field(default_factory=list)
 
 
-def _link_points(robot, link, urdf_dir: Path) -> np.ndarray | None:
-    """Collision geometry vertices (N, 3) of a link, in the link frame (None: none)."""
+HULL_EDGE = 0.004  # m: spacing of the points on each collision geom's convex hull
+
+
+def _link_points(robot, link, urdf_dir: Path, hull: bool = False) -> np.ndarray | None:
+    """Collision geometry of a link in the link frame (None: none): its vertices, or with
+    ``hull`` points covering it as MuJoCo collides it: each geom's convex hull (MuJoCo collides
+    a mesh through its hull, which spans a bent knuckle's concave side too), its faces
+    subdivided to ``HULL_EDGE``.  The pads' surfaces and the TCP come from the vertices (the
+    real contact surfaces), the box model and its coverage from the hulls."""
     import trimesh
 
     from assembly.meshes import resolve_mesh_path
@@ -96,7 +103,14 @@ def _link_points(robot, link, urdf_dir: Path) -> np.ndarray | None:
         if m is None or not len(m.vertices):
             continue
         T = col.origin if col.origin is not None else np.eye(4)
-        pts.append(np.asarray(m.vertices) @ T[:3, :3].T + T[:3, 3])
+        verts = np.asarray(m.vertices, dtype=np.float64)
+        if hull:
+            try:
+                h = trimesh.convex.convex_hull(verts)
+                verts, _ = trimesh.remesh.subdivide_to_size(h.vertices, h.faces, max_edge=HULL_EDGE)
+            except Exception:  # flat or degenerate geometry (qhull refuses it): its vertices
+                pass
+        pts.append(np.asarray(verts) @ T[:3, :3].T + T[:3, 3])
     return np.concatenate(pts) if pts else None
 
 
@@ -134,14 +148,22 @@ class _Hand:
     """Forward kinematics of a hand's links with collision geometry (points in the root frame)."""
 
     def __init__(self, robot, root: str, urdf: Path):
-        self.robot, self.root = robot, root
+        self.robot, self.root, self.urdf = robot, root, urdf
         sub = subtree_links(robot, root)
         self.points = {ln: p for ln in sub if (p := _link_points(robot, ln, urdf.parent)) is not None}
+        self._hull: dict[str, np.ndarray] | None = None
 
-    def world(self, q: dict[str, float]) -> dict[str, np.ndarray]:
+    @property
+    def hull_points(self) -> dict[str, np.ndarray]:
+        if self._hull is None:
+            self._hull = {ln: _link_points(self.robot, ln, self.urdf.parent, hull=True) for ln in self.points}
+        return self._hull
+
+    def world(self, q: dict[str, float], hull: bool = False) -> dict[str, np.ndarray]:
+        """Each link's vertices (``hull``: its convex-hull points) in the root frame at ``q``."""
         self.robot.update_cfg(q)
         out = {}
-        for ln, p in self.points.items():
+        for ln, p in (self.hull_points if hull else self.points).items():
             T = self.robot.get_transform(ln, self.root)
             out[ln] = p @ T[:3, :3].T + T[:3, 3]
         return out
@@ -276,7 +298,7 @@ def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, 
         report.append(f"measured: the pads overlap by {-openings[-1] * 1000:.1f} mm when closed; the range starts at 0")
     report.append(f"measured: TCP at the pad middle when open, {np.round(tcp[:3, 3], 4).tolist()} m in {root!r}; "
                   f"approach {np.round(z, 4).tolist()}, closing {np.round(x, 4).tolist()}")
-    box = _box_model(points, worlds, ptcp, R, a, b, openings, report)
+    box = _box_model(points, [hand.world(r, hull=True) for r in rows], ptcp, R, a, b, openings, report)
     # 5. drive limits
     D = len(driven)
     ratio = np.array([abs(openings[0] - openings[-1]) / (D * abs(closed_q[n] - open_q[n])) for n in driven])
@@ -304,6 +326,9 @@ def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, 
         speed = GUESS_JAW_SPEED / float(ratio.min())
         report.append(f"guessed: no <limit velocity>; {GUESS_JAW_SPEED * 1000:.0f} mm/s per pad")
     q_table = np.array([[r[n] for n in driven] for r in rows])
+    if D > 1:
+        report.append(f"guessed: the {D} driven joints move together (one motor, as in most parallel grippers; "
+                      "the simulator couples them); set drive.coupled: false for independently driven jaws")
     return MeasuredGripper(
         name=name or urdf.stem, urdf=urdf, root_link=root, drive=driven, mimics=mimics,
         table_q=np.round(q_table, 7), table_opening=np.round(openings, 7), table_tcp=np.round(ptcp, 7),
@@ -313,7 +338,7 @@ def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, 
 
 
 def _box_model(points, worlds, ptcp, R, a, b, openings, report) -> dict:
-    """The box model, sized over the whole table: each row's collision vertices in that row's
+    """The box model, sized over the whole table: each row's collision hulls (points on them) in that row's
     grasp frame (origin at the pad middle at that opening).  Finger boxes reach from the
     fingertips (``finger_length / 2`` above the pad middle, docs/design.md) down to a boundary
     fixed to the palm (``finger_extension`` below ``-finger_length / 2``); what lies below the
@@ -328,23 +353,24 @@ def _box_model(points, worlds, ptcp, R, a, b, openings, report) -> dict:
     dz = (ptcp - ptcp[0]) @ R[:, 2]  # pad middle along the approach, relative to the widest opening
     reach_dz = max(0.0, float(dz.max()))
     zmin = min(float(f[:, 2].min() + s) for f, s in zip(frames, dz))  # in the widest row's frame
-    best = None
-    for zb in np.linspace(-top, zmin, 200):  # boundary, widest row's frame (fixed to the palm)
-        x_th, y_half, px, py, depth, inner = 1e-3, 1e-3, 0.0, 0.0, 0.0, 0
-        for f, o, s in zip(frames, openings, dz):
-            face = zb - s  # this row's frame
-            above, below = f[f[:, 2] > face + 1e-6], f[f[:, 2] <= face + 1e-6]
-            inner += int(np.sum(np.abs(above[:, 0]) < 0.5 * max(o, 0.0) - 1e-3))  # between the fingers: uncovered
-            if len(above):
-                x_th = max(x_th, float((np.abs(above[:, 0]) - 0.5 * max(o, 0.0)).max()))
-                y_half = max(y_half, float(np.abs(above[:, 1]).max()))
-            if len(below):
-                px, py = max(px, float(np.abs(below[:, 0]).max())), max(py, float(np.abs(below[:, 1]).max()))
-                depth = max(depth, float(face - below[:, 2].min()))
-        vol = 2 * x_th * 2 * y_half * (top - zb + reach_dz) + 4 * px * py * depth
-        key = (inner, vol)  # cover everything first, then the least volume
-        if best is None or key < best[0]:
-            best = (key, zb, x_th, y_half, px, py, depth)
+    zbs = np.linspace(-top, zmin, 200)  # candidate boundaries, widest row's frame (fixed to the palm)
+    C = len(zbs)
+    x_th, y_half = np.full(C, 1e-3), np.full(C, 1e-3)
+    px, py, depth, inner = np.zeros(C), np.zeros(C), np.zeros(C), np.zeros(C)
+    for f, o, s in zip(frames, openings, dz):
+        face = (zbs - s)[:, None]  # (C, 1) this row's frame
+        above = f[None, :, 2] > face + 1e-6  # (C, N)
+        below = ~above
+        ax, ay = np.abs(f[:, 0])[None], np.abs(f[:, 1])[None]
+        inner += (above & (ax < 0.5 * max(o, 0.0) - 1e-3)).sum(1)  # between the fingers: uncovered
+        x_th = np.maximum(x_th, np.where(above, ax - 0.5 * max(o, 0.0), -np.inf).max(1))
+        y_half = np.maximum(y_half, np.where(above, ay, -np.inf).max(1))
+        px = np.maximum(px, np.where(below, ax, 0.0).max(1))
+        py = np.maximum(py, np.where(below, ay, 0.0).max(1))
+        depth = np.maximum(depth, np.where(below, face - f[None, :, 2], 0.0).max(1))
+    vol = 2 * x_th * 2 * y_half * (top - zbs + reach_dz) + 4 * px * py * depth
+    k = int(np.lexsort((vol, inner))[0])  # cover everything first, then the least volume
+    best = (None, zbs[k], float(x_th[k]), float(y_half[k]), float(px[k]), float(py[k]), float(depth[k]))
     _, zb, x_th, y_half, px, py, depth = best
     if x_th > 0.08:
         report.append(f"guessed: the fingers reach {x_th * 1000:.0f} mm beyond the pads; finger boxes capped at 80 mm")
@@ -404,7 +430,7 @@ def _pad_points(world: dict, links: list[str]) -> np.ndarray:
 def box_model_coverage(gripper, tolerance: float = 0.001) -> dict:
     """How well the box model covers the hand's collision geometry over the kinematics table:
     the hand posed at each row (forward kinematics), in that row's grasp frame, against the
-    boxes for that opening (no margin).  Returns ``{"fraction": share of collision vertices
+    boxes for that opening (no margin).  Returns ``{"fraction": share of the hull points
     within ``tolerance`` of a box (worst row), "worst_outside": m, "worst_link": name,
     "rows": S}``."""
     import torch
@@ -418,7 +444,7 @@ def box_model_coverage(gripper, tolerance: float = 0.001) -> dict:
     for q, o in zip(gripper.table_q, gripper.table_opening):
         if o < 0:
             continue
-        w = hand.world(dict(zip(gripper.drive_joints, map(float, q))))
+        w = hand.world(dict(zip(gripper.drive_joints, map(float, q))), hull=True)
         T = gripper.tcp_at(float(o))
         c, half = gripper_boxes(torch.tensor([float(o)], dtype=torch.float64), cfg)
         c, half = c[0].numpy(), half.numpy()
@@ -446,7 +472,8 @@ def description_yaml(m: MeasuredGripper, out_dir: Path) -> str:
         "axes": {"approach": [round(float(v), 9) + 0.0 for v in m.tcp[:3, 2]],
                  "closing": [round(float(v), 9) + 0.0 for v in m.tcp[:3, 0]]},
         "drive": {"joints": list(m.drive), "mimics": list(m.mimics), "force": m.force, "speed": m.speed,
-                  "units": m.units, "jaw_force": m.jaw_force, "jaw_speed": m.jaw_speed},
+                  "units": m.units, "jaw_force": m.jaw_force, "jaw_speed": m.jaw_speed,
+                  **({"coupled": True} if len(m.drive) > 1 else {})},
         "pads": list(m.pads),
         "kinematics": {"q": [[float(v) + 0.0 for v in r] for r in m.table_q],
                        "opening": [float(v) + 0.0 for v in m.table_opening],
@@ -499,7 +526,7 @@ def write_description(m: MeasuredGripper, out_dir: str | os.PathLike, force: boo
     text = description_yaml(m, out)
     g = gripper_from_copy(text, path)  # the file as a user will load it
     cov = box_model_coverage(g)
-    line = (f"measured: the box model covers {cov['fraction'] * 100:.1f} % of the collision vertices over the "
+    line = (f"measured: the box model covers {cov['fraction'] * 100:.1f} % of the collision hulls (points 4 mm apart) over the "
             f"{cov['rows']} table rows (worst: {cov['worst_link']!r}, {cov['worst_outside'] * 1000:.1f} mm outside)")
     m.report.append(line)
     return atomic_write_text(path, description_yaml(m, out))

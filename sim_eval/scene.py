@@ -376,6 +376,15 @@ def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg) -> tuple[mujoco.M
         for g in _subtree_geoms(hand_root):
             g.contype, g.conaffinity = 2, 1
     floor.contype, floor.conaffinity = 1, 3
+    # driven joints that move together (a coupled drive with independent joints in its URDF, e.g.
+    # the Schunk EGK40's two jaws on one motor): joint equalities from the kinematics table, else
+    # the pair of jaws floats along the closing axis under two saturated servos
+    for follower, leader, c0, c1 in gripper.drive_coupling():
+        eq = spec.add_equality(type=mujoco.mjtEq.mjEQ_JOINT, name1=follower, name2=leader)
+        eq.name = f"drive_coupling_{follower}"
+        data = np.zeros(len(eq.data))
+        data[:2] = c0, c1
+        eq.data = data
     # mimic couplings (MuJoCo turns URDF <mimic> into joint equalities) as stiff as the contacts:
     # the default 20 ms would let a squeezed linkage bend away from its kinematics
     for eq in spec.equalities:

@@ -306,3 +306,15 @@ def test_tcp_shift_moves_the_palm_back_and_the_fingers_reach_it():
     np.testing.assert_allclose(d.double().numpy(), 0.2 - palm_back, atol=1e-6)
     with pytest.raises(Exception, match="tcp_shift"):
         GripperCollisionCfg(tcp_shift=((0.05, 0.0), (0.01, 0.0)))
+
+
+def test_finger_boxes_open_no_wider_than_the_gripper():
+    """open_length + margin beyond max_open_length: the fingers stop at max_open_length (the
+    simulator clips the same way), so a wide grasp is checked where the fingers really are."""
+    import torch
+
+    from graspkit.collision import GripperCollisionCfg, gripper_boxes
+
+    cfg = GripperCollisionCfg(max_open_length=0.08, x_thickness=0.02, open_check_margin=0.01)
+    c, _ = gripper_boxes(torch.tensor([0.05, 0.075, 0.08], dtype=torch.float64), cfg)
+    np.testing.assert_allclose(c[:, 1, 0].numpy(), [0.06 / 2 + 0.01, 0.08 / 2 + 0.01, 0.08 / 2 + 0.01], atol=1e-12)

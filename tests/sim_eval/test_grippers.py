@@ -121,3 +121,29 @@ def test_the_pads_not_the_knuckles_touch_the_box(name, box):
     start = int(t["contact_count"][:close_end].sum())
     fingers = t["contact_finger"][start: start + int(t["contact_count"][close_end])]
     assert len(fingers) >= 2 and set(fingers.tolist()) == {0, 1}, fingers  # only pad geoms (-1: another link)
+
+
+def test_a_coupled_drive_keeps_independent_jaw_joints_together(box, tmp_path):
+    """The EGK40's URDF has two independent jaw joints; the jaws run on one motor, so the
+    description says `coupled` and the simulator ties them (else the pair of saturated servos
+    lets the jaws and a light object float along the closing axis: 20 mm 'slips')."""
+    import yaml
+
+    g = load_gripper("schunk_egk40")
+    assert g.coupled and g.drive_coupling()[0][:2] == ("left_finger_mount_joint", "right_finger_mount_joint")
+    assert g.drive_coupling()[0][3] == pytest.approx(-1.0, abs=1e-9)
+    ev = GraspEvaluator(*box, gripper=g, trial_cfg=GraspTrialCfg(object_mass=0.05))
+    r = ev.evaluate(grasp([0.004, 0, 0.1])[None], [0.05])[0]  # 4 mm off-centre: one jaw touches first
+    assert r.outcome == "success" and r.drift_position < 0.002
+    q = ev._runner.data.qpos[ev.index.finger_qpos]
+    assert q[0] == pytest.approx(-q[1], abs=5e-4)
+    data = yaml.safe_load(g.source.read_text())
+    data["drive"]["coupled"] = False
+    data["urdf"] = str(g.urdf_path)
+    path = tmp_path / "free" / "gripper.yaml"
+    path.parent.mkdir()
+    path.write_text(yaml.safe_dump(data))
+    free = load_gripper(path)
+    assert not free.coupled and free.drive_coupling() == []
+    ev_free = GraspEvaluator(*box, gripper=free, trial_cfg=GraspTrialCfg(object_mass=0.05), hulls=ev.hulls)
+    assert ev_free.model.neq == ev.model.neq - 1

@@ -7,7 +7,8 @@
 # measured: box model covering the hand over the table: {'max_open_length': 0.073955, 'finger_length': 0.055006, 'y_thickness': 0.028198, 'x_thickness': 0.02504, 'root_z_width': 0.09111, 'point_sample_dense': 0.01, 'max_decomposition_hulls': 16, 'open_check_margin': 0.01, 'root_x_width': 0.159955, 'root_y_thickness': 0.068023, 'finger_extension': 0.006895}
 # from the URDF: 10 N per driven joint (<limit effort>) = 10 N at the jaws; URDF efforts are often not the rated grip force: edit drive.force if the datasheet says otherwise
 # from the URDF: 0.1 m/s per driven joint (<limit velocity>) = 100 mm/s per pad
-# measured: the box model covers 100.0 % of the collision vertices over the 21 table rows (worst: 'right_magneto_finger', 0.0 mm outside)
+# guessed: the 2 driven joints move together (one motor, as in most parallel grippers; the simulator couples them); set drive.coupled: false for independently driven jaws
+# measured: the box model covers 100.0 % of the collision hulls (points 4 mm apart) over the 21 table rows (worst: 'right_magneto_finger', 0.0 mm outside)
 version: 2
 name: schunk_egk40
 urdf: pkg://airo_models/grippers/schunk_egk40_magneto/schunk_egk40_magneto.urdf
@@ -23,6 +24,7 @@ drive:
   units: N
   jaw_force: 10.0
   jaw_speed: 0.1
+  coupled: true
 pads: [left_magneto_finger, right_magneto_finger]
 kinematics:
   q:

@@ -174,10 +174,11 @@ def link_visuals(urdf_path: str | Path, link_names) -> dict[str, list[Part]]:
     applied; texture colours sampled per vertex).  A mesh file that cannot be read is left out
     with a warning; links without visuals are absent."""
     import trimesh
-    import yourdfpy
+
+    from .assets import load_yourdfpy
 
     urdf_path = Path(urdf_path)
-    robot = yourdfpy.URDF.load(str(urdf_path), load_meshes=False, build_scene_graph=False)
+    robot = load_yourdfpy(urdf_path, build_scene_graph=False, build_collision_scene_graph=False)
     materials = {m.name: m.color.rgba for m in robot.robot.materials if m.color is not None}
     out: dict[str, list[Part]] = {}
     for name in link_names:

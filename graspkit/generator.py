@@ -367,19 +367,21 @@ class GraspGenerator:
         return T
 
     def candidate_poses(
-        self, object_pose: Any, approach_direction: Any, object_part: str = "center"
+        self, object_pose: Any, approach_direction: Any, object_part: str = "center", include_colliding: bool = False
     ) -> dict[str, torch.Tensor]:
         """All collision-free candidate grasps, sorted by cost (best first).
 
         Returns a dict of ``poses (M, 4, 4)`` (world), ``open_lengths (M,)``, ``costs (M,)``,
         ``pair_index (M,)`` and the count ``n_checked`` of poses that went through the
-        collision check.
+        collision check; with ``include_colliding`` also the rejected ones,
+        ``colliding_poses (K, 4, 4)`` (world) and ``colliding_open_lengths (K,)``.
         """
-        c = self._candidates(object_pose, approach_direction, object_part)
+        c = self._candidates(object_pose, approach_direction, object_part, include_colliding)
         c.pop("local_poses")
         return c
 
-    def _candidates(self, object_pose: Any, approach_direction: Any, object_part: str = "center") -> dict[str, torch.Tensor]:
+    def _candidates(self, object_pose: Any, approach_direction: Any, object_part: str = "center",
+                    include_colliding: bool = False) -> dict[str, torch.Tensor]:
         """:meth:`candidate_poses` plus ``local_poses``: the same poses in the object frame
         relative to the local origin (for NMS and the dual-arm split, exact far away)."""
         if object_part not in OBJECT_PARTS:
@@ -408,6 +410,7 @@ class GraspGenerator:
         t2 = time.perf_counter()
         n_checked = poses.shape[0]
         free = ~colliding
+        rejected = (poses[colliding], widths[colliding]) if include_colliding else None
         poses, widths, pidx = poses[free], widths[free], pidx[free]
         target = self._centroid64.to(self.device)
         if object_part != "center":
@@ -423,10 +426,14 @@ class GraspGenerator:
         local = poses[order]
         self.timings.update(frames=t1 - t0, collision=t2 - t1, ranking=time.perf_counter() - t2)
         self.last_n_checked = n_checked
-        return {
+        out = {
             "poses": poses_to_world(T, local, self._origin), "open_lengths": widths[order], "costs": costs[order],
             "pair_index": pidx[order], "n_checked": torch.tensor(n_checked), "local_poses": local,
         }
+        if rejected is not None:
+            out["colliding_poses"] = poses_to_world(T, rejected[0], self._origin)
+            out["colliding_open_lengths"] = rejected[1]
+        return out
 
     def get_grasp_poses(
         self, object_pose: Any, approach_direction: Any, visualize_collision: bool = False, visualize_pose: bool = False

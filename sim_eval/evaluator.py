@@ -44,8 +44,32 @@ def _init_worker(payload) -> None:
 
 
 def _run_in_worker(args) -> TrialResult:
-    pose, width, record = args
-    return _WORKER.run(pose, width, record=record)
+    pose, width, record, scales = args
+    return run_scaled(_WORKER, pose, width, record, scales)
+
+
+def run_scaled(runner: TrialRunner, pose, width, record: bool = False, scales=None) -> TrialResult:
+    """One trial with the object's and the pads' friction scaled by ``scales[0]`` and the
+    object's mass (and inertia) by ``scales[1]`` (None: as compiled); the model is restored
+    afterwards, so later trials are unaffected."""
+    if scales is None or (scales[0] == 1.0 and scales[1] == 1.0):
+        return runner.run(pose, width, record=record)
+    import mujoco
+
+    m, idx = runner.model, runner.idx
+    geoms = np.concatenate([idx.object_geoms, *idx.finger_geoms]).astype(int)
+    saved = (m.geom_friction[geoms, 0].copy(), float(m.body_mass[idx.object_body]), m.body_inertia[idx.object_body].copy())
+    try:
+        m.geom_friction[geoms, 0] = saved[0] * float(scales[0])
+        m.body_mass[idx.object_body] = saved[1] * float(scales[1])
+        m.body_inertia[idx.object_body] = saved[2] * float(scales[1])
+        mujoco.mj_setConst(m, runner.data)
+        return runner.run(pose, width, record=record)
+    finally:
+        m.geom_friction[geoms, 0] = saved[0]
+        m.body_mass[idx.object_body] = saved[1]
+        m.body_inertia[idx.object_body] = saved[2]
+        mujoco.mj_setConst(m, runner.data)
 
 
 class GraspEvaluator:
@@ -117,18 +141,28 @@ class GraspEvaluator:
                              f"gripper {self.gripper.name!r} ({bad.numel()} of {W.numel()} out of range)")
         return to_numpy(P), to_numpy(W)
 
-    def evaluate(self, poses: Any, open_lengths: Any, workers: int = 1, record: bool = False) -> list[TrialResult]:
+    def evaluate(self, poses: Any, open_lengths: Any, workers: int = 1, record: bool = False,
+                 scales: Any = None) -> list[TrialResult]:
         """Run one trial per grasp (``poses (N, 4, 4)`` world, ``open_lengths (N,)``) and return
         the results in input order.  ``workers > 1`` uses a process pool; every trial starts
-        from a reset state, so results do not depend on the number of workers."""
+        from a reset state, so results do not depend on the number of workers.  ``scales (N, 2)``
+        (optional): per trial, a factor on the pads' and the object's friction and one on the
+        object's mass (robustness trials; 1, 1 is the nominal trial)."""
         P, W = self.check_grasps(poses, open_lengths)
         if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
             raise InputError(f"workers must be an integer >= 1, got {workers!r}")
+        if scales is None:
+            S = [None] * P.shape[0]
+        else:
+            S = np.asarray(scales, dtype=np.float64)
+            if S.shape != (P.shape[0], 2) or not np.isfinite(S).all() or (S <= 0).any():
+                raise InputError(f"scales must be ({P.shape[0]}, 2) positive factors (friction, mass), got shape {S.shape}")
+            S = [tuple(row) for row in S]
         if workers == 1 or P.shape[0] <= 1:
-            return [self._runner.run(p, w, record=record) for p, w in zip(P, W)]
+            return [run_scaled(self._runner, p, w, record, s) for p, w, s in zip(P, W, S)]
         with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(self._payload(),)) as pool:
             chunk = max(1, P.shape[0] // (4 * workers))
-            return list(pool.map(_run_in_worker, [(p, w, record) for p, w in zip(P, W)], chunksize=chunk))
+            return list(pool.map(_run_in_worker, [(p, w, record, s) for p, w, s in zip(P, W, S)], chunksize=chunk))
 
 
 @dataclass

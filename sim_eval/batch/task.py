@@ -18,6 +18,10 @@ def object_task(job: dict, obj_dir: str, rerun: bool) -> tuple[dict, dict]:
     (``record["timings"]["logging"]`` is its time).  Raises what run_object raises."""
     from ..pipeline import ObjectJob, run_object
 
+    if job.get("task") == "dataset":  # graspkit dataset: the same scheduling, another unit of work
+        from ..dataset.run import dataset_task
+
+        return dataset_task(job, obj_dir)
     if job.get("cache_dir"):  # the driver's cache (a forkserver or Ray worker may have started with another)
         os.environ["GRASPKIT_CACHE_DIR"] = job["cache_dir"]
     if job.get("torch_threads"):  # objects run side by side: do not oversubscribe the cores

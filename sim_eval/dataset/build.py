@@ -1,0 +1,405 @@
+"""One object's grasp dataset: candidates from every approach direction, a covering selection,
+physics labels (close, lift, shake), optional robustness re-runs.
+
+Pure pieces (:func:`fibonacci_directions`, :func:`select_covering`, :func:`perturbation_draws`)
+work on arrays; :func:`build_object_dataset` strings them together for one mesh and returns
+plain arrays and a JSON-able record (the driver writes them, see ``sim_eval.dataset.io``).
+"""
+from __future__ import annotations
+
+import logging
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from graspkit.config import check_int, check_positive, configclass
+from graspkit.errors import ConfigError
+
+log = logging.getLogger(__name__)
+
+__all__ = ["DatasetCfg", "fibonacci_directions", "select_covering", "perturbation_draws", "stable_object_poses",
+           "build_object_dataset", "hull_volume_error"]
+
+
+@configclass
+class DatasetCfg:
+    """Settings of a dataset (docs/design.md, "Datasets"); every default with its reason."""
+
+    grasps_per_object: int = 2000
+    """Labelled grasps per object (ACRONYM has ~2,000 per object)."""
+    n_directions: int = 64
+    """Approach directions, a Fibonacci set over the sphere, each with the generator's 15 deg
+    cone: 64 put 95 % of all directions inside a cone, none farther than 19 deg from one (32:
+    55 % and 27 deg; 96: all within 16 deg, at 1.5x the candidate time)."""
+    max_upward: float = 0.7
+    """Directions whose approach points up by more than this (z component) put the palm below
+    the support plane: left out (the generator's ground check drops the rest)."""
+    stable_poses: int = 0
+    """0: the object rests on the floor in its given orientation; k > 0: in each of its k most
+    likely stable poses (trimesh), the grasps shared out between them."""
+    robustness: int = 0
+    """Perturbed re-runs per grasp (0: none); the fraction that held is stored."""
+    pose_noise_position: float = 0.003
+    """Std of the grasp position noise (m): a calibrated robot's hand-eye and tracking error."""
+    pose_noise_angle: float = math.radians(3.0)
+    """Std of the grasp orientation noise (rad), about a random axis."""
+    friction_range: tuple[float, float] = (0.7, 1.3)
+    """Pad-object friction scaled uniformly in this range (materials and dust)."""
+    mass_range: tuple[float, float] = (0.7, 1.3)
+    """Object mass (and inertia) scaled uniformly in this range (density unknown to +-30 %)."""
+    keep_collision: bool = True
+    """Also store up to ``grasps_per_object`` candidates the collision check rejected, labelled
+    ``collision`` in a separate group (never mixed with the simulated ones)."""
+    n_sample: int = 6000
+    """Rays of the antipodal sampler: ~4-5k pairs cover an object's surface for 2,000 grasps, and
+    candidate generation over 64 directions costs ~0.15 s per direction (20,000 rays: ~0.5 s)."""
+    seed: int = 0
+    """Seeds the sampler, the selection and the perturbations: a dataset is reproducible."""
+    refine_hulls: int = 48
+    """When no collision-free candidate is found with the gripper's hull count, the object is
+    decomposed again with this many hulls and a tighter CoACD threshold (thin walls that 16 hulls
+    over-cover, e.g. a bowl); the hull-vs-mesh volume error of both is reported."""
+
+    def __post_init__(self):
+        check_int(self, "grasps_per_object", "n_directions")
+        check_int(self, "stable_poses", "robustness", "n_sample", "refine_hulls", minimum=0)
+        check_positive(self, "pose_noise_position", "pose_noise_angle", allow_zero=True)
+        for name in ("friction_range", "mass_range"):
+            lo, hi = getattr(self, name)
+            if not (0 < lo <= hi):
+                raise ConfigError(f"DatasetCfg.{name} must be (low, high) with 0 < low <= high, got {(lo, hi)}")
+        if not -1.0 <= self.max_upward <= 1.0:
+            raise ConfigError(f"DatasetCfg.max_upward must be in [-1, 1], got {self.max_upward}")
+
+
+def fibonacci_directions(n: int) -> np.ndarray:
+    """``(n, 3)`` unit vectors spread evenly over the sphere (a Fibonacci lattice; the first
+    points straight down, the approach from above)."""
+    k = np.arange(n, dtype=np.float64) + 0.5
+    z = 1.0 - 2.0 * k / n  # +1 .. -1
+    r = np.sqrt(np.clip(1.0 - z * z, 0.0, 1.0))
+    phi = k * math.pi * (3.0 - math.sqrt(5.0))
+    d = np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
+    return -d  # approach directions: the first ones come from above (pointing down)
+
+
+def select_covering(features: np.ndarray, groups: np.ndarray, n: int, first: np.ndarray | None = None) -> np.ndarray:
+    """Indices of ``n`` rows of ``features (M, F)`` that cover them: the quota is shared evenly
+    between ``groups (M,)`` (approach directions; a group with fewer rows gives its unused
+    quota to the others), and inside a group farthest-point sampling starts from its ``first``
+    row (the best-ranked) and adds the row farthest from those taken.  Deterministic."""
+    M = len(features)
+    if n >= M:
+        return np.arange(M)
+    labels = np.unique(groups)
+    members = {g: np.nonzero(groups == g)[0] for g in labels}
+    quota = {g: 0 for g in labels}
+    left, open_groups = n, [g for g in labels]
+    while left > 0 and open_groups:  # even shares, capped by each group's size
+        share = max(1, left // len(open_groups))
+        for g in list(open_groups):
+            take = min(share, len(members[g]) - quota[g], left)
+            quota[g] += take
+            left -= take
+            if quota[g] == len(members[g]):
+                open_groups.remove(g)
+            if left == 0:
+                break
+    out = []
+    for g in labels:
+        idx = members[g]
+        q = quota[g]
+        if q == 0:
+            continue
+        if q >= len(idx):
+            out.append(idx)
+            continue
+        X = features[idx]
+        start = 0 if first is None else int(np.argmin(first[idx]))
+        chosen = [start]
+        dist = np.linalg.norm(X - X[start], axis=1)
+        for _ in range(q - 1):
+            j = int(np.argmax(dist))
+            chosen.append(j)
+            dist = np.minimum(dist, np.linalg.norm(X - X[j], axis=1))
+        out.append(idx[np.array(chosen)])
+    return np.sort(np.concatenate(out))
+
+
+def perturbation_draws(n: int, k: int, cfg: DatasetCfg, seed: int) -> dict[str, np.ndarray]:
+    """The robustness perturbations of ``n`` grasps x ``k`` re-runs, seeded: ``offset (n, k, 3)``
+    position noise in the grasp frame (m), ``rotvec (n, k, 3)`` orientation noise (rad, grasp
+    frame), ``scales (n, k, 2)`` friction and mass factors."""
+    rng = np.random.default_rng([seed, 0x5EED])
+    offset = rng.normal(scale=cfg.pose_noise_position, size=(n, k, 3))
+    axis = rng.normal(size=(n, k, 3))
+    axis /= np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-12)
+    rotvec = axis * rng.normal(scale=cfg.pose_noise_angle, size=(n, k, 1))
+    scales = np.stack([rng.uniform(*cfg.friction_range, size=(n, k)), rng.uniform(*cfg.mass_range, size=(n, k))], -1)
+    return {"offset": offset, "rotvec": rotvec, "scales": scales}
+
+
+def perturbed_poses(poses: np.ndarray, offset: np.ndarray, rotvec: np.ndarray) -> np.ndarray:
+    """``poses (n, 4, 4)`` moved by ``offset (n, 3)`` and turned by ``rotvec (n, 3)``, both in
+    each grasp's own frame (zero noise gives the poses back exactly)."""
+    from scipy.spatial.transform import Rotation
+
+    D = np.tile(np.eye(4), (len(poses), 1, 1))
+    D[:, :3, :3] = Rotation.from_rotvec(rotvec).as_matrix()
+    D[:, :3, 3] = offset
+    return np.asarray(poses, dtype=np.float64) @ D
+
+
+def stable_object_poses(vertices: np.ndarray, faces: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """The ``k`` most likely resting poses of the object on a floor at z = 0 (trimesh's
+    quasi-static estimate): ``(poses (k', 4, 4), probabilities (k',))``, k' <= k."""
+    import trimesh
+
+    mesh = trimesh.Trimesh(np.asarray(vertices, np.float64), np.asarray(faces), process=False)
+    T, p = trimesh.poses.compute_stable_poses(mesh, n_samples=1, threshold=0.0)
+    T, p = np.asarray(T)[:k], np.asarray(p)[:k]
+    for i in range(len(T)):  # rest on z = 0 exactly (trimesh puts the lowest point there, up to rounding)
+        z = (np.asarray(vertices) @ T[i, :3, :3].T + T[i, :3, 3])[:, 2].min()
+        T[i, 2, 3] -= z
+    return T, p
+
+
+def hull_volume_error(vertices: np.ndarray, faces: np.ndarray, hulls) -> float | None:
+    """(hull volume - mesh volume) / mesh volume (overlaps counted twice), None for a mesh
+    that encloses no volume (open or inconsistent)."""
+    import trimesh
+
+    mesh = trimesh.Trimesh(np.asarray(vertices, np.float64), np.asarray(faces), process=False)
+    vol = abs(float(mesh.volume)) if mesh.is_watertight else 0.0
+    if vol <= 0:
+        return None
+    hv = sum(abs(float(trimesh.Trimesh(np.asarray(v, np.float64), np.asarray(f), process=False).volume)) for v, f in hulls)
+    return (hv - vol) / vol
+
+
+def _features(P: np.ndarray, scale: float) -> np.ndarray:
+    """Selection features of world grasp poses: the grasp centre (in object sizes) and the
+    approach axis; the closing axis up to sign (a grasp and its flip are the same grasp)."""
+    x = P[:, :3, 0] * np.sign(P[:, :3, 0] @ np.array([0.577, 0.578, 0.576]))[:, None]
+    return np.concatenate([P[:, :3, 3] / scale, 0.5 * P[:, :3, 2], 0.25 * x], axis=1)
+
+
+def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | None = None, trial_cfg=None,
+                         object_pose: Any = None, workers: int = 1, progress=None) -> tuple[dict, dict]:
+    """The dataset of one object: ``(record, arrays)``.
+
+    Candidates: the generator's collision-free grasps from each of ``cfg.n_directions``
+    approach directions (minus the ones from below the support plane), with the object at rest
+    in its given pose (or in each stable pose).  ``cfg.grasps_per_object`` of them are chosen to
+    cover directions and surface (:func:`select_covering`), simulated with ``trial_cfg``
+    (default: the dataset trial protocol, shake included) and kept with their outcome: failures
+    are negatives.  ``progress(done, total)`` is called as trials finish."""
+    import torch
+
+    from graspkit import AntipodalSamplerCfg, GraspGenerator, GraspGeneratorCfg
+    from graspkit.gripper import GripperDescription, load_gripper
+
+    from ..config import GraspTrialCfg
+    from ..evaluator import GraspEvaluator, resting_pose
+
+    cfg = DatasetCfg() if cfg is None else cfg
+    grip = gripper if isinstance(gripper, GripperDescription) else load_gripper(gripper)
+    if trial_cfg is None:
+        trial_cfg = GraspTrialCfg.dataset() if hasattr(GraspTrialCfg, "dataset") else GraspTrialCfg(shake=True)
+    t_start = time.perf_counter()
+    timings: dict[str, float] = {}
+    V = np.asarray(vertices.cpu() if hasattr(vertices, "cpu") else vertices, np.float64)
+    F = np.asarray(faces.cpu() if hasattr(faces, "cpu") else faces, np.int64)
+    scale = float(np.linalg.norm(V.max(0) - V.min(0))) / 2 or 1.0
+    if object_pose is not None:
+        obj_poses, pose_prob, pose_kind = np.asarray(object_pose, np.float64)[None], np.ones(1), "given"
+    elif cfg.stable_poses > 0:
+        obj_poses, pose_prob = stable_object_poses(V, F, cfg.stable_poses)
+        pose_kind = "stable"
+    else:
+        obj_poses, pose_prob, pose_kind = resting_pose(V)[None], np.ones(1), "given"
+    dirs = fibonacci_directions(cfg.n_directions)
+    usable = dirs[:, 2] <= cfg.max_upward
+    gen_cfg = GraspGeneratorCfg(antipodal_sampler_cfg=AntipodalSamplerCfg(n_sample=cfg.n_sample, max_length=grip.max_opening,
+                                                                          seed=cfg.seed))
+
+    def candidates(hull_count: int | None, coacd_params: dict | None):
+        from graspkit.convex import ConvexCollisionChecker
+
+        t = time.perf_counter()
+        gcfg = grip.collision_cfg()
+        if hull_count is not None:
+            gcfg = gcfg.replace(max_decomposition_hulls=hull_count)
+        hulls = ConvexCollisionChecker(V, F, gcfg.max_decomposition_hulls, coacd_params=coacd_params,
+                                       max_hull_vertices=gcfg.max_hull_vertices,
+                                       max_coacd_faces=gcfg.decomposition_max_faces).hulls
+        gen = GraspGenerator(V, F, gen_cfg, gripper_collision_cfg=gcfg, hulls=hulls)
+        timings["decomposition"] = timings.get("decomposition", 0.0) + time.perf_counter() - t
+        t = time.perf_counter()
+        gen.generate()
+        timings["sampling"] = timings.get("sampling", 0.0) + time.perf_counter() - t
+        t = time.perf_counter()
+        rows = {k: [] for k in ("P", "W", "C", "dir", "pose")}
+        coll = {"P": [], "W": [], "dir": [], "pose": []}
+        for pi, T in enumerate(obj_poses):
+            for di in np.nonzero(usable)[0]:
+                c = gen.candidate_poses(torch.as_tensor(T), dirs[di].tolist(), include_colliding=cfg.keep_collision)
+                n = int(c["poses"].shape[0])
+                if n:
+                    rows["P"].append(c["poses"].cpu().double().numpy())
+                    rows["W"].append(c["open_lengths"].cpu().double().numpy())
+                    rows["C"].append(c["costs"].cpu().double().numpy())
+                    rows["dir"].append(np.full(n, di))
+                    rows["pose"].append(np.full(n, pi))
+                if cfg.keep_collision and int(c["colliding_poses"].shape[0]):
+                    m = int(c["colliding_poses"].shape[0])
+                    coll["P"].append(c["colliding_poses"].cpu().double().numpy())
+                    coll["W"].append(c["colliding_open_lengths"].cpu().double().numpy())
+                    coll["dir"].append(np.full(m, di))
+                    coll["pose"].append(np.full(m, pi))
+        timings["candidates"] = timings.get("candidates", 0.0) + time.perf_counter() - t
+        cat = {k: (np.concatenate(v) if v else None) for k, v in rows.items()}
+        cc = {k: (np.concatenate(v) if v else None) for k, v in coll.items()}
+        return gen, hulls, cat, cc
+
+    _, hulls, cand, coll = candidates(None, None)
+    hull_error = hull_volume_error(V, F, hulls)
+    refined = None
+    if cand["P"] is None and cfg.refine_hulls > len(hulls):
+        from graspkit.convex import COACD_PARAMS
+
+        finer = dict(COACD_PARAMS, threshold=min(0.02, COACD_PARAMS.get("threshold", 0.03)))
+        log.info("no collision-free candidate with %d hulls; decomposing again with %d hulls (threshold %.3f)",
+                 len(hulls), cfg.refine_hulls, finer["threshold"])
+        _, hulls2, cand2, coll2 = candidates(cfg.refine_hulls, finer)
+        refined = {"hulls_before": len(hulls), "hull_error_before": hull_error, "hulls": len(hulls2),
+                   "hull_error": hull_volume_error(V, F, hulls2), "found": cand2["P"] is not None}
+        if cand2["P"] is not None:
+            hulls, cand, coll = hulls2, cand2, coll2
+            hull_error = refined["hull_error"]
+    n_candidates = 0 if cand["P"] is None else len(cand["P"])
+    record: dict[str, Any] = {
+        "object_poses": obj_poses.tolist(), "object_pose_kind": pose_kind, "object_pose_probability": pose_prob.tolist(),
+        "directions": dirs.tolist(), "directions_usable": usable.tolist(), "n_candidates": n_candidates,
+        "n_hulls": len(hulls), "hull_error": hull_error, "refined": refined,
+    }
+    # select, per object pose in proportion to its probability, covering directions and surface
+    t = time.perf_counter()
+    if n_candidates:
+        groups = cand["pose"] * len(dirs) + cand["dir"]
+        pick = select_covering(_features(cand["P"], scale), groups, cfg.grasps_per_object, first=cand["C"])
+    else:
+        pick = np.zeros(0, int)
+    timings["selection"] = time.perf_counter() - t
+    P = cand["P"][pick] if n_candidates else np.zeros((0, 4, 4))
+    W = np.clip(cand["W"][pick], 0.0, grip.max_opening) if n_candidates else np.zeros(0)
+    # simulate, one evaluator per object pose (its own floor contact)
+    results: list = [None] * len(P)
+    robust = np.full(len(P), np.nan)
+    t_sim = time.perf_counter()
+    trials_run = 0
+    evaluators = {}
+    for pi in range(len(obj_poses)):
+        sel = np.nonzero(cand["pose"][pick] == pi)[0] if n_candidates else np.zeros(0, int)
+        if not len(sel):
+            continue
+        ev = GraspEvaluator(V, F, gripper=grip, object_pose=obj_poses[pi], trial_cfg=trial_cfg, hulls=hulls)
+        evaluators[pi] = ev
+        res = ev.evaluate(P[sel], W[sel], workers=workers)
+        trials_run += len(sel)
+        for i, r in zip(sel, res):
+            results[i] = r
+        if progress is not None:
+            progress(trials_run, len(P) * (1 + cfg.robustness))
+        if cfg.robustness:
+            draws = perturbation_draws(len(sel), cfg.robustness, cfg, seed=cfg.seed * 1000003 + pi)
+            K = cfg.robustness
+            PP = perturbed_poses(np.repeat(P[sel], K, axis=0), draws["offset"].reshape(-1, 3), draws["rotvec"].reshape(-1, 3))
+            PP[:, :3, :3] = _orthonormal(PP[:, :3, :3])
+            rr = ev.evaluate(PP, np.repeat(W[sel], K), workers=workers, scales=draws["scales"].reshape(-1, 2))
+            trials_run += len(rr)
+            held = np.array([r.success for r in rr], float).reshape(len(sel), K)
+            robust[sel] = held.mean(1)
+            if progress is not None:
+                progress(trials_run, len(P) * (1 + cfg.robustness))
+    timings["simulation"] = time.perf_counter() - t_sim
+    timings["total"] = time.perf_counter() - t_start
+    ev0 = next(iter(evaluators.values()), None)
+    if ev0 is None:
+        ev0 = GraspEvaluator(V, F, gripper=grip, object_pose=obj_poses[0], trial_cfg=trial_cfg, hulls=hulls)
+    physics = _object_physics(V, F, ev0)
+    arrays = _label_arrays(P, W, cand, pick, results, robust, obj_poses, dirs, n_candidates)
+    if cfg.keep_collision and coll["P"] is not None:
+        k = min(len(coll["P"]), cfg.grasps_per_object)
+        cpick = select_covering(_features(coll["P"], scale), coll["pose"] * len(dirs) + coll["dir"], k)
+        arrays["collision_transforms"] = _object_frame(coll["P"][cpick], obj_poses[coll["pose"][cpick]])
+        arrays["collision_open_length"] = np.clip(coll["W"][cpick], 0.0, grip.max_opening)
+        arrays["collision_direction_index"] = coll["dir"][cpick].astype(np.int32)
+        arrays["collision_pose_index"] = coll["pose"][cpick].astype(np.int32)
+    succ = arrays["success"]
+    dir_pos = np.unique(arrays["direction_index"][succ]) if len(succ) else np.zeros(0, int)
+    record.update({
+        "physics": physics, "trials": int(trials_run), "grasps": int(len(P)), "positives": int(succ.sum()),
+        "negatives": int(len(P) - succ.sum()), "directions_with_candidates": int(len(np.unique(cand["dir"]))) if n_candidates else 0,
+        "directions_with_positives": int(len(dir_pos)),
+        "outcomes": {o: int(c) for o, c in zip(*np.unique(arrays["outcome"], return_counts=True))} if len(P) else {},
+        "robustness_histogram": (np.histogram(robust[np.isfinite(robust)], bins=10, range=(0, 1))[0].tolist()
+                                 if cfg.robustness and len(P) else None),
+        "timings": {k: round(v, 4) for k, v in timings.items()},
+        "trials_per_s": round(trials_run / timings["simulation"], 2) if timings["simulation"] > 0 and trials_run else None,
+    })
+    return record, arrays
+
+
+def _orthonormal(R: np.ndarray) -> np.ndarray:
+    u, _, vt = np.linalg.svd(R)
+    return u @ vt
+
+
+def _object_frame(P: np.ndarray, T_obj: np.ndarray) -> np.ndarray:
+    """World grasp poses ``P (n, 4, 4)`` in the object's mesh frame (``T_obj (n, 4, 4)``)."""
+    return np.linalg.inv(T_obj) @ P
+
+
+def _label_arrays(P, W, cand, pick, results, robust, obj_poses, dirs, n_candidates) -> dict[str, np.ndarray]:
+    def field(name, default=0.0, dtype=np.float64):
+        return np.array([getattr(r, name, default) for r in results], dtype=dtype)
+
+    pose_idx = cand["pose"][pick].astype(np.int32) if n_candidates else np.zeros(0, np.int32)
+    dir_idx = cand["dir"][pick].astype(np.int32) if n_candidates else np.zeros(0, np.int32)
+    return {
+        "transforms": _object_frame(P, obj_poses[pose_idx]) if len(P) else np.zeros((0, 4, 4)),
+        "world_transforms": P,
+        "open_length": np.asarray(W, np.float64),
+        "cost": cand["C"][pick] if n_candidates else np.zeros(0),
+        "pose_index": pose_idx,
+        "direction_index": dir_idx,
+        "approach": dirs[dir_idx] if len(dir_idx) else np.zeros((0, 3)),
+        "outcome": np.array([r.outcome for r in results], dtype="U24"),
+        "success": np.array([r.success for r in results], bool),
+        "lift_height": field("lift_height"),
+        "object_in_gripper": np.array([getattr(r, "object_in_gripper", r.success) for r in results], bool),
+        "motion_closing_linear": field("motion_closing_linear"),
+        "motion_closing_angular": field("motion_closing_angular"),
+        "motion_shaking_linear": field("motion_shaking_linear"),
+        "motion_shaking_angular": field("motion_shaking_angular"),
+        "robustness": robust,
+    }
+
+
+def _object_physics(V, F, ev) -> dict:
+    """Mass, density, friction, centre of mass, inertia and volume of the object as simulated."""
+    import trimesh
+
+    from ..scene import hull_mass_properties
+
+    mass, com, inertia, _ = hull_mass_properties(ev.hulls, ev.trial_cfg.object_density, ev.trial_cfg.object_mass)
+    mesh = trimesh.Trimesh(V, F, process=False)
+    volume = abs(float(mesh.volume)) if mesh.is_watertight else None
+    I = np.asarray(mesh.moment_inertia if mesh.is_watertight else np.diag(inertia)) * (
+        mass / max(volume, 1e-12) if mesh.is_watertight else 1.0)
+    return {"mass": float(mass), "density": float(mass / volume) if volume else None,
+            "friction": float(ev.trial_cfg.friction), "com": [float(c) for c in com],
+            "inertia": np.asarray(I, float).tolist(), "volume": volume}

@@ -1,0 +1,162 @@
+"""Dataset files: ``DIR/<object>.h5`` in ACRONYM's layout plus graspkit's own groups, and a
+GraspGen-style JSON beside it (docs/design.md, "Datasets").
+
+ACRONYM keys (their meaning kept): ``grasps/transforms (N, 4, 4)`` the gripper's root link in the
+object's mesh frame; ``grasps/qualities/flex/object_in_gripper (N,)`` and
+``object_motion_during_{closing,shaking}_{linear,angular} (N,)``; ``object/{file, scale, mass,
+density, friction, com, inertia, volume}``; ``gripper/{type, configuration}`` where
+``configuration`` is the open finger joint value of the file (readers take the width as
+``2 * configuration[0]``).  graspkit's own (``graspkit/...``): the grasp (TCP) frames, outcome,
+success, robustness, object pose index and the object poses, approach direction, open length,
+cost, lift, the collision-rejected set, the gripper description (yaml + sha256) and the record.
+Paths are stored relative to the dataset root where they lie under it.
+"""
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["FRAME_NOTE", "write_object_h5", "read_object_h5", "write_graspgen_json", "ACRONYM_KEYS"]
+
+FRAME_NOTE = ("grasps/transforms: the gripper's root link in the object's mesh frame (ACRONYM convention); "
+              "graspkit/grasp_frames: the grasp frame (x closing axis, z approach, origin between the pads) in the "
+              "same frame; world = object_poses[pose_index] @ transform")
+
+ACRONYM_KEYS = (
+    "grasps/transforms", "grasps/qualities/flex/object_in_gripper",
+    "grasps/qualities/flex/object_motion_during_closing_linear",
+    "grasps/qualities/flex/object_motion_during_closing_angular",
+    "grasps/qualities/flex/object_motion_during_shaking_linear",
+    "grasps/qualities/flex/object_motion_during_shaking_angular",
+    "object/file", "object/scale", "object/mass", "object/density", "object/friction", "object/com",
+    "object/inertia", "object/volume", "gripper/type", "gripper/configuration",
+)
+
+
+def _relative(path: str, root: Path) -> str:
+    """``path`` relative to the dataset root (``..`` where it lies outside: the dataset and its
+    objects move together), absolute only where no relative path exists (another drive)."""
+    try:
+        return Path(os.path.relpath(Path(path).resolve(), root.resolve())).as_posix()
+    except ValueError:
+        return str(Path(path).resolve())
+
+
+def root_link_frames(grasp_frames: np.ndarray, open_lengths: np.ndarray, gripper) -> np.ndarray:
+    """The gripper's root link for each grasp frame: ``G @ inv(tcp_at(open_length))``."""
+    out = np.empty_like(np.asarray(grasp_frames, np.float64))
+    for i, (G, w) in enumerate(zip(grasp_frames, open_lengths)):
+        out[i] = G @ np.linalg.inv(gripper.tcp_at(float(np.clip(w, *gripper.opening_range))))
+    return out
+
+
+def write_object_h5(path: Path, root: Path, obj: dict, record: dict, arrays: dict, gripper) -> Path:
+    """Write one object's dataset atomically (a temporary file renamed into place)."""
+    import h5py
+
+    str_dt = h5py.string_dtype()
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    phys = record["physics"]
+    G = arrays["transforms"]
+    try:
+        with h5py.File(tmp, "w") as f:
+            f["grasps/transforms"] = root_link_frames(G, arrays["open_length"], gripper) if len(G) else np.zeros((0, 4, 4))
+            q = "grasps/qualities/flex/"
+            f[q + "object_in_gripper"] = arrays["object_in_gripper"].astype(np.int8)
+            f[q + "object_motion_during_closing_linear"] = arrays["motion_closing_linear"]
+            f[q + "object_motion_during_closing_angular"] = arrays["motion_closing_angular"]
+            f[q + "object_motion_during_shaking_linear"] = arrays["motion_shaking_linear"]
+            f[q + "object_motion_during_shaking_angular"] = arrays["motion_shaking_angular"]
+            f.create_dataset("object/file", data=_relative(obj["path"], root), dtype=str_dt)
+            f["object/scale"] = np.asarray(obj["scale"], np.float64)
+            f["object/mass"] = phys["mass"]
+            f["object/density"] = np.nan if phys["density"] is None else phys["density"]
+            f["object/friction"] = phys["friction"]
+            f["object/com"] = np.asarray(phys["com"], np.float64)
+            f["object/inertia"] = np.asarray(phys["inertia"], np.float64)
+            f["object/volume"] = np.nan if phys["volume"] is None else phys["volume"]
+            f.create_dataset("gripper/type", data=gripper.name, dtype=str_dt)
+            half = gripper.max_opening / 2
+            f["gripper/configuration"] = np.array([half, half])
+            g = "graspkit/"
+            f[g + "grasp_frames"] = G
+            f.create_dataset(g + "outcome", data=np.array(arrays["outcome"], dtype=object), dtype=str_dt)
+            for key in ("success", "robustness", "open_length", "cost", "lift_height", "pose_index",
+                        "direction_index", "approach"):
+                f[g + key] = arrays[key]
+            f[g + "object_poses"] = np.asarray(record["object_poses"], np.float64)
+            f[g + "object_pose_probability"] = np.asarray(record["object_pose_probability"], np.float64)
+            f[g + "directions"] = np.asarray(record["directions"], np.float64)
+            if "collision_transforms" in arrays:
+                f[g + "collision/grasp_frames"] = arrays["collision_transforms"]
+                f[g + "collision/open_length"] = arrays["collision_open_length"]
+                f[g + "collision/direction_index"] = arrays["collision_direction_index"]
+                f[g + "collision/pose_index"] = arrays["collision_pose_index"]
+                f.create_dataset(g + "collision/outcome", data=np.array(["collision"] * len(arrays["collision_open_length"]),
+                                                                          dtype=object), dtype=str_dt)
+            f.create_dataset(g + "gripper_yaml", data=gripper.yaml_text, dtype=str_dt)
+            f.create_dataset(g + "gripper_sha256", data=gripper.digest, dtype=str_dt)
+            f.create_dataset(g + "record", data=json.dumps(record, default=_json_default), dtype=str_dt)
+            f.attrs["frames"] = FRAME_NOTE
+            f.attrs["object_pose_kind"] = record["object_pose_kind"]
+            f.attrs["key"] = record.get("key", "")
+            f.attrs["source"] = "graspkit dataset (MuJoCo close, lift, hold, shake trials)"
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
+def _json_default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(type(o).__name__)
+
+
+def read_object_h5(path: str | os.PathLike) -> dict[str, Any]:
+    """Every dataset of an object's h5 file, by its key (strings decoded), and ``record``."""
+    import h5py
+
+    out: dict[str, Any] = {}
+    with h5py.File(path, "r") as f:
+        def visit(name, node):
+            if isinstance(node, h5py.Dataset):
+                v = node[()]
+                if isinstance(v, bytes):
+                    v = v.decode()
+                elif isinstance(v, np.ndarray) and v.dtype == object:
+                    v = np.array([x.decode() if isinstance(x, bytes) else x for x in v])
+                out[name] = v
+        f.visititems(visit)
+        out["attrs"] = dict(f.attrs)
+    out["record"] = json.loads(out["graspkit/record"])
+    return out
+
+
+def write_graspgen_json(path: Path, root: Path, obj: dict, arrays: dict, gripper) -> Path:
+    """The same grasps as a GraspGen-style JSON (frame convention written in it)."""
+    from graspkit.fileio import atomic_write_json
+
+    G = arrays["transforms"]
+    return atomic_write_json(path, {
+        "frame_convention": "transforms: 4x4 grasp frames in the object's mesh frame, x = closing axis, "
+                            "z = approach (palm to object), origin midway between the pads; "
+                            "root_link_transforms: the gripper's root link (ACRONYM convention)",
+        "object": {"file": _relative(obj["path"], root), "scale": obj["scale"]},
+        "gripper": {"name": gripper.name, "width": gripper.max_opening, "description": gripper.yaml_text,
+                    "sha256": gripper.digest},
+        "grasps": {"transforms": np.asarray(G).tolist(),
+                   "root_link_transforms": (root_link_frames(G, arrays["open_length"], gripper).tolist() if len(G) else []),
+                   "object_in_gripper": [bool(x) for x in arrays["object_in_gripper"]],
+                   "success": [bool(x) for x in arrays["success"]],
+                   "outcome": [str(x) for x in arrays["outcome"]],
+                   "open_length": np.asarray(arrays["open_length"]).tolist(),
+                   "robustness": [None if not np.isfinite(x) else float(x) for x in arrays["robustness"]]},
+    })

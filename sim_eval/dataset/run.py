@@ -1,0 +1,204 @@
+"""``graspkit dataset``: many objects into ``DIR``, resumable and failure-isolated like
+``graspkit evaluate`` (the same scheduler: one child process per object, or Ray tasks).
+
+Layout::
+
+    DIR/dataset.json                 settings, the objects in input order, each one's status
+    DIR/<object>.h5                  ACRONYM layout + graspkit's groups (sim_eval.dataset.io)
+    DIR/<object>.json                the same grasps, GraspGen-style
+    DIR/dataset_summary.md, .png     per object and total: grasps, positives, negatives,
+                                     directions covered, robustness histogram, time
+    DIR/objects/<object>/            scratch of a running object (temporary files only)
+
+An object is complete for ``--resume`` when its h5 file's ``key`` attribute equals the key of
+the job now asked for (object content, scale, gripper digest, dataset and trial settings).
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from graspkit.errors import InputError
+from graspkit.fileio import atomic_write_json, check_out_dir
+
+log = logging.getLogger(__name__)
+
+__all__ = ["DATASET_VERSION", "dataset_task", "run_dataset", "DatasetResult"]
+
+DATASET_VERSION = 1
+
+
+def dataset_task(job: dict, obj_dir: str) -> tuple[dict, dict]:
+    """One object's dataset in a worker: ``(record, arrays)``."""
+    from graspkit.gripper import load_gripper
+
+    from ..config import GraspTrialCfg
+    from ..pipeline import load_object
+    from .build import DatasetCfg, build_object_dataset
+
+    if job.get("cache_dir"):
+        os.environ["GRASPKIT_CACHE_DIR"] = job["cache_dir"]
+    if job.get("torch_threads"):
+        import torch
+
+        torch.set_num_threads(int(job["torch_threads"]))
+    v, f, scale = load_object(job["mesh"], job["scale"])
+    cfg = DatasetCfg(**{k: tuple(v) if isinstance(v, list) else v for k, v in job["dataset_cfg"].items()})
+    trial = GraspTrialCfg(**job["trial_cfg"])
+    record, arrays = build_object_dataset(v, f, load_gripper(job["gripper"]), cfg, trial_cfg=trial,
+                                          workers=int(job.get("trial_workers", 1)))
+    record.update(object=job["name"], mesh=job["mesh"], scale=scale if np.isscalar(scale) else list(map(float, scale)),
+                  status="ok", key=job["key"])
+    return record, arrays
+
+
+class DatasetResult(dict):
+    """``run_dataset``'s summary: ``records`` (one per object, input order), ``failed``, ``totals``."""
+
+
+def _key(job: dict) -> str:
+    from graspkit import __version__
+
+    payload = {"version": DATASET_VERSION, "graspkit": __version__, "object": job["object_sha256"],
+               "scale": job["scale"] if np.isscalar(job["scale"]) else list(job["scale"]),
+               "gripper": job["gripper_sha256"], "dataset": job["dataset_cfg"], "trial": job["trial_cfg"]}
+    return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def _complete(path: Path, key: str) -> dict | None:
+    if not path.is_file():
+        return None
+    try:
+        import h5py
+
+        with h5py.File(path, "r") as f:
+            if f.attrs.get("key") != key:
+                return None
+            rec = json.loads(f["graspkit/record"][()].decode() if isinstance(f["graspkit/record"][()], bytes)
+                             else f["graspkit/record"][()])
+        return rec
+    except Exception:  # unreadable: computed again
+        return None
+
+
+def run_dataset(objects: Sequence, out: str | os.PathLike, *, gripper: str = "franka_hand", cfg=None, trial_cfg=None,
+                workers: int = 1, backend: str = "local", timeout: float | None = None, resume: bool = False,
+                progress: bool | None = None) -> DatasetResult:
+    """Build the dataset of ``objects`` (:class:`sim_eval.batch.inputs.BatchObject`) into ``out``.
+    Never raises for one bad object: it is recorded with its error and left out of the files."""
+    from graspkit.gripper import load_gripper
+
+    from ..batch.schedule import BACKENDS, run_jobs
+    from ..batch.store import object_dir, object_digest
+    from ..config import GraspTrialCfg
+    from ..scene import check_gripper
+    from .build import DatasetCfg
+    from .io import write_graspgen_json, write_object_h5
+    from .summary import write_summary
+
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise InputError(f"workers must be an integer >= 1, got {workers!r}")
+    if backend not in BACKENDS:
+        raise InputError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if not objects:
+        raise InputError("the dataset has no object")
+    cfg = DatasetCfg() if cfg is None else cfg
+    if trial_cfg is None:
+        trial_cfg = GraspTrialCfg.dataset() if hasattr(GraspTrialCfg, "dataset") else GraspTrialCfg(shake=True)
+    out = check_out_dir(out)
+    grip = load_gripper(gripper)
+    check_gripper(grip)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    procs = min(workers, len(objects))
+    settings = {"task": "dataset", "gripper": str(grip.source), "gripper_name": grip.name, "gripper_sha256": grip.digest,
+                "dataset_cfg": cfg.to_dict(), "trial_cfg": trial_cfg.to_dict(),
+                "trial_workers": max(1, workers // procs), "torch_threads": max(1, (os.cpu_count() or 1) // procs),
+                "cache_dir": os.environ.get("GRASPKIT_CACHE_DIR"), "log_level": logging.getLogger().getEffectiveLevel(),
+                # the batch task's fields, unused by the dataset task
+                "approach": [0.0, 0.0, -1.0], "top_k": cfg.grasps_per_object, "n_sample": cfg.n_sample}
+    records: list[dict | None] = [None] * len(objects)
+    pending = []
+    for i, obj in enumerate(objects):
+        try:
+            digest = object_digest(obj.path)
+        except OSError as exc:
+            digest = f"unreadable: {exc}"
+        job = {"mesh": obj.path, "scale": obj.scale, "name": obj.name, "object_sha256": digest, **settings}
+        job["key"] = _key(job)
+        rec = _complete(out / f"{obj.name}.h5", job["key"]) if resume else None
+        if rec is not None:
+            records[i] = rec
+        else:
+            pending.append((i, job, object_dir(out, obj.name)))
+    skipped = len(objects) - len(pending)
+    show = progress is None or bool(progress)
+
+    def say(msg: str) -> None:
+        if show:
+            print(msg, file=sys.stderr, flush=True)
+
+    if skipped:
+        say(f"resume: {skipped} object(s) already complete, skipped")
+    stats = {"done": skipped, "trials": 0, "t": time.perf_counter()}
+
+    def on_start(idx, job):
+        log.info("dataset: %s started", job["name"])
+
+    def on_done(idx, job, obj_dir, outcome):
+        obj = objects[idx]
+        if outcome[0] == "ok":
+            _, rec, arrays = outcome
+            info = {"path": obj.path, "scale": rec["scale"]}
+            write_object_h5(out / f"{obj.name}.h5", out, info, rec, arrays, grip)
+            write_graspgen_json(out / f"{obj.name}.json", out, info, arrays, grip)
+            records[idx] = rec
+            stats["trials"] += rec["trials"]
+        else:
+            _, kind, message, tb = outcome
+            records[idx] = {"object": obj.name, "mesh": obj.path, "status": "error",
+                            "error": {"type": kind, "message": message}}
+        try:
+            Path(obj_dir).rmdir()  # the scratch folder, empty once the object is done
+        except OSError:
+            pass
+        stats["done"] += 1
+        dt = time.perf_counter() - stats["t"]
+        r = records[idx]
+        detail = (f"{r['grasps']} grasps ({r['positives']} positives), {r.get('trials_per_s') or 0:.1f} trials/s"
+                  if r.get("status") == "ok" else f"failed: {r['error']['type']}: {r['error']['message']}")
+        say(f"[{stats['done']}/{len(objects)}] {obj.name}: {detail}; {stats['done'] / max(dt, 1e-9) * 60:.1f} objects/min, "
+            f"{stats['trials'] / max(dt, 1e-9):.1f} trials/s overall")
+
+    if pending:
+        run_jobs(pending, backend, procs, timeout, False, on_start, on_done)
+    try:
+        (out / "objects").rmdir()
+    except OSError:
+        pass
+    wall = time.perf_counter() - t0
+    ok = [r for r in records if r and r.get("status") == "ok"]
+    totals = {"objects": len(objects), "ok": len(ok), "failed": len(objects) - len(ok),
+              "grasps": sum(r["grasps"] for r in ok), "positives": sum(r["positives"] for r in ok),
+              "negatives": sum(r["negatives"] for r in ok), "trials": sum(r["trials"] for r in ok),
+              "objects_with_positives": sum(1 for r in ok if r["positives"] > 0),
+              "objects_without_candidates": [r["object"] for r in ok if r["n_candidates"] == 0],
+              "wall_s": round(wall, 2)}
+    atomic_write_json(out / "dataset.json", {
+        "version": DATASET_VERSION, "gripper": grip.name, "gripper_file": str(grip.source),
+        "gripper_sha256": grip.digest, "dataset_cfg": cfg.to_dict(), "trial_cfg": trial_cfg.to_dict(),
+        "objects": [{"name": o.name, "path": o.path, "scale": o.scale if np.isscalar(o.scale) else list(o.scale),
+                     "status": (r or {}).get("status"), "error": (r or {}).get("error"),
+                     "file": f"{o.name}.h5" if (r or {}).get("status") == "ok" else None}
+                    for o, r in zip(objects, records)],
+        "totals": totals})
+    write_summary(out, [r for r in records if r], totals)
+    return DatasetResult(records=records, totals=totals, failed=[r["object"] for r in records if r and r.get("status") != "ok"])

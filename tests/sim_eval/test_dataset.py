@@ -1,0 +1,149 @@
+"""graspkit dataset (issue G): directions, selection, stable poses, robustness and the files,
+on real MuJoCo, CoACD (convex inputs: kept as they are) and h5py."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from graspkit import load_mesh
+from sim_eval import GraspEvaluator, GraspTrialCfg
+from sim_eval.dataset import ACRONYM_KEYS, DatasetCfg, fibonacci_directions, read_object_h5, select_covering
+from sim_eval.dataset.build import perturbation_draws, perturbed_poses, stable_object_poses
+from test_trial import grasp
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_fibonacci_directions_cover_the_sphere():
+    d = fibonacci_directions(64)
+    np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0, atol=1e-12)
+    assert d[0, 2] < -0.95  # the first approach comes from straight above
+    rng = np.random.default_rng(0)
+    probe = rng.normal(size=(5000, 3))
+    probe /= np.linalg.norm(probe, axis=1, keepdims=True)
+    gap = np.degrees(np.arccos(np.clip((probe @ d.T).max(1), -1, 1)))
+    assert gap.max() < 20.0 and np.mean(gap <= 15.0) > 0.9  # the generator's 15 deg cones cover 90 %+
+    assert np.linalg.norm(d.mean(0)) < 0.05  # evenly spread
+
+
+def test_select_covering_shares_the_quota_and_spreads_inside_a_group():
+    rng = np.random.default_rng(1)
+    X = rng.uniform(size=(153, 2))
+    groups = np.array([0] * 100 + [1] * 3 + [2] * 50)
+    first = np.arange(153, dtype=float)
+    pick = select_covering(X, groups, 30, first=first)
+    counts = np.bincount(groups[pick], minlength=3)
+    assert counts.tolist() == [14, 3, 13] or counts.tolist() == [13, 3, 14]  # the small group keeps all it has
+    assert 0 in pick and 103 in pick  # each group starts from its best-ranked row
+    again = select_covering(X, groups, 30, first=first)
+    np.testing.assert_array_equal(pick, again)
+    # farthest-point: the 14 rows of group 0 spread more than 14 random ones
+    g0 = X[pick[groups[pick] == 0]]
+    spread = np.min([np.linalg.norm(a - b) for i, a in enumerate(g0) for b in g0[i + 1:]])
+    rnd = X[rng.choice(100, len(g0), replace=False)]
+    spread_rnd = np.min([np.linalg.norm(a - b) for i, a in enumerate(rnd) for b in rnd[i + 1:]])
+    assert spread > spread_rnd
+
+
+def test_stable_poses_of_a_box_are_its_six_faces():
+    v, f = load_mesh(ROOT / "data" / "objects" / "box.obj")  # 5 x 8 x 12 cm
+    T, p = stable_object_poses(v.double().numpy(), f.numpy(), 10)
+    assert len(T) == 6 and p.sum() == pytest.approx(1.0, abs=1e-6)
+    heights = []
+    for Ti in T:
+        w = v.double().numpy() @ Ti[:3, :3].T + Ti[:3, 3]
+        assert w[:, 2].min() == pytest.approx(0.0, abs=1e-9)
+        heights.append(round(float(np.ptp(w[:, 2])), 4))
+    assert sorted(heights) == [0.05, 0.05, 0.08, 0.08, 0.12, 0.12]
+
+
+@pytest.fixture(scope="module")
+def box():
+    return load_mesh(ROOT / "data" / "objects" / "box.obj")
+
+
+def test_a_perturbed_rerun_with_zero_noise_equals_the_nominal_trial(box):
+    ev = GraspEvaluator(*box, trial_cfg=GraspTrialCfg(shake=True))
+    P = np.stack([grasp([0, 0, 0.1]), grasp([0, 0.02, 0.09])])
+    nominal = ev.evaluate(P, [0.05, 0.05])
+    same = ev.evaluate(perturbed_poses(P, np.zeros((2, 3)), np.zeros((2, 3))), [0.05, 0.05], scales=np.ones((2, 2)))
+    strip = [{k: v for k, v in r.to_dict().items() if k != "wall_time"} for r in nominal]
+    assert strip == [{k: v for k, v in r.to_dict().items() if k != "wall_time"} for r in same]
+    # a scaled trial leaves the model as it was
+    ev.evaluate(P[:1], [0.05], scales=[[0.2, 3.0]])
+    assert {k: v for k, v in ev.evaluate(P[:1], [0.05])[0].to_dict().items() if k != "wall_time"} == strip[0]
+
+
+def test_a_centred_box_grasp_is_more_robust_than_one_at_its_edge(box):
+    """Pose noise 3 mm / 3 deg, friction and mass x0.7..1.3, 12 re-runs each: a grasp with the pads
+    on the middle of the 1 kg box holds more often than one whose pads catch only its top 3 mm."""
+    ev = GraspEvaluator(*box, trial_cfg=GraspTrialCfg(shake=True, object_mass=1.0))
+    K = 12
+    d = perturbation_draws(2, K, DatasetCfg(), seed=1)
+    robust = []
+    for i, z in enumerate((0.1, 0.141)):
+        PP = perturbed_poses(np.repeat(grasp([0, 0, z])[None], K, 0), d["offset"][i], d["rotvec"][i])
+        u, _, vt = np.linalg.svd(PP[:, :3, :3])
+        PP[:, :3, :3] = u @ vt
+        robust.append(np.mean([r.success for r in ev.evaluate(PP, np.full(K, 0.05), scales=d["scales"][i])]))
+    assert robust[0] > robust[1] and robust[0] >= 0.8
+
+
+def _box_obj(path: Path, size) -> Path:
+    m = trimesh.creation.box(extents=size)
+    m.apply_translation([0, 0, size[2] / 2])
+    m.export(path)
+    return path
+
+
+def test_dataset_of_a_box_and_of_an_ungraspable_ball(tmp_path, capsys):
+    """Positives close across the box's narrow side (and its 7.6 cm side: the Franka opens 8 cm),
+    never across its 10 cm height; a 20 cm ball has no graspable region and is in the summary as such.  The h5 files read back with every ACRONYM key and agree with
+    the record; --resume recomputes nothing."""
+    from graspkit_cli.main import main
+
+    objs = tmp_path / "objs"
+    objs.mkdir()
+    _box_obj(objs / "slab.obj", (0.04, 0.076, 0.10))
+    trimesh.creation.icosphere(subdivisions=3, radius=0.1).export(objs / "ball.obj")
+    out = tmp_path / "ds"
+    args = ["dataset", str(objs), "--grasps-per-object", "60", "--directions", "16", "--n-sample", "4000",
+            "--workers", "2", "--out", str(out), "-q"]
+    assert main(args) == 1  # the ball has no confirmed grasp
+    assert "ball: no confirmed grasp (no collision-free grasp from any direction)" in capsys.readouterr().err
+    summary = (out / "dataset_summary.md").read_text()
+    assert "**ball**: no collision-free grasp from any direction" in summary
+    index = json.loads((out / "dataset.json").read_text())
+    assert [o["name"] for o in index["objects"]] == ["ball", "slab"] and all(o["status"] == "ok" for o in index["objects"])
+    d = read_object_h5(out / "slab.h5")
+    for key in ACRONYM_KEYS:
+        assert key in d, key
+    rec = d["record"]
+    n = rec["grasps"]
+    assert n == 60 and len(d["grasps/transforms"]) == n and d["object/file"] == "../objs/slab.obj"
+    success = d["graspkit/success"]
+    np.testing.assert_array_equal(success, d["graspkit/outcome"] == "success")
+    assert rec["positives"] == int(success.sum()) > 0 and rec["negatives"] == n - rec["positives"]
+    np.testing.assert_array_equal(d["grasps/qualities/flex/object_in_gripper"].astype(bool) >= success, True)
+    # frames: world = object pose @ grasp frame; the ACRONYM transform is the gripper's root link
+    from graspkit.gripper import load_gripper
+
+    g = load_gripper("franka_hand")
+    np.testing.assert_allclose(d["grasps/transforms"] @ g.tcp, d["graspkit/grasp_frames"], atol=1e-9)
+    closing = d["graspkit/grasp_frames"][:, :3, 0]
+    narrow = np.abs(closing[:, 0]) > np.cos(np.radians(25))
+    wide = np.abs(closing[:, 1]) > np.cos(np.radians(25))
+    assert np.all(narrow | wide)  # the 10 cm height is beyond the gripper: no grasp closes across it
+    assert np.sum(narrow & success) >= 10  # positives across the narrow side
+    # the rejected candidates: a separate set, labelled, never mixed with the simulated ones
+    assert len(d["graspkit/collision/grasp_frames"]) == 60 and set(d["graspkit/collision/outcome"]) == {"collision"}
+    assert d["gripper/configuration"][0] * 2 == pytest.approx(g.max_opening)
+    ball = read_object_h5(out / "ball.h5")
+    assert ball["record"]["grasps"] == 0 and ball["record"]["n_candidates"] == 0
+    stamp = {p.name: p.stat().st_mtime_ns for p in out.glob("*.h5")}
+    assert main(args + ["--resume"]) == 1
+    assert {p.name: p.stat().st_mtime_ns for p in out.glob("*.h5")} == stamp

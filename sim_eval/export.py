@@ -1,16 +1,22 @@
 """Dataset export of a batch's sim-confirmed grasps (``graspkit export BATCH_DIR --format ... --out DIR``).
 
-For every object of a batch folder whose results.json says ``"status": "ok"`` and that has at
-least one tried grasp, one file:
+For every object of a batch folder whose results.json says ``"status": "ok"``, one file (an
+object without any tried grasp gets one with zero grasps, so the export lists every object):
 
 * ``acronym``: ``OUT_DIR/<object>.h5`` as ACRONYM lays it out —
   ``grasps/transforms`` (N, 4, 4) float64, ``grasps/qualities/flex/object_in_gripper`` (N,)
   (1 = the grasp held in our MuJoCo trial, 0 otherwise), ``object/file`` (mesh path),
   ``object/scale``, ``gripper/type`` (gripper name), ``gripper/width`` (its maximum opening, m)
-  and ``gripper/configuration`` (N,) (each grasp's open length, m).  Also kept:
-  ``grasps/outcomes`` (our outcome names), ``grasps/costs``, ``grasps/grasp_frames`` (the
-  grasp-centre frames in the object frame), ``object/pose`` (the object's world pose in the
-  trials) and ``gripper/tcp`` (root link → grasp frame).
+  and ``gripper/configuration`` with ACRONYM's meaning (the open finger joint values of the file,
+  ``[w/2, w/2]``: readers take the width as ``2 * configuration[0]``).  Also kept:
+  ``grasps/open_lengths`` (N,) (each grasp's open length, m), ``grasps/outcomes`` (our outcome
+  names), ``grasps/costs``, ``grasps/grasp_frames`` (the grasp-centre frames in the object
+  frame), ``object/pose`` (the object's world pose in the trials) and ``gripper/tcp`` (root link
+  → grasp frame at the widest opening).
+
+A dataset folder (``graspkit dataset``, with its ``dataset.json``) is exported too: its
+``<object>.h5`` files are already in ACRONYM's layout and its ``<object>.json`` in GraspGen's;
+they are copied.
 * ``graspgen``: ``OUT_DIR/<object>.json`` with ``object`` {``file``, ``scale``}, ``gripper``
   {``name``, ``width``}, ``grasps`` {``transforms``, ``object_in_gripper``, ``open_lengths``,
   ``outcomes``}.
@@ -18,7 +24,8 @@ least one tried grasp, one file:
 Frames: as in ACRONYM and GraspGen, a transform is the gripper's root link (the hand base, as
 ``gripper.yaml`` names it) in the object's mesh frame: ``inv(object_pose) @ pose @ inv(tcp)``,
 where ``pose`` is our world-frame grasp frame (docs/design.md) and ``tcp`` the gripper's root link →
-grasp frame transform.
+grasp frame transform at that grasp's open length (``GripperDescription.tcp_at``: a linkage's pads
+move along the approach as they close).
 """
 from __future__ import annotations
 
@@ -83,11 +90,13 @@ def object_grasps(obj_dir: Path, record: dict) -> dict[str, Any]:
         outcomes = [str(o) for o in z["outcomes"]]
         costs = z["costs"].astype(np.float64)
         object_pose = z["object_pose"].astype(np.float64)
+    from .dataset.io import root_link_frames
+
     grip = _gripper_of(record)
     tcp = np.asarray(grip.tcp, np.float64)
     inv_obj = np.linalg.inv(object_pose)
     frames = inv_obj[None] @ poses
-    transforms = frames @ np.linalg.inv(tcp)[None]
+    transforms = root_link_frames(frames, widths, grip) if len(frames) else np.zeros((0, 4, 4))
     scale = record["scale"]
     if isinstance(scale, list) and len(set(scale)) == 1:
         scale = scale[0]
@@ -114,7 +123,8 @@ def _write_acronym(path: Path, g: dict) -> None:
             f["object/pose"] = g["object_pose"]
             f["gripper/type"] = g["gripper"]
             f["gripper/width"] = g["width"]
-            f["gripper/configuration"] = g["open_lengths"]
+            f["gripper/configuration"] = np.array([g["width"] / 2, g["width"] / 2])
+            f["grasps/open_lengths"] = g["open_lengths"]
             f["gripper/tcp"] = g["tcp"]
             f["gripper/description"] = g["gripper_yaml"]  # the gripper.yaml the trials used
             f["gripper/sha256"] = g["gripper_sha256"]
@@ -149,6 +159,8 @@ def export_batch(batch_dir: str | os.PathLike, out_dir: str | os.PathLike, fmt: 
     from graspkit.fileio import check_out_dir
 
     out_dir = check_out_dir(out_dir)
+    if (batch_dir / "dataset.json").is_file():
+        return _export_dataset(batch_dir, out_dir, fmt)
     batch = batch_dir / "batch.json"
     names = None
     if batch.is_file():
@@ -174,9 +186,6 @@ def export_batch(batch_dir: str | os.PathLike, out_dir: str | os.PathLike, fmt: 
         if rec.get("status", "ok") != "ok":
             skipped[name] = f"failed in the batch: {rec.get('error', {}).get('message', '?')}"
             continue
-        if not rec.get("counts", {}).get("trials"):
-            skipped[name] = "no grasp was tried (no collision-free grasp)"
-            continue
         try:
             g = object_grasps(object_dir(batch_dir, name), rec)
         except GraspkitError as exc:
@@ -189,4 +198,43 @@ def export_batch(batch_dir: str | os.PathLike, out_dir: str | os.PathLike, fmt: 
             path = out_dir / f"{name}.json"
             _write_graspgen(path, g)
         written.append(str(path))
+    return {"written": written, "skipped": skipped}
+
+
+def _export_dataset(root: Path, out_dir: Path, fmt: str) -> dict:
+    """Copy a dataset folder's per-object files of ``fmt`` (they are in that layout already)."""
+    import shutil
+
+    try:
+        index = json.loads((root / "dataset.json").read_text())
+        objects = index["objects"]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise InputError(f"{root / 'dataset.json'}: not a dataset index of `graspkit dataset` ({exc})") from None
+    written: list[str] = []
+    skipped: dict[str, str] = {}
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for o in objects:
+        name = str(o.get("name"))
+        if safe_name(name) != name:
+            skipped[name] = "not a safe object name (dataset.json edited by hand?)"
+            continue
+        if o.get("status") != "ok":
+            skipped[name] = f"failed in the dataset: {(o.get('error') or {}).get('message', '?')}"
+            continue
+        src = root / f"{name}.{'h5' if fmt == 'acronym' else 'json'}"
+        if not src.is_file():
+            skipped[name] = f"{src.name} is missing"
+            continue
+        dst = out_dir / src.name
+        if dst.resolve() == src.resolve():
+            written.append(str(dst))
+            continue
+        tmp = dst.with_name(f".{dst.name}.{os.getpid()}.tmp")
+        try:
+            shutil.copyfile(src, tmp)
+            os.replace(tmp, dst)
+        finally:
+            if tmp.exists():
+                tmp.unlink()
+        written.append(str(dst))
     return {"written": written, "skipped": skipped}

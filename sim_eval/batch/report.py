@@ -86,7 +86,8 @@ def summary_markdown(rows: Sequence[dict]) -> str:
     lines = [
         "# Batch evaluation summary", "",
         f"{len(rows)} objects: {len(ok)} evaluated, {len(rows) - len(ok)} failed; "
-        f"{len(tried)} with trials; top-1 success {top1}/{len(tried)}; "
+        f"{len(tried)} with trials; top-1 success {top1}/{len(rows)} objects "
+        f"({top1}/{len(tried)} of those with trials); "
         f"{n_succ}/{n_trials} trials held" + (f" ({n_succ / n_trials:.0%})" if n_trials else "") + ".", "",
         "| object | pairs | collision-free poses | trials | top-1 outcome | top-k precision | best rank "
         "| decomposition [s] | sampling [s] | collision [s] | simulation [s] | logging [s] | total [s] |",

@@ -144,6 +144,10 @@ def test_dataset_of_a_box_and_of_an_ungraspable_ball(tmp_path, capsys):
     assert d["gripper/configuration"][0] * 2 == pytest.approx(g.max_opening)
     ball = read_object_h5(out / "ball.h5")
     assert ball["record"]["grasps"] == 0 and ball["record"]["n_candidates"] == 0
+    exported = tmp_path / "exported"
+    assert main(["export", str(out), "--format", "acronym", "--out", str(exported), "-q"]) == 0
+    assert sorted(p.name for p in exported.iterdir()) == ["ball.h5", "slab.h5"]  # the ball too, with 0 grasps
+    assert (exported / "slab.h5").read_bytes() == (out / "slab.h5").read_bytes()
     stamp = {p.name: p.stat().st_mtime_ns for p in out.glob("*.h5")}
     assert main(args + ["--resume"]) == 1
     assert {p.name: p.stat().st_mtime_ns for p in out.glob("*.h5")} == stamp

@@ -56,7 +56,10 @@ def test_acronym_hdf5(batch, tmp_path, capsys):
             assert f["grasps/qualities/flex/object_in_gripper"].shape == (n,)
             np.testing.assert_allclose(f["grasps/transforms"][()], T, atol=1e-6)
             np.testing.assert_array_equal(f["grasps/qualities/flex/object_in_gripper"][()], success.astype(float))
-            np.testing.assert_allclose(f["gripper/configuration"][()], [t["open_length"] for t in rec["trials"]], atol=1e-6)
+            # ACRONYM's meaning: the open finger joint values of the file (width = 2 x configuration[0]);
+            # each grasp's own open length is kept beside it
+            np.testing.assert_allclose(f["gripper/configuration"][()] * 2, [load_gripper(rec["gripper"]).max_opening] * 2)
+            np.testing.assert_allclose(f["grasps/open_lengths"][()], [t["open_length"] for t in rec["trials"]], atol=1e-6)
             assert [o.decode() for o in f["grasps/outcomes"][()]] == [t["outcome"] for t in rec["trials"]]
             assert f["gripper/type"][()].decode() == rec["gripper"]
             assert f["gripper/width"][()] == pytest.approx(load_gripper(rec["gripper"]).max_opening)

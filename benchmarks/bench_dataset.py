@@ -1,0 +1,109 @@
+"""Speed and labels of ``graspkit dataset`` (issue G, section 2). Prints JSON.
+
+Objects (10, fixed): the six project meshes (data/objects), pybullet_data's objects/mug.obj,
+duck_vhacd.obj (scale 0.05) and random_urdfs 000 and 500 (their URDF scales).  Gripper
+franka_hand, N = 500 labelled grasps per object, K = 0 robustness re-runs, 64 directions, the
+dataset trial protocol (``GraspTrialCfg.dataset()`` when present: close, lift, hold, shake).
+
+Figures: labelled trials per second of simulation and over the whole run, time shares per
+stage (decomposition, sampling, candidates, selection, simulation; summed over objects), the
+positives ratio, and per object grasps / positives / directions with positives.  With
+``--ray`` the same objects run again with ``--backend ray`` (Ray tasks on this machine) and the
+overhead of the distributed path is reported.  Caches (hulls, pairs) are warm after the first
+run.  Usage:
+    python benchmarks/bench_dataset.py [--quick] [--workers 2] [--ray] [--out FILE]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+PROJECT = ("mug", "bottle", "box", "cylinder", "bowl", "l_bracket")
+PYBULLET = (("objects/mug.obj", 1.0, "pb_mug"), ("duck_vhacd.obj", 0.05, "pb_duck"))
+RANDOM = ("000", "500")
+QUICK = ("box", "pb_mug")
+
+
+def objects(quick: bool):
+    import pybullet_data
+
+    from sim_eval.batch.inputs import BatchObject
+
+    pb = Path(pybullet_data.getDataPath())
+    out = [BatchObject(name, str(ROOT / "data" / "objects" / f"{name}.obj"), 1.0) for name in PROJECT]
+    out += [BatchObject(name, str(pb / rel), scale) for rel, scale, name in PYBULLET]
+    out += [BatchObject(f"rnd_{i}", str(pb / "random_urdfs" / i / f"{i}.urdf"), 1.0) for i in RANDOM]
+    return [o for o in out if o.name in QUICK] if quick else out
+
+
+def run(objs, gripper: str, n: int, workers: int, backend: str) -> dict:
+    from sim_eval.dataset import DatasetCfg, run_dataset
+
+    with tempfile.TemporaryDirectory(prefix="bench-dataset-") as tmp:
+        t = time.perf_counter()
+        res = run_dataset(objs, Path(tmp) / "ds", gripper=gripper, cfg=DatasetCfg(grasps_per_object=n, robustness=0),
+                          workers=workers, backend=backend, progress=False)
+        wall = time.perf_counter() - t
+    recs = [r for r in res["records"] if r and r.get("status") == "ok"]
+    stages = ("decomposition", "sampling", "candidates", "selection", "simulation")
+    time_sum = {s: round(sum(r["timings"].get(s, 0.0) for r in recs), 2) for s in stages}
+    total = sum(time_sum.values()) or 1.0
+    trials = sum(r["trials"] for r in recs)
+    sim = time_sum["simulation"]
+    return {
+        "backend": backend, "workers": workers, "wall_s": round(wall, 2), "trials": trials,
+        "labelled_trials_per_s_wall": round(trials / wall, 2),
+        "labelled_trials_per_s_in_simulation": round(trials / sim * min(workers, len(objs)), 2) if sim else None,
+        "time_s_per_stage_summed": time_sum, "time_share": {s: round(v / total, 3) for s, v in time_sum.items()},
+        "positives_ratio": round(sum(r["positives"] for r in recs) / max(1, sum(r["grasps"] for r in recs)), 3),
+        "failed": res["failed"],
+        "objects": [{"name": r["object"], "grasps": r["grasps"], "positives": r["positives"],
+                     "negatives": r["negatives"], "directions_with_positives": r["directions_with_positives"],
+                     "directions_with_candidates": r["directions_with_candidates"], "n_candidates": r["n_candidates"],
+                     "hulls": r["n_hulls"], "refined": bool(r.get("refined")), "trials_per_s": r["trials_per_s"]}
+                    for r in recs],
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help=f"only {', '.join(QUICK)}")
+    ap.add_argument("--grasps", type=int, default=500, help="labelled grasps per object")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--gripper", default="franka_hand")
+    ap.add_argument("--ray", action="store_true", help="also run with --backend ray and report its overhead")
+    ap.add_argument("--out", type=Path, default=None, help="also write the JSON to this file")
+    args = ap.parse_args()
+    import torch
+
+    from sim_eval.config import GraspTrialCfg
+
+    objs = objects(args.quick)
+    run(objs[:1], args.gripper, 10, 1, "local")  # warm the caches (hulls, pairs, robot) out of the figures
+    local = run(objs, args.gripper, args.grasps, args.workers, "local")
+    out = {"benchmark": "bench_dataset", "quick": args.quick, "gripper": args.gripper, "grasps_per_object": args.grasps,
+           "robustness": 0, "n_objects": len(objs),
+           "trial_protocol": (GraspTrialCfg.dataset() if hasattr(GraspTrialCfg, "dataset") else GraspTrialCfg(shake=True)).to_dict(),
+           "machine": {"python": platform.python_version(), "torch": torch.__version__, "cpu_count": os.cpu_count()},
+           "local": local}
+    if args.ray:
+        r = run(objs, args.gripper, args.grasps, args.workers, "ray")
+        out["ray"] = r
+        out["ray_overhead"] = round(r["wall_s"] / local["wall_s"] - 1.0, 3)
+    text = json.dumps(out, indent=1)
+    print(text)
+    if args.out:
+        args.out.write_text(text)
+
+
+if __name__ == "__main__":
+    main()

@@ -10,6 +10,7 @@ from graspkit.lazy import lazy_exports
 _EXPORTS = {
     "OUTCOMES": "config", "GraspTrialCfg": "config", "SimulationError": "errors",
     "ConfirmedGrasp": "evaluator", "GraspEvaluator": "evaluator", "confirm_best_grasp": "evaluator",
+    "grasp_robustness": "evaluator",
     "resting_pose": "evaluator", "TrialResult": "trial",
 }
 

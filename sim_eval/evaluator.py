@@ -23,7 +23,7 @@ from .trial import TrialResult, TrialRunner
 
 log = logging.getLogger(__name__)
 
-__all__ = ["GraspEvaluator", "ConfirmedGrasp", "confirm_best_grasp", "resting_pose"]
+__all__ = ["GraspEvaluator", "ConfirmedGrasp", "confirm_best_grasp", "grasp_robustness", "resting_pose", "run_scaled"]
 
 
 def resting_pose(vertices: np.ndarray) -> np.ndarray:
@@ -177,14 +177,37 @@ class ConfirmedGrasp:
     tried: list[TrialResult] = field(default_factory=list)
     costs: np.ndarray | None = None
     reason: str = ""
+    robustness: float | None = None  # fraction of the perturbed re-runs that held (min_robustness)
+
+
+def grasp_robustness(evaluator: GraspEvaluator, pose: np.ndarray, open_length: float, trials: int = 8,
+                     seed: int = 0, cfg=None) -> float:
+    """The fraction of ``trials`` perturbed re-runs of one grasp that hold: pose noise, friction
+    and mass scaled as ``graspkit dataset --robustness`` does (``DatasetCfg``), seeded."""
+    from .dataset.build import DatasetCfg, perturbation_draws, perturbed_poses
+
+    cfg = DatasetCfg() if cfg is None else cfg
+    d = perturbation_draws(1, trials, cfg, seed)
+    PP = perturbed_poses(np.repeat(np.asarray(pose, np.float64)[None], trials, 0), d["offset"][0], d["rotvec"][0])
+    u, _, vt = np.linalg.svd(PP[:, :3, :3])
+    PP[:, :3, :3] = u @ vt
+    W = np.full(trials, float(open_length))
+    return float(np.mean([r.success for r in evaluator.evaluate(PP, W, scales=d["scales"][0])]))
 
 
 def confirm_best_grasp(generator, evaluator: GraspEvaluator, object_pose: Any, approach_direction: Any,
-                       max_trials: int = 10) -> ConfirmedGrasp:
+                       max_trials: int = 10, min_robustness: float | None = None,
+                       robustness_trials: int = 8) -> ConfirmedGrasp:
     """Try ``generator``'s ranked grasps in order in ``evaluator`` and return the first success,
-    or a result that says none held (never raises for "no grasp")."""
+    or a result that says none held (never raises for "no grasp").  With ``min_robustness`` a
+    success counts only when at least that fraction of ``robustness_trials`` perturbed re-runs
+    (:func:`grasp_robustness`: pose noise 3 mm / 3 deg, friction and mass x0.7..1.3) also hold."""
     if isinstance(max_trials, bool) or not isinstance(max_trials, int) or max_trials < 1:
         raise ValueError(f"max_trials must be an integer >= 1, got {max_trials!r}")
+    if min_robustness is not None and not (0.0 <= min_robustness <= 1.0):
+        raise ValueError(f"min_robustness must be in [0, 1], got {min_robustness!r}")
+    if isinstance(robustness_trials, bool) or not isinstance(robustness_trials, int) or robustness_trials < 1:
+        raise ValueError(f"robustness_trials must be an integer >= 1, got {robustness_trials!r}")
     if generator.antipodal_pairs is None:
         generator.generate()
     ok, poses, widths, costs = generator.get_valid_grasp_poses(object_pose, approach_direction)
@@ -196,6 +219,13 @@ def confirm_best_grasp(generator, evaluator: GraspEvaluator, object_pose: Any, a
         r = evaluator.evaluate(P[i: i + 1], W[i: i + 1])[0]
         tried.append(r)
         if r.success:
-            return ConfirmedGrasp(True, P[i], float(W[i]), i, r, tried, C)
+            if min_robustness is None:
+                return ConfirmedGrasp(True, P[i], float(W[i]), i, r, tried, C)
+            rob = grasp_robustness(evaluator, P[i], float(W[i]), robustness_trials, seed=i)
+            if rob >= min_robustness:
+                return ConfirmedGrasp(True, P[i], float(W[i]), i, r, tried, C, robustness=rob)
+            log.info("grasp %d held but only %.0f %% of its perturbed re-runs did (< %.0f %%)", i, rob * 100,
+                     min_robustness * 100)
     outcomes = ", ".join(r.outcome for r in tried)
-    return ConfirmedGrasp(False, None, 0.0, -1, None, tried, C, f"none of the top {len(tried)} held ({outcomes})")
+    extra = f" with robustness >= {min_robustness:g}" if min_robustness is not None else ""
+    return ConfirmedGrasp(False, None, 0.0, -1, None, tried, C, f"none of the top {len(tried)} held{extra} ({outcomes})")

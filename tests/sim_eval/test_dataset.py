@@ -151,3 +151,20 @@ def test_dataset_of_a_box_and_of_an_ungraspable_ball(tmp_path, capsys):
     stamp = {p.name: p.stat().st_mtime_ns for p in out.glob("*.h5")}
     assert main(args + ["--resume"]) == 1
     assert {p.name: p.stat().st_mtime_ns for p in out.glob("*.h5")} == stamp
+
+
+def test_confirm_best_grasp_can_ask_for_robustness(box):
+    from graspkit import GraspGenerator
+    from graspkit.gripper import load_gripper
+    from sim_eval import confirm_best_grasp, grasp_robustness
+
+    ev = GraspEvaluator(*box, trial_cfg=GraspTrialCfg(shake=True))
+    gen = GraspGenerator(*box, gripper_collision_cfg=load_gripper("franka_hand").collision_cfg(), hulls=ev.hulls)
+    c = confirm_best_grasp(gen, ev, ev.object_pose, [0, 0, -1], max_trials=3, min_robustness=0.5, robustness_trials=4)
+    assert c.success and c.robustness is not None and c.robustness >= 0.5
+    assert c.robustness == grasp_robustness(ev, c.pose, c.open_length, 4, seed=c.rank)  # seeded: the same again
+    strict = confirm_best_grasp(gen, ev, ev.object_pose, [0, 0, -1], max_trials=2, min_robustness=1.0,
+                                robustness_trials=4)
+    assert (not strict.success and "with robustness >= 1" in strict.reason) or strict.robustness == 1.0
+    with pytest.raises(ValueError, match="min_robustness"):
+        confirm_best_grasp(gen, ev, ev.object_pose, [0, 0, -1], min_robustness=1.5)

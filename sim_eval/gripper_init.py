@@ -296,8 +296,8 @@ def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, 
                   f"{len(openings)} rows; pad middle moves {np.ptp(along) * 1000:.1f} mm along the approach")
     if openings[-1] < 0:
         report.append(f"measured: the pads overlap by {-openings[-1] * 1000:.1f} mm when closed; the range starts at 0")
-    report.append(f"measured: TCP at the pad middle when open, {np.round(tcp[:3, 3], 4).tolist()} m in {root!r}; "
-                  f"approach {np.round(z, 4).tolist()}, closing {np.round(x, 4).tolist()}")
+    report.append(f"measured: TCP at the pad middle when open, {(np.round(tcp[:3, 3], 4) + 0.0).tolist()} m in {root!r}; "
+                  f"approach {(np.round(z, 4) + 0.0).tolist()}, closing {(np.round(x, 4) + 0.0).tolist()}")
     box = _box_model(points, [hand.world(r, hull=True) for r in rows], ptcp, R, a, b, openings, report)
     # 5. drive limits
     D = len(driven)

@@ -2,7 +2,7 @@
 # URDF pkg://airo_models/grippers/robotiq_2f_85/urdf/robotiq_2f_85.urdf, hand subtree under 'base_link' (12 links)
 # measured: pads 'left_inner_finger_pad' and 'right_inner_finger_pad'; drive ['finger_joint'] with mimics ['left_inner_finger_joint', 'left_inner_knuckle_joint', 'right_inner_finger_joint', 'right_inner_knuckle_joint', 'right_outer_knuckle_joint']; closing finger_joint +0 -> +0.8
 # measured: opening 86.0 mm (open) .. 1.5 mm (closed) over 21 rows; pad middle moves 14.1 mm along the approach
-# measured: TCP at the pad middle when open, [-0.0, 0.0, 0.1303] m in 'base_link'; approach [-0.0, 0.0, 1.0], closing [1.0, 0.0008, -0.0]
+# measured: TCP at the pad middle when open, [0.0, 0.0, 0.1303] m in 'base_link'; approach [0.0, 0.0, 1.0], closing [1.0, 0.0008, 0.0]
 # measured: box model covering the hand over the table: {'max_open_length': 0.086011, 'finger_length': 0.0375, 'y_thickness': 0.029585, 'x_thickness': 0.032964, 'root_z_width': 0.114314, 'point_sample_dense': 0.01, 'max_decomposition_hulls': 16, 'open_check_margin': 0.01, 'root_x_width': 0.14843, 'root_y_thickness': 0.075, 'finger_extension': 0.0}
 # guessed: the URDF effort (1000 N m) gives 9.47e+03 N at the jaws, not a real limit; using 100 N (edit drive.force if the datasheet says otherwise)
 # from the URDF: 2 rad/s per driven joint (<limit velocity>) = 211 mm/s per pad

@@ -12,6 +12,7 @@ positives ratio, and per object grasps / positives / directions with positives. 
 overhead of the distributed path is reported.  Caches (hulls, pairs) are warm after the first
 run.  Usage:
     python benchmarks/bench_dataset.py [--quick] [--workers 2] [--ray] [--out FILE]
+    python benchmarks/bench_dataset.py --all29 --grasps 1000 --keep out/ds29   # issue G's coverage run
 """
 from __future__ import annotations
 
@@ -26,11 +27,27 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
 PROJECT = ("mug", "bottle", "box", "cylinder", "bowl", "l_bracket")
 PYBULLET = (("objects/mug.obj", 1.0, "pb_mug"), ("duck_vhacd.obj", 0.05, "pb_duck"))
 RANDOM = ("000", "500")
 QUICK = ("box", "pb_mug")
+
+
+def objects_29():
+    """The 29 objects of bench_sim.py (project meshes, pybullet's mug, duck and teddy, every
+    50th random_urdf), for the coverage run of issue G's 'done when'."""
+    import pybullet_data
+
+    from bench_sim import PROJECT_OBJECTS, PYBULLET_MESHES, RANDOM_URDFS
+    from sim_eval.batch.inputs import BatchObject
+
+    pb = Path(pybullet_data.getDataPath())
+    out = [BatchObject(n, str(ROOT / "data" / "objects" / f"{n}.obj"), 1.0) for n in PROJECT_OBJECTS]
+    out += [BatchObject(n, str(pb / rel), scale) for n, (rel, scale) in PYBULLET_MESHES.items()]
+    out += [BatchObject(f"rnd_{i}", str(pb / "random_urdfs" / i / f"{i}.urdf"), 1.0) for i in RANDOM_URDFS]
+    return out
 
 
 def objects(quick: bool):
@@ -45,13 +62,14 @@ def objects(quick: bool):
     return [o for o in out if o.name in QUICK] if quick else out
 
 
-def run(objs, gripper: str, n: int, workers: int, backend: str) -> dict:
+def run(objs, gripper: str, n: int, workers: int, backend: str, keep: Path | None = None) -> dict:
     from sim_eval.dataset import DatasetCfg, run_dataset
 
     with tempfile.TemporaryDirectory(prefix="bench-dataset-") as tmp:
         t = time.perf_counter()
-        res = run_dataset(objs, Path(tmp) / "ds", gripper=gripper, cfg=DatasetCfg(grasps_per_object=n, robustness=0),
-                          workers=workers, backend=backend, progress=False)
+        res = run_dataset(objs, keep or Path(tmp) / "ds", gripper=gripper,
+                          cfg=DatasetCfg(grasps_per_object=n, robustness=0), workers=workers, backend=backend,
+                          progress=keep is not None)
         wall = time.perf_counter() - t
     recs = [r for r in res["records"] if r and r.get("status") == "ok"]
     stages = ("decomposition", "sampling", "candidates", "selection", "simulation")
@@ -82,14 +100,16 @@ def main() -> None:
     ap.add_argument("--gripper", default="franka_hand")
     ap.add_argument("--ray", action="store_true", help="also run with --backend ray and report its overhead")
     ap.add_argument("--out", type=Path, default=None, help="also write the JSON to this file")
+    ap.add_argument("--all29", action="store_true", help="the 29 bench_sim objects instead of the 10")
+    ap.add_argument("--keep", type=Path, default=None, help="keep the dataset in this folder (default: a temporary one)")
     args = ap.parse_args()
     import torch
 
     from sim_eval.config import GraspTrialCfg
 
-    objs = objects(args.quick)
+    objs = objects_29() if args.all29 else objects(args.quick)
     run(objs[:1], args.gripper, 10, 1, "local")  # warm the caches (hulls, pairs, robot) out of the figures
-    local = run(objs, args.gripper, args.grasps, args.workers, "local")
+    local = run(objs, args.gripper, args.grasps, args.workers, "local", args.keep)
     out = {"benchmark": "bench_dataset", "quick": args.quick, "gripper": args.gripper, "grasps_per_object": args.grasps,
            "robustness": 0, "n_objects": len(objs),
            "trial_protocol": (GraspTrialCfg.dataset() if hasattr(GraspTrialCfg, "dataset") else GraspTrialCfg(shake=True)).to_dict(),

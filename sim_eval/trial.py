@@ -2,8 +2,14 @@
 
 Phases: the approach from ``pregrasp_distance`` behind the grasp is swept kinematically (any
 penetration of gripper and object or floor → ``collision_at_start``); then, in physics, the
-fingers close with a force limit, the mount lifts along world +z, holds, and optionally shakes.
-``mjData`` is reset for every trial; nothing is recompiled.
+fingers close with a force limit, the mount lifts along world +z, holds, and optionally shakes
+(``GraspTrialCfg.shake_mode``: sideways along world x, or the dataset shake along the grasp's
+approach axis and about its closing axis).  ``mjData`` is reset for every trial; nothing
+is recompiled.
+
+Besides the outcome, a trial measures what ACRONYM stores per grasp: whether the object is still
+between both fingers at the end (``object_in_gripper``) and how far it moved relative to the
+gripper while closing and while shaking (``motion_closing_*``, ``motion_shaking_*``).
 """
 from __future__ import annotations
 
@@ -20,9 +26,9 @@ from .config import GraspTrialCfg
 from .replay import hand_bodies
 from .scene import SceneIndex, apply_couplings
 
-__all__ = ["TrialResult", "TrialRunner", "mount_joint_values", "PHASES", "TRAJECTORY_KEYS"]
+__all__ = ["TrialResult", "TrialRunner", "mount_joint_values", "mount_joint_path", "PHASES", "TRAJECTORY_KEYS"]
 
-CHUNK = 10  # physics steps between control updates and checks (20 ms at 2 ms)
+CHUNK = 10  # GraspTrialCfg.chunk_steps's default: physics steps between checks (20 ms at 2 ms)
 #: phases of a recorded frame (``trajectory["phase"]`` holds the index)
 PHASES = ("approach", "close", "lift", "hold", "shake")
 #: what ``run(record=True)`` keeps per trial (see :meth:`TrialRunner.run`)
@@ -42,6 +48,15 @@ class TrialResult:
     left_contact: bool = False  # finger 0 touches the object at the end
     right_contact: bool = False  # finger 1 touches the object at the end
     start_penetration: float = 0.0  # deepest gripper penetration on the approach (m)
+    object_in_gripper: bool = False  # at the end of the trial the object touches every finger
+    # object motion relative to the gripper frame (its origin's displacement, m, and its rotation
+    # angle, rad): from the start to the end of the close, and from the start to the end of the
+    # shake (its settle included; 0 when no shake ran).  ACRONYM's object_motion_during_closing_*
+    # and object_motion_during_shaking_*.  drift_* span the end of the close to the end of the trial.
+    motion_closing_linear: float = 0.0
+    motion_closing_angular: float = 0.0
+    motion_shaking_linear: float = 0.0
+    motion_shaking_angular: float = 0.0
     sim_time: float = 0.0
     wall_time: float = 0.0
     steps: int = 0
@@ -67,8 +82,83 @@ def mount_joint_values(pose: np.ndarray) -> np.ndarray:
     return q
 
 
-_BAD_STATE_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
-                       mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADCTRL)
+def _euler_xyz(R: np.ndarray) -> np.ndarray:
+    """``(..., 3)`` angles (r, p, w) with ``R = Rx(r) Ry(p) Rz(w)``, p in [-pi/2, pi/2] (the
+    branch scipy's ``as_euler("XYZ")`` returns), for rotation matrices ``(..., 3, 3)``."""
+    R = np.asarray(R, dtype=np.float64)
+    p = np.arcsin(np.clip(R[..., 0, 2], -1.0, 1.0))
+    r = np.arctan2(-R[..., 1, 2], R[..., 2, 2])
+    w = np.arctan2(-R[..., 0, 1], R[..., 0, 0])
+    return np.stack([r, p, w], axis=-1)
+
+
+def _near(angles: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """``angles`` shifted by whole turns to lie within pi of ``ref``."""
+    return ref + np.mod(angles - ref + math.pi, 2 * math.pi) - math.pi
+
+
+def mount_joint_path(poses: np.ndarray, q_ref: np.ndarray) -> np.ndarray:
+    """Mount joints ``(N, 6)`` for flange poses ``(N, 4, 4)`` (or ``(6,)`` for one pose) as close
+    to the joint values ``q_ref (6,)`` as the parametrisation allows: of the two Euler XYZ
+    solutions of each rotation ((r, p, w) and (r + pi, pi - p, w + pi)), each angle moved by
+    whole turns to within pi of ``q_ref``, the one nearer ``q_ref``.  For targets a short way
+    from the current joints (a shake): a top grasp has roll ±pi, where ``mount_joint_values``
+    would jump between +pi and -pi and the servo would spin the hand a whole turn.
+
+    Near pitch ±90° (grasp z near world ±x) roll and yaw turn about nearly the same axis and a
+    rotation about an axis perpendicular to both needs large, opposite roll and yaw motions (the
+    joints' Jacobian has determinant cos(pitch)): the mount cannot follow such a path smoothly
+    (:meth:`TrialRunner.run` turns such trials away from it)."""
+    P = np.asarray(poses, dtype=np.float64)
+    single = P.ndim == 2
+    P = P.reshape(-1, 4, 4)
+    ref = np.asarray(q_ref, dtype=np.float64)[3:]
+    a = _euler_xyz(P[:, :3, :3])
+    b = np.stack([a[:, 0] + math.pi, math.pi - a[:, 1], a[:, 2] + math.pi], axis=-1)
+    a, b = _near(a, ref), _near(b, ref)
+    pick_b = np.abs(b - ref).sum(axis=1) < np.abs(a - ref).sum(axis=1)
+    out = np.empty((P.shape[0], 6))
+    out[:, :3] = P[:, :3, 3]
+    out[:, 3:] = np.where(pick_b[:, None], b, a)
+    return out[0] if single else out
+
+
+#: ``shake_mode="grasp"``: a grasp whose approach (z) has a world-x component above this is run
+#: turned 90° about the vertical (see :meth:`TrialRunner.run`)
+_TURN_ABOVE = math.sqrt(0.5)
+_TURN = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # Rz(90°)
+
+
+_DROP_CHUNKS = 2  # drop_early_exit: chunks in a row without contact (a bouncing object touches again)
+
+
+def _mount_pose(q: np.ndarray) -> np.ndarray:
+    """The flange pose ``Trans(x, y, z) Rx(r) Ry(p) Rz(w)`` of mount joints ``q``."""
+    T = np.eye(4)
+    T[:3, :3] = Rotation.from_euler("XYZ", q[3:]).as_matrix()
+    T[:3, 3] = q[:3]
+    return T
+
+
+def _rot_x(theta: np.ndarray) -> np.ndarray:
+    """``(N, 3, 3)`` rotations about x by ``theta (N,)``."""
+    c, s = np.cos(theta), np.sin(theta)
+    R = np.zeros((len(theta), 3, 3))
+    R[:, 0, 0] = 1.0
+    R[:, 1, 1], R[:, 1, 2], R[:, 2, 1], R[:, 2, 2] = c, -s, s, c
+    return R
+
+
+def _shake_wave(t: np.ndarray, amplitude: float, frequency: float, duration: float) -> np.ndarray:
+    """``amplitude sin(2 pi f t)`` under an envelope that rises from 0 to 1 over the first half
+    cycle (raised cosine) and falls back over the last: starts and ends at rest, no velocity step."""
+    ramp = min(0.5 / frequency, duration / 2)
+    r = np.clip(np.minimum(t, duration - t) / ramp, 0.0, 1.0)
+    return amplitude * 0.5 * (1 - np.cos(np.pi * r)) * np.sin(2 * np.pi * frequency * t)
+
+
+_BAD_QPOS, _BAD_QVEL, _BAD_QACC, _BAD_CTRL = (int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADQVEL),
+                                               int(mujoco.mjtWarning.mjWARN_BADQACC), int(mujoco.mjtWarning.mjWARN_BADCTRL))
 
 
 class TrialRunner:
@@ -96,6 +186,13 @@ class TrialRunner:
             self._finger_of[geoms] = k
         self._links = hand_bodies(model, index.flange_body)  # recorded with record=True
         self._link_names = np.array([model.body(int(b)).name for b in self._links])
+        self._object_dof = int(model.body_dofadr[index.object_body])  # free joint: 6 dofs from here
+        self._finger_limit = np.abs(model.actuator_forcerange[index.finger_act]).min(axis=1)
+        self._turned = None  # rotation from the simulated world to the caller's in a turned trial
+        self._turned_quat = None
+        #: per phase of the last trial: wall time (s) and physics steps (diagnostics for benchmarks)
+        self.last_timing: dict[str, float] = {}
+        self.last_steps: dict[str, int] = {}
 
     # --- state helpers -------------------------------------------------------------------
 
@@ -159,13 +256,14 @@ class TrialRunner:
         body poses and the robot-object contacts (world points, the normal force on the object
         (N, world vector), the penetration distance (m, < 0 inside), the finger, -1 for other links)."""
         d, idx = self.data, self.idx
+        F = self._turned  # None, or the rotation from the simulated world back to the caller's
         traj["t"].append(t)
         traj["phase"].append(phase)
-        traj["object"].append(np.concatenate([d.xpos[idx.object_body], d.xquat[idx.object_body]]))
-        traj["gripper"].append(np.concatenate([d.xpos[idx.flange_body], d.xquat[idx.flange_body]]))
+        traj["object"].append(self._world_pose(d.xpos[idx.object_body][None], d.xquat[idx.object_body][None])[0])
+        traj["gripper"].append(self._world_pose(d.xpos[idx.flange_body][None], d.xquat[idx.flange_body][None])[0])
         traj["opening"].append(self._opening() if opening is None else opening)
         traj["fingers"].append(sum(1 << int(k) for k in self._contacts()[2]))  # bit k: finger k touches the object
-        traj["links"].append(np.concatenate([d.xpos[self._links], d.xquat[self._links]], axis=1))
+        traj["links"].append(self._world_pose(d.xpos[self._links], d.xquat[self._links]))
         n = d.ncon
         g1, g2 = d.contact.geom1[:n], d.contact.geom2[:n]
         sel = np.nonzero((self._robot[g1] & self._object[g2]) | (self._robot[g2] & self._object[g1]))[0]
@@ -174,12 +272,52 @@ class TrialRunner:
             mujoco.mj_contactForce(self.model, d, int(i), f6)
             normal = d.contact.frame[i, :3]  # points from geom1 to geom2
             sign = 1.0 if self._object[g2[i]] else -1.0  # the force on the object
-            traj["contact_pos"].append(d.contact.pos[i].copy())
-            traj["contact_force"].append(sign * f6[0] * normal)
+            pos, force = d.contact.pos[i].copy(), sign * f6[0] * normal
+            if F is not None:
+                pos, force = F @ pos, F @ force
+            traj["contact_pos"].append(pos)
+            traj["contact_force"].append(force)
             traj["contact_dist"].append(float(d.contact.dist[i]))
             robot_geom = g1[i] if self._robot[g1[i]] else g2[i]
             traj["contact_finger"].append(int(self._finger_of[robot_geom]))
         traj["contact_count"].append(len(sel))
+
+    def _touching(self) -> tuple[set, bool]:
+        """(fingers touching the object, whether any gripper link touches it) of the last forward pass."""
+        d = self.data
+        n = d.ncon
+        if n == 0:
+            return set(), False
+        g1 = d.contact.geom1[:n]
+        g2 = d.contact.geom2[:n]
+        robot_obj = (self._robot[g1] & self._object[g2]) | (self._robot[g2] & self._object[g1])
+        if not robot_obj.any():
+            return set(), False
+        fingers = set(np.maximum(self._finger_of[g1[robot_obj]], self._finger_of[g2[robot_obj]]).tolist())
+        fingers.discard(-1)
+        return fingers, True
+
+    def _relative(self) -> tuple[np.ndarray, np.ndarray]:
+        """The object's position (3,) and rotation (3, 3) in the flange frame."""
+        d, idx = self.data, self.idx
+        Rg = d.xmat[idx.flange_body].reshape(3, 3)
+        return Rg.T @ (d.xpos[idx.object_body] - d.xpos[idx.flange_body]), Rg.T @ d.xmat[idx.object_body].reshape(3, 3)
+
+    @staticmethod
+    def _motion(a, b) -> tuple[float, float]:
+        """(displacement m, rotation angle rad) between two relative poses from :meth:`_relative`."""
+        dR = a[1].T @ b[1]
+        return float(np.linalg.norm(b[0] - a[0])), float(np.arccos(np.clip((np.trace(dR) - 1) / 2, -1.0, 1.0)))
+
+    def _world_pose(self, pos: np.ndarray, quat: np.ndarray) -> np.ndarray:
+        """Poses ``(B, 7)`` (x y z, quaternion w x y z) of bodies at ``pos (B, 3)``, ``quat (B, 4)``
+        in the simulated world, in the caller's world (they differ in a turned trial)."""
+        pos, quat = np.array(pos, dtype=np.float64), np.array(quat, dtype=np.float64)
+        if self._turned is not None:
+            pos = pos @ self._turned.T
+            for k in range(len(quat)):
+                mujoco.mju_mulQuat(quat[k], self._turned_quat, quat[k].copy())
+        return np.concatenate([pos, quat], axis=1)
 
     def _object_in_gripper(self) -> np.ndarray:
         d = self.data
@@ -196,9 +334,12 @@ class TrialRunner:
         replaces a NaN/inf qpos/qvel/qacc with the reset state and counts a warning, so the
         NaN itself is never seen here."""
         d = self.data
-        if any(d.warning[w].number for w in _BAD_STATE_WARNINGS):
+        w = d.warning.number
+        if w[_BAD_QPOS] or w[_BAD_QVEL] or w[_BAD_QACC] or w[_BAD_CTRL]:
             return False
-        return bool(np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all() and np.abs(d.qvel).max() < self.cfg.max_speed)
+        # a NaN/inf velocity is not within max_speed; a sum is finite only if every term is
+        qvel, vmax = d.qvel, self.cfg.max_speed
+        return bool(-vmax < qvel.min() and qvel.max() < vmax and math.isfinite(qvel.sum() + d.qpos.sum()))
 
     # --- the trial ------------------------------------------------------------------------
 
@@ -214,12 +355,33 @@ class TrialRunner:
         the object, N), ``contact_dist (M,)`` (m, < 0: penetration), ``contact_finger (M,)`` (-1:
         not a finger).  A physics frame is the state before the chunk's last integration step
         (poses, contacts and forces of one forward pass).  Recording reads the state only: the
-        outcome is the same with and without it."""
+        outcome is the same with and without it.
+
+        With ``shake_mode="grasp"``, a grasp whose approach axis is within 45° of world ±x runs
+        with object and grasp turned 90° about the world's vertical axis through the origin (the
+        mount's roll-pitch-yaw joints lock at grasp z = ±x, where the shake about the closing axis
+        would need huge joint motions; floor and gravity are the same after the turn); what it
+        records is turned back, and what it measures (heights, motions relative to the gripper,
+        contacts) does not change under the turn."""
         t_wall = time.perf_counter()
         m, d, cfg, idx = self.model, self.data, self.cfg, self.idx
+        timing, phase_steps = {}, {}
+        self.last_timing, self.last_steps = timing, phase_steps
         pose = np.asarray(pose, dtype=np.float64)
         mujoco.mj_resetData(m, d)
         op = self.object_pose
+        grasp_shake = cfg.shake and cfg.shake_mode == "grasp"
+        self._turned = self._turned_quat = None
+        if grasp_shake and abs(pose[0, 2]) > _TURN_ABOVE:
+            # the mount's Euler joints lock at grasp z = world ±x; gravity and the floor do not
+            # change under a turn about the vertical, so the trial runs turned by 90° about world z
+            # (grasp z then near ±y) and records in the caller's world
+            turn = np.eye(4)
+            turn[:3, :3] = _TURN
+            pose, op = turn @ pose, turn @ op
+            self._turned = _TURN.T.copy()
+            self._turned_quat = np.zeros(4)
+            mujoco.mju_mat2Quat(self._turned_quat, self._turned.reshape(9))
         d.qpos[idx.object_qpos: idx.object_qpos + 3] = op[:3, 3]
         quat = np.zeros(4)
         mujoco.mju_mat2Quat(quat, op[:3, :3].reshape(9))
@@ -234,8 +396,11 @@ class TrialRunner:
         if np.abs(shift).max() > 0:  # a linkage: its pad middle at open_length lies elsewhere
             pose = pose.copy()
             pose[:3, 3] -= pose[:3, :3] @ shift
-        q_grasp = mount_joint_values(pose)
+        # the original trial keeps scipy's angles (bit for bit); a grasp-shake trial takes the same
+        # angles (to 1e-15) from the cheaper closed form
+        q_grasp = mount_joint_path(pose, np.zeros(6)) if grasp_shake else mount_joint_values(pose)
         traj = {k: [] for k in TRAJECTORY_KEYS if k != "link_names"} if record else None
+        chunk = cfg.chunk_steps
 
         def packed():
             out = {k: np.asarray(v, dtype=np.float64) for k, v in traj.items()}
@@ -251,96 +416,219 @@ class TrialRunner:
             kw.setdefault("sim_time", d.time)
             if traj is not None and "trajectory" not in kw:
                 kw["trajectory"] = packed()
-            return TrialResult(outcome=outcome, success=outcome == "success", wall_time=time.perf_counter() - t_wall, **kw)
+            timing["total"] = time.perf_counter() - t_wall
+            return TrialResult(outcome=outcome, success=outcome == "success", wall_time=timing["total"], **kw)
 
-        # kinematic sweep of the approach: pre-grasp → grasp (recorded at t < 0, one chunk per pose)
+        # kinematic sweep of the approach: pre-grasp → grasp (recorded at t < 0, one chunk per pose);
+        # the poses differ by a translation only, so they share the grasp's joint angles
         worst = 0.0
         sweep = np.linspace(cfg.pregrasp_distance, 0.0, cfg.approach_checks)
+        q = q_grasp.copy()
         for j, s in enumerate(sweep):
-            p = pose.copy()
-            p[:3, 3] -= s * pose[:3, 2]
-            self._set_mount(mount_joint_values(p))
+            q[:3] = pose[:3, 3] - s * pose[:3, 2]
+            self._set_mount(q)
             mujoco.mj_forward(m, d)
             pen_obj, pen_floor, _ = self._contacts()
             worst = max(worst, pen_obj, pen_floor)
             if traj is not None:
-                self._record(traj, 0, -(len(sweep) - 1 - j) * CHUNK * cfg.timestep)
+                self._record(traj, 0, -(len(sweep) - 1 - j) * chunk * cfg.timestep)
         if worst > cfg.penetration_tolerance:
+            timing["approach"] = time.perf_counter() - t_wall
             return result("collision_at_start", start_penetration=worst, detail=f"penetration {worst * 1000:.1f} mm on the approach")
         self._set_mount(q_grasp)
         mujoco.mj_forward(m, d)
+        timing["approach"] = time.perf_counter() - t_wall
 
         steps = 0
+        every_step = cfg.control_every_step
 
-        def advance(duration, control=None, phase=1):
+        def advance(name, duration, phase, targets=None, acts=None, stop=None):
+            """Run ``duration`` s in whole chunks.  ``targets(fracs) -> (len(fracs), len(acts))``
+            control values of actuators ``acts`` at the ends of the steps (``control_every_step``)
+            or chunks (else), given as fractions of the phase; ``stop()`` ends the phase early
+            when it returns True (checked after every chunk).  Returns (stable, stopped)."""
             nonlocal steps
-            n_chunks = max(1, int(round(duration / (cfg.timestep * CHUNK))))
+            t0 = time.perf_counter()
+            n_chunks = max(1, int(round(duration / (cfg.timestep * chunk))))
+            n_ctrl = n_chunks * chunk if every_step else n_chunks
+            table = None if targets is None else targets(np.arange(1, n_ctrl + 1) / n_ctrl)
+            ok, stopped, k = True, False, 0
+            ctrl = d.ctrl
+            if acts is not None and len(acts) and np.array_equal(acts, np.arange(acts[0], acts[0] + len(acts))):
+                acts = slice(int(acts[0]), int(acts[0]) + len(acts))  # contiguous: a slice is cheaper
             for c in range(n_chunks):
-                if control is not None:
-                    control((c + 1) / n_chunks)
+                if table is not None and not every_step:
+                    ctrl[acts] = table[c]
+                if table is not None and every_step:
+                    for _ in range(chunk - 1):
+                        ctrl[acts] = table[k]
+                        mujoco.mj_step(m, d)
+                        k += 1
+                    ctrl[acts] = table[k]
+                    k += 1
+                    last = 1
+                else:
+                    last = chunk
                 if traj is None:
-                    mujoco.mj_step(m, d, nstep=CHUNK)
+                    mujoco.mj_step(m, d, nstep=last)
                 else:  # the same steps; the last one split to record one consistent state
-                    mujoco.mj_step(m, d, nstep=CHUNK - 1)
+                    if last > 1:
+                        mujoco.mj_step(m, d, nstep=last - 1)
                     mujoco.mj_step1(m, d)  # poses and contacts of the state recorded
                     state = (d.time, self._opening())
                     mujoco.mj_step2(m, d)  # its contact forces, then the integration
-                steps += CHUNK
+                steps += chunk
                 if not self._stable():
-                    return False
+                    ok = False
+                    break
                 if traj is not None:
                     self._record(traj, phase, *state)
-            return True
+                if stop is not None and stop():
+                    stopped = True
+                    break
+            timing[name] = timing.get(name, 0.0) + time.perf_counter() - t0
+            phase_steps[name] = phase_steps.get(name, 0) + (c + 1) * chunk
+            return ok, stopped
 
         # close: each driven joint's target ramps towards closing (the table's direction) at the
         # gripper's speed (joint units per s), to 5 cm of opening past fully closed; force-limited servo
         close_dir = idx.closing_sign
         rate = self.finger_speed
         target_end = idx.table_q[0] + close_dir * 0.05 / idx.jaw_ratio
-        def close(frac):
-            t = frac * cfg.close_duration
-            moved = qf + close_dir * rate * t
-            d.ctrl[idx.finger_act] = np.where(close_dir < 0, np.maximum(moved, target_end), np.minimum(moved, target_end))
+        n_fingers = len(idx.finger_geoms)
 
-        if not advance(cfg.close_duration, close):
+        def close(fracs):
+            moved = qf + close_dir * rate * (fracs * cfg.close_duration)[:, None]
+            return np.where(close_dir < 0, np.maximum(moved, target_end), np.minimum(moved, target_end))
+
+        stall = cfg.close_stall_speed
+
+        def close_settled():
+            if (np.abs(d.actuator_force[idx.finger_act]) < 0.99 * self._finger_limit).any():
+                return False
+            if (np.abs(d.qvel[idx.finger_dof]) * idx.jaw_ratio).max() > stall:
+                return False
+            v = d.qvel[self._object_dof: self._object_dof + 6]
+            if v[:3] @ v[:3] > stall ** 2 or v[3:] @ v[3:] > (stall / 0.05) ** 2:
+                return False
+            return len(self._touching()[0]) == n_fingers
+
+        rel_start = self._relative()
+        ok, _ = advance("close", cfg.close_duration, 1, close, idx.finger_act, close_settled if cfg.close_early_exit else None)
+        if not ok:
             return result("unstable", steps=steps, detail="simulation diverged while closing")
         _, _, fingers = self._contacts()
-        if len(fingers) < len(idx.finger_geoms):
+        rel_closed = self._relative()
+        mc_lin, mc_ang = self._motion(rel_start, rel_closed)
+        closing = dict(motion_closing_linear=mc_lin, motion_closing_angular=mc_ang)
+        if len(fingers) < n_fingers:
             return result("missed", steps=steps, left_contact=0 in fingers, right_contact=1 in fingers,
-                          detail="not every finger touches the object after closing")
+                          detail="not every finger touches the object after closing", **closing)
         T0 = self._object_in_gripper()
         z0 = float(d.xpos[idx.object_body][2])
         d.ctrl[idx.finger_act] = target_end
 
+        left = {}  # set when the object leaves the hand early (drop_early_exit)
+
+        xpos, xmat, fb, ob = d.xpos, d.xmat, idx.flange_body, idx.object_body
+        p0, lim2 = rel_closed[0], cfg.max_drift_position ** 2
+
+        free = [0]  # chunks in a row with the object away from the hand
+
+        def lost():
+            dp = (xpos[ob] - xpos[fb]) @ xmat[fb].reshape(3, 3) - p0  # object drift in the flange frame
+            if dp @ dp <= lim2 or self._touching()[1]:
+                free[0] = 0
+                return False
+            free[0] += 1
+            if free[0] < _DROP_CHUNKS:
+                return False
+            left["t"] = d.time
+            return True
+
+        stop = lost if cfg.drop_early_exit else None
+
         # lift along world +z (cosine ramp), hold, optional shake
         z_grasp = q_grasp[2]
-        def lift(frac):
-            d.ctrl[idx.mount_act[2]] = z_grasp + cfg.lift_height * 0.5 * (1 - math.cos(math.pi * frac))
+        h = cfg.lift_height
 
-        ok = advance(cfg.lift_duration, lift, phase=2) and advance(cfg.hold_duration, phase=3)
-        if ok and cfg.shake:
-            x0 = q_grasp[0]
-            def shake(frac):
-                t = frac * cfg.shake_duration
-                d.ctrl[idx.mount_act[0]] = x0 + cfg.shake_amplitude * math.sin(2 * math.pi * cfg.shake_frequency * t)
-            ok = advance(cfg.shake_duration, shake, phase=4) and advance(
-                0.1, lambda f: d.ctrl.__setitem__(idx.mount_act[0], x0), phase=4)
+        def lift(fracs):
+            return np.array([[z_grasp + h * 0.5 * (1 - math.cos(math.pi * f))] for f in fracs.tolist()])
+
+        z_act = idx.mount_act[2:3]
+        ok, stopped = advance("lift", cfg.lift_duration, 2, lift, z_act, stop)
+        if ok and not stopped:
+            ok, stopped = advance("hold", cfg.hold_duration, 3, stop=stop)
+        shaking = {}
+        if ok and not stopped and cfg.shake:
+            rel_shake = self._relative()
+            q_hold = q_grasp.copy()
+            q_hold[2] = z_grasp + h  # where the lift ended
+            if grasp_shake:
+                ok, stopped = self._grasp_shake(advance, q_hold, shift, stop)
+            else:
+                x0 = q_grasp[0]
+                amp, freq, dur = cfg.shake_amplitude, cfg.shake_frequency, cfg.shake_duration
+
+                def shake(fracs):
+                    return np.array([[x0 + amp * math.sin(2 * math.pi * freq * (f * dur))] for f in fracs.tolist()])
+
+                ok, stopped = advance("shake", dur, 4, shake, idx.mount_act[0:1], stop)
+            if ok and not stopped and cfg.shake_settle_duration > 0:  # at rest (grasp shake: its last target)
+                back = None if grasp_shake else (lambda f: np.full((len(f), 1), q_grasp[0]))
+                ok, stopped = advance("shake", cfg.shake_settle_duration, 4, back, idx.mount_act[0:1], stop)
+            if ok:
+                ms_lin, ms_ang = self._motion(rel_shake, self._relative())
+                shaking = dict(motion_shaking_linear=ms_lin, motion_shaking_angular=ms_ang)
         if not ok:
-            return result("unstable", steps=steps, detail="simulation diverged while lifting")
+            return result("unstable", steps=steps, detail="simulation diverged while lifting", **closing)
         mujoco.mj_forward(m, d)
-        _, _, fingers = self._contacts()
+        fingers, _ = self._touching() if not left else (set(), False)
         T1 = self._object_in_gripper()
         lift_h = float(d.xpos[idx.object_body][2]) - z0
         drift_p = float(np.linalg.norm(T1[:3, 3] - T0[:3, 3]))
         dR = T0[:3, :3].T @ T1[:3, :3]
         drift_a = float(np.arccos(np.clip((np.trace(dR) - 1) / 2, -1.0, 1.0)))
         kw = dict(lift_height=lift_h, drift_position=drift_p, drift_angle=drift_a, left_contact=0 in fingers,
-                  right_contact=1 in fingers, steps=steps)
+                  right_contact=1 in fingers, object_in_gripper=len(fingers) == n_fingers, steps=steps,
+                  **closing, **shaking)
         if traj is not None:
             kw["trajectory"] = packed()
+        if left:
+            return result("dropped", detail=f"object left the hand at t = {left['t']:.2f} s (trial ended there)", **kw)
         if lift_h < cfg.lift_fraction * cfg.lift_height:
             outcome = "dropped" if not fingers else "slipped"
             return result(outcome, detail=f"object rose {lift_h * 100:.1f} cm of {cfg.lift_height * 100:.0f}", **kw)
         if drift_p > cfg.max_drift_position or drift_a > cfg.max_drift_angle:
             return result("slipped", detail=f"object moved {drift_p * 1000:.0f} mm / {math.degrees(drift_a):.0f} deg in the hand", **kw)
         return result("success", **kw)
+
+    def _grasp_shake(self, advance, q_hold: np.ndarray, shift: np.ndarray, stop):
+        """The dataset shake (``shake_mode="grasp"``) from the held pose ``q_hold`` (mount joints):
+        along the grasp's approach axis (z) and about its closing axis (x) through the pad middle
+        (``shift`` from the flange, grasp frame), the angular one ``shake_angular_delay`` after
+        the linear one starts.  Returns advance's (stable, stopped)."""
+        cfg, idx = self.cfg, self.idx
+        T = _mount_pose(q_hold)
+        R = T[:3, :3]
+        approach = R[:, 2]
+        centre = T[:3, 3] + R @ shift  # the pad middle, lifted with the hand
+        lin_dur, ang_dur = cfg.shake_linear_duration, cfg.shake_angular_duration
+        delay = lin_dur if cfg.shake_angular_delay is None else cfg.shake_angular_delay
+        total = max(lin_dur, delay + ang_dur)
+        if total <= 0:
+            return True, False
+
+        def shake(fracs):
+            t = fracs * total
+            s = _shake_wave(t, cfg.shake_linear_amplitude, cfg.shake_linear_frequency, lin_dur) if lin_dur > 0 else 0 * t
+            theta = _shake_wave(t - delay, cfg.shake_angular_amplitude, cfg.shake_angular_frequency, ang_dur) \
+                if ang_dur > 0 else 0 * t
+            Rs = R @ _rot_x(theta)
+            pos = centre + s[:, None] * approach - Rs @ shift
+            poses = np.tile(np.eye(4), (len(fracs), 1, 1))
+            poses[:, :3, :3] = Rs
+            poses[:, :3, 3] = pos
+            return mount_joint_path(poses, q_hold)
+
+        return advance("shake", total, 4, shake, idx.mount_act, stop)

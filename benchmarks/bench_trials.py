@@ -1,0 +1,326 @@
+"""Speed and label agreement of the dataset trial (issue G). Prints JSON.
+
+Two configurations of the same protocol (close, lift, hold, grasp-frame shake):
+
+* ``reference``: ``GraspTrialCfg.dataset(fast=False)``: 2 ms steps, 10-step chunks, 5 noslip
+  iterations, full phases, no early exits;
+* ``fast``: ``GraspTrialCfg.dataset()``: the speed settings of ``sim_eval.config.DATASET_FAST``.
+
+Grasps: per (object, gripper), the generator's valid grasps (``get_valid_grasp_poses``, up to
+``--per-set`` per approach, spread evenly over its ranking) for each approach: from above, from
+the side (+y, and -x: grasp z along world -x, where the mount's roll-pitch-yaw joints lock) and
+oblique.  Objects data/objects/*.obj and pybullet_data's objects/mug.obj, resting on the floor;
+grippers franka_hand and robotiq_2f_85.  Every grasp runs in both configurations, under two
+conditions (``CONDITIONS``: as a dataset runs it, and "marginal": 1 kg objects, 15 N per pad).
+The report gives per condition trials/s (1 worker: ``GraspEvaluator.evaluate``'s trial loop;
+2 workers: ``evaluate(..., workers=2)``, pool start included, one pool per (object, gripper)),
+steps, wall time and its share per phase, how often the fast label (success, outcome) agrees
+with the reference, the confusion counts and the grasps whose success label differs.
+
+Hulls and antipodal pairs are cached under $GRASPKIT_CACHE_DIR.  Usage:
+    python benchmarks/bench_trials.py [--quick] [--out FILE] [--per-set N] [--ablation]
+
+``--ablation`` also runs the reference with each fast setting alone, and with the speed changes
+left out of the preset (``REJECTED``), and reports how often each keeps the reference's label.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+OBJECTS = ("box", "mug", "bottle", "cylinder", "bowl", "l_bracket", "pb_mug")
+GRIPPERS = ("franka_hand", "robotiq_2f_85")
+APPROACHES = {
+    "top": (0.0, 0.0, -1.0),
+    "side_y": (0.0, 1.0, 0.0),
+    "side_-x": (-1.0, 0.0, 0.0),
+    "oblique": (1.0, -1.0, -1.0),
+}
+QUICK_OBJECTS = ("box", "pb_mug")
+QUICK_APPROACHES = ("top", "side_y")
+PER_SET = 12
+QUICK_PER_SET = 6
+#: settings on top of the dataset trial: "default" as a dataset runs it; "marginal" makes the
+#: objects 1 kg and the squeeze 15 N per pad, so that about half the grasps hold (most of the
+#: generator's grasps hold a light object whatever the settings, which would hide disagreements)
+CONDITIONS = {"default": {}, "marginal": {"object_mass": 1.0, "finger_force": 15.0}}
+#: speed changes measured with ``--ablation`` and left out of the fast preset
+REJECTED = [
+    {"timestep": 0.0025, "chunk_steps": 8},  # 20 ms chunks as before
+    {"timestep": 0.004, "chunk_steps": 5},  # contacts then 8 ms (scene.py: at least 2 x timestep)
+    {"chunk_steps": 20},
+    {"control_every_step": False},  # the original per-chunk targets (not a speed setting: its effect)
+]
+AGREEMENT_TARGET = 0.97
+TRIALS_PER_S_TARGET = 100.0  # fast preset, 2 workers, this 2-core machine
+
+
+def log(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def load_object(name: str):
+    from graspkit import load_mesh
+
+    if name == "pb_mug":
+        from sim_eval.assets import pybullet_object
+
+        return load_mesh(pybullet_object("objects/mug.obj"))
+    return load_mesh(ROOT / "data" / "objects" / f"{name}.obj")
+
+
+def grasp_sets(objects, grippers, approaches, per_set: int):
+    """One set per (object, gripper): the generator's valid grasps for each approach, ``per_set``
+    of them spread evenly over its ranking: ``poses (n, 4, 4)``, ``widths (n,)``, and per grasp
+    its ``approach`` and ``rank``."""
+    from graspkit import GraspGenerator
+    from graspkit.arrays import to_numpy
+    from graspkit.gripper import load_gripper
+    from sim_eval import resting_pose
+
+    out = []
+    for gname in grippers:
+        grip = load_gripper(gname)
+        for oname in objects:
+            v, f = load_object(oname)
+            gen = GraspGenerator(v, f, gripper_collision_cfg=grip.collision_cfg())
+            gen.generate()
+            pose = resting_pose(v.double().numpy())
+            P, W, A, R = [], [], [], []
+            for aname in approaches:
+                ok, poses, widths, _ = gen.get_valid_grasp_poses(pose, list(APPROACHES[aname]))
+                n = int(poses.shape[0]) if ok else 0
+                if n == 0:
+                    log(f"[bench_trials] {gname} {oname} {aname}: no valid grasp")
+                    continue
+                pick = np.unique(np.linspace(0, n - 1, min(per_set, n)).round().astype(int))
+                P.append(to_numpy(poses)[pick].astype(np.float64))
+                W.append(to_numpy(widths)[pick].astype(np.float64))
+                A += [aname] * len(pick)
+                R += pick.tolist()
+            if P:
+                out.append(dict(object=oname, gripper=gname, poses=np.concatenate(P), widths=np.concatenate(W),
+                                approach=A, rank=R, mesh=(v, f), hulls=gen.hulls, grip=grip))
+    return out
+
+
+def run_config(sets, cfg, name: str, two_workers: bool = True):
+    """Every set through ``cfg`` (one evaluator per set): results per set, 1-worker and (with
+    ``two_workers``) 2-worker walls, phase timings (from the 1-worker run)."""
+    from sim_eval import GraspEvaluator
+
+    results, wall1, wall2, same = [], 0.0, 0.0, True
+    timing, steps = {}, {}
+    n = 0
+    for s in sets:
+        ev = GraspEvaluator(*s["mesh"], gripper=s["grip"], trial_cfg=cfg, hulls=s["hulls"])
+        P, W = ev.check_grasps(s["poses"], s["widths"])
+        runner = ev._runner
+        rs = []
+        t0 = time.perf_counter()
+        for p, w in zip(P, W):  # GraspEvaluator.evaluate(workers=1)'s loop, reading each trial's phase timing
+            rs.append(runner.run(p, w))
+            for k, v in runner.last_timing.items():
+                timing[k] = timing.get(k, 0.0) + v
+            for k, v in runner.last_steps.items():
+                steps[k] = steps.get(k, 0) + v
+        wall1 += time.perf_counter() - t0
+        if two_workers:
+            t0 = time.perf_counter()
+            rs2 = ev.evaluate(P, W, workers=2)
+            wall2 += time.perf_counter() - t0
+            same &= [_key(a) for a in rs] == [_key(b) for b in rs2]
+        results.append(rs)
+        n += len(rs)
+    phase_names = [k for k in ("approach", "close", "lift", "hold", "shake") if k in timing]
+    total = timing.get("total", 0.0)
+    n_steps = sum(r.steps for rs in results for r in rs)
+    rec = {
+        "config": name,
+        "n_trials": n,
+        "trials_per_s_workers1": n / wall1 if wall1 > 0 else None,
+        "trials_per_s_workers2": n / wall2 if wall2 > 0 else None,
+        "wall_s_workers1": wall1,
+        "wall_s_workers2": wall2,
+        "ms_per_trial_workers1": 1000 * wall1 / n if n else None,
+        "identical_workers1_vs_2": bool(same) if two_workers else None,
+        "steps_per_trial": n_steps / n if n else None,
+        "sim_s_per_trial": sum(r.sim_time for rs in results for r in rs) / n if n else None,
+        "steps_per_trial_by_phase": {k: steps[k] / n for k in phase_names if k in steps},
+        "ms_per_trial_by_phase": {k: 1000 * timing[k] / n for k in phase_names},
+        "wall_share_by_phase": {k: timing[k] / total for k in phase_names} if total > 0 else None,
+        "us_per_step_in_trials": 1e6 * sum(timing.get(k, 0.0) for k in phase_names if k != "approach") / max(1, n_steps),
+    }
+    return results, rec
+
+
+def _key(r) -> dict:
+    d = r.to_dict()
+    d.pop("wall_time")
+    return d
+
+
+def agreement(sets, ref, fast) -> dict:
+    from sim_eval import OUTCOMES
+
+    pairs = [(a, b, s, i) for s, ra, rb in zip(sets, ref, fast) for i, (a, b) in enumerate(zip(ra, rb))]
+    n = len(pairs)
+    succ = sum(a.success == b.success for a, b, _, _ in pairs)
+    outc = sum(a.outcome == b.outcome for a, b, _, _ in pairs)
+    conf = {o: {p: 0 for p in OUTCOMES} for o in OUTCOMES}
+    for a, b, _, _ in pairs:
+        conf[a.outcome][b.outcome] += 1
+    conf = {o: {p: c for p, c in row.items() if c} for o, row in conf.items() if any(row.values())}
+    by = {}
+    for a, b, s, i in pairs:
+        for key in (s["gripper"], s["approach"][i]):
+            g = by.setdefault(key, [0, 0])
+            g[0] += a.success == b.success
+            g[1] += 1
+    differ = [{"object": s["object"], "gripper": s["gripper"], "approach": s["approach"][i], "rank": s["rank"][i],
+               "reference": a.outcome, "fast": b.outcome,
+               "drift_mm": [round(a.drift_position * 1000, 1), round(b.drift_position * 1000, 1)],
+               "drift_deg": [round(math.degrees(a.drift_angle), 1), round(math.degrees(b.drift_angle), 1)],
+               "lift_cm": [round(a.lift_height * 100, 1), round(b.lift_height * 100, 1)]}
+              for a, b, s, i in pairs if a.success != b.success]
+
+    def median_diff(attr):
+        both = [abs(getattr(a, attr) - getattr(b, attr)) for a, b, _, _ in pairs if a.success and b.success]
+        return float(np.median(both)) if both else None
+
+    return {
+        "n_grasps": n,
+        "success_agreement": succ / n if n else None,
+        "outcome_agreement": outc / n if n else None,
+        "target_success_agreement": AGREEMENT_TARGET,
+        "meets_agreement_target": bool(n and succ / n >= AGREEMENT_TARGET),
+        "success_confusion": {
+            "both_success": sum(a.success and b.success for a, b, _, _ in pairs),
+            "both_failure": sum(not a.success and not b.success for a, b, _, _ in pairs),
+            "reference_failure_fast_success": sum(not a.success and b.success for a, b, _, _ in pairs),
+            "reference_success_fast_failure": sum(a.success and not b.success for a, b, _, _ in pairs)},
+        "outcome_confusion_reference_to_fast": conf,
+        "success_agreement_by_gripper_and_approach": {k: round(v[0] / v[1], 4) for k, v in by.items()},
+        "object_in_gripper_agreement": sum(a.object_in_gripper == b.object_in_gripper for a, b, _, _ in pairs) / n if n else None,
+        "median_abs_difference_where_both_succeed": {
+            "motion_closing_linear_m": median_diff("motion_closing_linear"),
+            "motion_closing_angular_rad": median_diff("motion_closing_angular"),
+            "motion_shaking_linear_m": median_diff("motion_shaking_linear"),
+            "motion_shaking_angular_rad": median_diff("motion_shaking_angular"),
+        },
+        "success_disagreements": differ,
+    }
+
+
+def counts(results) -> dict:
+    c = {}
+    for rs in results:
+        for r in rs:
+            c[r.outcome] = c.get(r.outcome, 0) + 1
+    return dict(sorted(c.items()))
+
+
+def main(argv=None) -> dict:
+    import logging
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help=f"smoke run: {', '.join(QUICK_OBJECTS)}; {', '.join(QUICK_APPROACHES)}")
+    ap.add_argument("--per-set", type=int, default=None,
+                    help=f"grasps per (object, gripper, approach) (default {PER_SET}, quick {QUICK_PER_SET})")
+    ap.add_argument("--out", type=Path, default=None, help="also write the JSON to this file")
+    ap.add_argument("--ablation", action="store_true",
+                    help="also run the reference with each fast setting alone (1 worker): its agreement and steps")
+    args = ap.parse_args(argv)
+    logging.disable(logging.WARNING)
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+    import mujoco
+    import torch
+
+    from sim_eval import GraspTrialCfg
+    from sim_eval.config import DATASET_FAST, DATASET_PROTOCOL
+
+    objects = QUICK_OBJECTS if args.quick else OBJECTS
+    approaches = QUICK_APPROACHES if args.quick else tuple(APPROACHES)
+    per_set = args.per_set or (QUICK_PER_SET if args.quick else PER_SET)
+    t_start = time.perf_counter()
+    log("[bench_trials] generating grasps ...")
+    sets = grasp_sets(objects, GRIPPERS, approaches, per_set)
+    t_gen = time.perf_counter() - t_start
+    n_grasps = sum(len(s["widths"]) for s in sets)
+    log(f"[bench_trials] {n_grasps} grasps on {len(sets)} (object, gripper) pairs ({t_gen:.0f} s)")
+    conditions = {}
+    for cname, extra in CONDITIONS.items():
+        ref_cfg, fast_cfg = GraspTrialCfg.dataset(fast=False, **extra), GraspTrialCfg.dataset(**extra)
+        log(f"[bench_trials] {cname}: reference ...")
+        ref, ref_rec = run_config(sets, ref_cfg, "reference")
+        log(f"[bench_trials]   {ref_rec['trials_per_s_workers1']:.1f} trials/s (1 worker), {ref_rec['trials_per_s_workers2']:.1f} (2)")
+        log(f"[bench_trials] {cname}: fast ...")
+        fast, fast_rec = run_config(sets, fast_cfg, "fast")
+        log(f"[bench_trials]   {fast_rec['trials_per_s_workers1']:.1f} trials/s (1 worker), {fast_rec['trials_per_s_workers2']:.1f} (2)")
+        agree = agreement(sets, ref, fast)
+        log(f"[bench_trials]   success agreement {agree['success_agreement']:.3f}, outcome {agree['outcome_agreement']:.3f}")
+        ablation = None
+        if args.ablation:
+            ablation = {}
+            variants = [{k: v} for k, v in DATASET_FAST.items()] + REJECTED
+            for change in variants:
+                label = ", ".join(f"{k}={v}" for k, v in change.items())
+                log(f"[bench_trials] {cname}: reference with {label} ...")
+                alone, rec = run_config(sets, GraspTrialCfg.dataset(fast=False, **{**extra, **change}), label, two_workers=False)
+                a = agreement(sets, ref, alone)
+                ablation[label] = {"in_fast_preset": change in [{k: v} for k, v in DATASET_FAST.items()],
+                                   "success_agreement": a["success_agreement"], "outcome_agreement": a["outcome_agreement"],
+                                   "steps_per_trial": rec["steps_per_trial"], "trials_per_s_workers1": rec["trials_per_s_workers1"]}
+        conditions[cname] = {
+            "settings": extra,
+            "ablation_each_fast_setting_alone": ablation,
+            "speed": {
+                "reference": ref_rec,
+                "fast": fast_rec,
+                "speedup_workers1": fast_rec["trials_per_s_workers1"] / ref_rec["trials_per_s_workers1"],
+                "speedup_workers2": fast_rec["trials_per_s_workers2"] / ref_rec["trials_per_s_workers2"],
+                "target_trials_per_s_fast_workers2": TRIALS_PER_S_TARGET,
+                "meets_trials_per_s_target": bool(fast_rec["trials_per_s_workers2"] >= TRIALS_PER_S_TARGET),
+            },
+            "outcomes": {"reference": counts(ref), "fast": counts(fast)},
+            "agreement": agree,
+        }
+
+    report = {
+        "benchmark": "bench_trials",
+        "quick": bool(args.quick),
+        "objects": list(objects), "grippers": list(GRIPPERS),
+        "approaches": {k: list(APPROACHES[k]) for k in approaches},
+        "grasps_per_approach": per_set,
+        "n_grasps": n_grasps,
+        "n_grasps_by_approach": {a: sum(s["approach"].count(a) for s in sets) for a in approaches},
+        "dataset_protocol": DATASET_PROTOCOL,
+        "fast_settings": DATASET_FAST,
+        "machine": {"python": platform.python_version(), "mujoco": mujoco.__version__, "cpu_count": os.cpu_count(),
+                    "torch_threads": torch.get_num_threads()},
+        "conditions": conditions,
+        "grasp_generation_s": t_gen,
+        "total_wall_s": time.perf_counter() - t_start,
+    }
+    text = json.dumps(report, indent=2)
+    print(text)
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(text + "\n")
+    return report
+
+
+if __name__ == "__main__":
+    main()

@@ -18,17 +18,12 @@ from sim_eval import GraspEvaluator, GraspTrialCfg
 from sim_eval.config import DATASET_FAST, DATASET_PROTOCOL
 from sim_eval.trial import PHASES, TrialResult, mount_joint_path, mount_joint_values
 
+from test_trial import grasp  # grasp frame at a centre, closing along x, approaching along -z
+
 ROOT = Path(__file__).resolve().parents[2]
 OBJ = ROOT / "data" / "objects"
 SHAKE = PHASES.index("shake")
 HOLD = PHASES.index("hold")
-
-
-def grasp(centre, x=(1, 0, 0), z=(0, 0, -1)):
-    x, z = np.asarray(x, float), np.asarray(z, float)
-    T = np.eye(4)
-    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, np.cross(z, x), z, centre
-    return T
 
 
 @pytest.fixture(scope="module")

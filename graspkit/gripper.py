@@ -69,6 +69,8 @@ __all__ = [
     "gripper_from_copy",
     "list_grippers",
     "resolve_asset_uri",
+    "table_columns",
+    "table_openings",
 ]
 
 #: Where the shipped grippers live (``data/grippers/<name>/gripper.yaml``).
@@ -195,8 +197,8 @@ class GripperDescription:
                 f"gripper '{self.name}': opening {opening:.4f} m is outside its range "
                 f"[{lo}, {hi}] m; clamp it or use a gripper that opens wider."
             )
-        return {j.name: float(np.interp(opening, self.table_opening, self.table_q[:, k]))
-                for k, j in enumerate(self.finger_joints)}
+        q = table_columns(opening, self.table_opening, self.table_q)
+        return {j.name: float(v) for j, v in zip(self.finger_joints, q)}
 
     def opening_from_joints(self, q: Mapping[str, float] | Sequence[float]) -> float:
         """Jaw opening in metres from driven joint values (a name->value map or a sequence in
@@ -221,26 +223,13 @@ class GripperDescription:
     def openings_of_joints(self, q: np.ndarray) -> np.ndarray:
         """(N,) openings of (N, D) driven joint values (vectorised :meth:`opening_from_joints`,
         extrapolating linearly past the table's ends)."""
-        q = np.asarray(q, dtype=np.float64)
-        out = np.zeros(len(q))
-        for k in range(q.shape[1]):
-            col, op = self.table_q[:, k], self.table_opening
-            order = np.argsort(col)
-            c, o = col[order], op[order]
-            v = np.interp(q[:, k], c, o)
-            lo_slope = (o[1] - o[0]) / (c[1] - c[0])
-            hi_slope = (o[-1] - o[-2]) / (c[-1] - c[-2])
-            v = np.where(q[:, k] < c[0], o[0] + (q[:, k] - c[0]) * lo_slope, v)
-            v = np.where(q[:, k] > c[-1], o[-1] + (q[:, k] - c[-1]) * hi_slope, v)
-            out += v
-        return out / q.shape[1]
+        return table_openings(q, self.table_q, self.table_opening)
 
     def tcp_offset(self, opening: float | np.ndarray) -> np.ndarray:
         """Where the pad middle is at ``opening``, relative to where it is at the widest opening,
         in the grasp frame (m; (3,) or (N, 3)): zero for fingers that translate along the
         closing axis only; a linkage's pads move along the approach (z) as they close."""
-        o = np.asarray(opening, dtype=np.float64)
-        p = np.stack([np.interp(o, self.table_opening, self.table_tcp[:, k]) for k in range(3)], axis=-1)
+        p = table_columns(opening, self.table_opening, self.table_tcp)
         return (p - self.table_tcp[-1]) @ self.tcp[:3, :3]
 
     def tcp_at(self, opening: float) -> np.ndarray:
@@ -258,6 +247,30 @@ class GripperDescription:
     def max_opening(self) -> float:
         """Largest jaw opening in metres."""
         return self.opening_range[1]
+
+
+# ------------------------------------------------------------------------ table interpolation
+def table_columns(x: float | np.ndarray, xs: np.ndarray, table: np.ndarray) -> np.ndarray:
+    """Each column of ``table (S, C)`` interpolated at ``x`` (a scalar: (C,); (N,): (N, C)) over
+    the increasing ``xs (S,)``, clamped at the ends (``np.interp``)."""
+    x = np.asarray(x, dtype=np.float64)
+    return np.stack([np.interp(x, xs, table[:, k]) for k in range(table.shape[1])], axis=-1)
+
+
+def table_openings(q: np.ndarray, table_q: np.ndarray, table_opening: np.ndarray) -> np.ndarray:
+    """(N,) jaw openings of (N, D) driven joint values: each joint's opening in the kinematics
+    table (``table_q (S, D)`` against ``table_opening (S,)``), extrapolated linearly past the
+    table's ends, averaged over the joints (exact where the joints are where the table puts them)."""
+    q = np.asarray(q, dtype=np.float64)
+    out = np.zeros(len(q))
+    for k in range(q.shape[1]):
+        order = np.argsort(table_q[:, k])
+        c, o = table_q[order, k], table_opening[order]
+        v = np.interp(q[:, k], c, o)
+        v = np.where(q[:, k] < c[0], o[0] + (q[:, k] - c[0]) * (o[1] - o[0]) / (c[1] - c[0]), v)
+        v = np.where(q[:, k] > c[-1], o[-1] + (q[:, k] - c[-1]) * (o[-1] - o[-2]) / (c[-1] - c[-2]), v)
+        out += v
+    return out / q.shape[1]
 
 
 # ------------------------------------------------------------------------------------ loading

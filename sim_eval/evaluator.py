@@ -189,8 +189,6 @@ def grasp_robustness(evaluator: GraspEvaluator, pose: np.ndarray, open_length: f
     cfg = DatasetCfg() if cfg is None else cfg
     d = perturbation_draws(1, trials, cfg, seed)
     PP = perturbed_poses(np.repeat(np.asarray(pose, np.float64)[None], trials, 0), d["offset"][0], d["rotvec"][0])
-    u, _, vt = np.linalg.svd(PP[:, :3, :3])
-    PP[:, :3, :3] = u @ vt
     W = np.full(trials, float(open_length))
     return float(np.mean([r.success for r in evaluator.evaluate(PP, W, scales=d["scales"][0])]))
 

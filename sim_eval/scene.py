@@ -254,10 +254,11 @@ def check_gripper(gripper: GripperDescription) -> None:
         raise GripperError(f"{gripper.source}: gripper {gripper.name!r} cannot be simulated: {exc}") from exc
 
 
-def _subtree_joints(body):
-    out = list(body.joints)
+def _subtree_bodies(body) -> list:
+    """``body`` (first) and every body below it in a spec."""
+    out = [body]
     for child in body.bodies:
-        out += _subtree_joints(child)
+        out += _subtree_bodies(child)
     return out
 
 
@@ -272,13 +273,6 @@ def _welded_group(body) -> list:
         group.append(b)
         stack += [c for c in b.bodies if not c.joints]
     return group
-
-
-def _subtree_geoms(body):
-    out = list(body.geoms)
-    for child in body.bodies:
-        out += _subtree_geoms(child)
-    return out
 
 
 def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg) -> tuple[mujoco.MjModel, SceneIndex]:
@@ -359,7 +353,7 @@ def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg) -> tuple[mujoco.M
     finger_groups = [_welded_group(spec.body(b)) for b in finger_bodies]
     hand_root = spec.body("flange")
     if hand_root is not None:  # the flange's own joint is the mount's yaw: only the bodies below it
-        for j in (j for child in hand_root.bodies for j in _subtree_joints(child)):
+        for j in (j for b in _subtree_bodies(hand_root)[1:] for j in b.joints):
             if j.type == mujoco.mjtJoint.mjJNT_HINGE:
                 j.armature = max(float(j.armature), FINGER_ARMATURE_ANGULAR)
     grouped = {b.name for grp in finger_groups for b in grp}
@@ -373,7 +367,7 @@ def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg) -> tuple[mujoco.M
     # collision filters, e.g. drake:collision_filter_group, are not read by MuJoCo): robot geoms
     # are type 2, touching type 1 (object, floor), which touch both
     if hand_root is not None:
-        for g in _subtree_geoms(hand_root):
+        for g in (g for b in _subtree_bodies(hand_root) for g in b.geoms):
             g.contype, g.conaffinity = 2, 1
     floor.contype, floor.conaffinity = 1, 3
     # driven joints that move together (a coupled drive with independent joints in its URDF, e.g.

@@ -22,6 +22,8 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from graspkit.gripper import table_columns, table_openings
+
 from .config import GraspTrialCfg
 from .replay import hand_bodies
 from .scene import SceneIndex, apply_couplings
@@ -199,34 +201,17 @@ class TrialRunner:
     def _finger_q(self, opening: float) -> np.ndarray:
         """Driven joint values for ``opening`` m, interpolated in the gripper's kinematics table
         (forward kinematics of its URDF: linkages, offsets and opposite-sign jaws included)."""
-        idx = self.idx
-        return np.array([np.interp(opening, idx.table_opening, idx.table_q[:, k]) for k in range(idx.table_q.shape[1])])
+        return table_columns(opening, self.idx.table_opening, self.idx.table_q)
 
     def _opening(self) -> float:
-        """The jaw opening (m) of the current driven joint values: each joint's opening in the
-        table, averaged (linear past the table's ends)."""
+        """The jaw opening (m) of the current driven joint values (:func:`table_openings`)."""
         idx = self.idx
-        q = self.data.qpos[idx.finger_qpos]
-        out = 0.0
-        for k in range(len(q)):
-            col, op = idx.table_q[:, k], idx.table_opening
-            order = np.argsort(col)
-            c, o = col[order], op[order]
-            if q[k] < c[0]:
-                v = o[0] + (q[k] - c[0]) * (o[1] - o[0]) / (c[1] - c[0])
-            elif q[k] > c[-1]:
-                v = o[-1] + (q[k] - c[-1]) * (o[-1] - o[-2]) / (c[-1] - c[-2])
-            else:
-                v = np.interp(q[k], c, o)
-            out += v
-        return float(out / len(q))
+        return float(table_openings(self.data.qpos[idx.finger_qpos][None], idx.table_q, idx.table_opening)[0])
 
     def _hand_offset(self, open_length: float) -> np.ndarray:
         """(3,) where the pad middle is at ``open_length``, relative to the widest opening, in
         the grasp frame: the hand is placed that much back so the pads meet at the grasp point."""
-        idx = self.idx
-        o = float(np.clip(open_length, idx.table_opening[0], idx.table_opening[-1]))
-        return np.array([np.interp(o, idx.table_opening, idx.table_offset[:, k]) for k in range(3)])
+        return table_columns(open_length, self.idx.table_opening, self.idx.table_offset)
 
     def _set_mount(self, q: np.ndarray) -> None:
         self.data.qpos[self.idx.mount_qpos] = q

@@ -143,7 +143,8 @@ def perturbation_draws(n: int, k: int, cfg: DatasetCfg, seed: int) -> dict[str, 
 
 def perturbed_poses(poses: np.ndarray, offset: np.ndarray, rotvec: np.ndarray) -> np.ndarray:
     """``poses (n, 4, 4)`` moved by ``offset (n, 3)`` and turned by ``rotvec (n, 3)``, both in
-    each grasp's own frame (zero noise gives the poses back exactly)."""
+    each grasp's own frame (zero noise gives the poses back exactly; a rigid pose stays as rigid:
+    the noise is an exact rotation)."""
     from scipy.spatial.transform import Rotation
 
     D = np.tile(np.eye(4), (len(poses), 1, 1))
@@ -317,7 +318,6 @@ def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | N
             draws = perturbation_draws(len(sel), cfg.robustness, cfg, seed=cfg.seed * 1000003 + pi)
             K = cfg.robustness
             PP = perturbed_poses(np.repeat(P[sel], K, axis=0), draws["offset"].reshape(-1, 3), draws["rotvec"].reshape(-1, 3))
-            PP[:, :3, :3] = _orthonormal(PP[:, :3, :3])
             rr = ev.evaluate(PP, np.repeat(W[sel], K), workers=workers, scales=draws["scales"].reshape(-1, 2))
             trials_run += len(rr)
             held = np.array([r.success for r in rr], float).reshape(len(sel), K)
@@ -351,11 +351,6 @@ def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | N
         "trials_per_s": round(trials_run / timings["simulation"], 2) if timings["simulation"] > 0 and trials_run else None,
     })
     return record, arrays
-
-
-def _orthonormal(R: np.ndarray) -> np.ndarray:
-    u, _, vt = np.linalg.svd(R)
-    return u @ vt
 
 
 def _object_frame(P: np.ndarray, T_obj: np.ndarray) -> np.ndarray:

@@ -48,10 +48,10 @@ def _relative(path: str, root: Path) -> str:
 
 def root_link_frames(grasp_frames: np.ndarray, open_lengths: np.ndarray, gripper) -> np.ndarray:
     """The gripper's root link for each grasp frame: ``G @ inv(tcp_at(open_length))``."""
-    out = np.empty_like(np.asarray(grasp_frames, np.float64))
-    for i, (G, w) in enumerate(zip(grasp_frames, open_lengths)):
-        out[i] = G @ np.linalg.inv(gripper.tcp_at(float(np.clip(w, *gripper.opening_range))))
-    return out
+    G = np.asarray(grasp_frames, np.float64)
+    T = np.tile(np.asarray(gripper.tcp, np.float64), (len(G), 1, 1))  # tcp_at, one per grasp
+    T[:, :3, 3] += gripper.tcp_offset(np.clip(open_lengths, *gripper.opening_range)) @ T[0, :3, :3].T
+    return G @ np.linalg.inv(T)
 
 
 def write_object_h5(path: Path, root: Path, obj: dict, record: dict, arrays: dict, gripper) -> Path:

@@ -82,9 +82,7 @@ def _complete(path: Path, key: str) -> dict | None:
         with h5py.File(path, "r") as f:
             if f.attrs.get("key") != key:
                 return None
-            rec = json.loads(f["graspkit/record"][()].decode() if isinstance(f["graspkit/record"][()], bytes)
-                             else f["graspkit/record"][()])
-        return rec
+            return json.loads(f["graspkit/record"][()])  # bytes or str: json reads both
     except Exception:  # unreadable: computed again
         return None
 

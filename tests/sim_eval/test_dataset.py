@@ -87,8 +87,6 @@ def test_a_centred_box_grasp_is_more_robust_than_one_at_its_edge(box):
     robust = []
     for i, z in enumerate((0.1, 0.141)):
         PP = perturbed_poses(np.repeat(grasp([0, 0, z])[None], K, 0), d["offset"][i], d["rotvec"][i])
-        u, _, vt = np.linalg.svd(PP[:, :3, :3])
-        PP[:, :3, :3] = u @ vt
         robust.append(np.mean([r.success for r in ev.evaluate(PP, np.full(K, 0.05), scales=d["scales"][i])]))
     assert robust[0] > robust[1] and robust[0] >= 0.8
 

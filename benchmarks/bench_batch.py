@@ -15,7 +15,6 @@ the objects' summed time in decomposition (CoACD hulls), sampling (antipodal pai
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import sys
@@ -25,6 +24,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+from benchmarks.bench_common import emit  # noqa: E402
 
 from benchmarks.bench_sim import RANDOM_URDFS  # noqa: E402  (the fixed list of issue C)
 
@@ -93,12 +93,7 @@ def main(argv=None) -> dict:
             report[label] = figures(res, time.perf_counter() - t0)
             log(f"[bench_batch]   {report[label]['objects_per_minute']} objects/min, "
                 f"{report[label]['trials_per_second']} trials/s")
-    text = json.dumps(report, indent=2)
-    print(text)
-    if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text + "\n")
-    return report
+    return emit(report, args.out)
 
 
 if __name__ == "__main__":

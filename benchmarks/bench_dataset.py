@@ -17,7 +17,6 @@ run.  Usage:
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import sys
@@ -27,6 +26,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+from benchmarks.bench_common import emit  # noqa: E402
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 PROJECT = ("mug", "bottle", "box", "cylinder", "bowl", "l_bracket")
@@ -119,10 +119,7 @@ def main() -> None:
         r = run(objs, args.gripper, args.grasps, args.workers, "ray")
         out["ray"] = r
         out["ray_overhead"] = round(r["wall_s"] / local["wall_s"] - 1.0, 3)
-    text = json.dumps(out, indent=1)
-    print(text)
-    if args.out:
-        args.out.write_text(text)
+    emit(out, args.out)
 
 
 if __name__ == "__main__":

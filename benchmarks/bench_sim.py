@@ -20,7 +20,6 @@ a second run measures warm figures.  Usage:
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import platform
@@ -32,6 +31,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+from benchmarks.bench_common import emit  # noqa: E402
 
 PROJECT_OBJECTS = ("mug", "bottle", "box", "cylinder", "bowl", "l_bracket")
 #: pybullet_data meshes loaded directly: name -> (path inside pybullet_data, scale of its URDF)
@@ -320,12 +320,7 @@ def main(argv=None) -> dict:
         "objects": objects,
         "total_wall_s": time.perf_counter() - t_start,
     }
-    text = json.dumps(report, indent=2)
-    print(text)
-    if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text + "\n")
-    return report
+    return emit(report, args.out)
 
 
 if __name__ == "__main__":

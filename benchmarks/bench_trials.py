@@ -26,7 +26,6 @@ left out of the preset (``REJECTED``), and reports how often each keeps the refe
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import platform
@@ -38,6 +37,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+from benchmarks.bench_common import emit  # noqa: E402
 
 OBJECTS = ("box", "mug", "bottle", "cylinder", "bowl", "l_bracket", "pb_mug")
 GRIPPERS = ("franka_hand", "robotiq_2f_85")
@@ -314,12 +314,7 @@ def main(argv=None) -> dict:
         "grasp_generation_s": t_gen,
         "total_wall_s": time.perf_counter() - t_start,
     }
-    text = json.dumps(report, indent=2)
-    print(text)
-    if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text + "\n")
-    return report
+    return emit(report, args.out)
 
 
 if __name__ == "__main__":

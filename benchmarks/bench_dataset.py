@@ -87,6 +87,7 @@ def run(objs, gripper: str, n: int, workers: int, backend: str, keep: Path | Non
         "objects": [{"name": r["object"], "grasps": r["grasps"], "positives": r["positives"],
                      "negatives": r["negatives"], "directions_with_positives": r["directions_with_positives"],
                      "directions_with_candidates": r["directions_with_candidates"], "n_candidates": r["n_candidates"],
+                     "candidates_by_cone_deg": r.get("candidates_by_cone_deg"), "outcomes": r.get("outcomes"),
                      "hulls": r["n_hulls"], "refined": bool(r.get("refined")), "trials_per_s": r["trials_per_s"]}
                     for r in recs],
     }

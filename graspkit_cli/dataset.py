@@ -9,6 +9,19 @@ from .common import (sentence, EXIT_CODES_HELP, Formatter, add_common, check_out
 HELP = "build a grasp dataset: every approach direction, positives and negatives labelled in MuJoCo"
 
 
+def _fraction(text: str) -> float:
+    import argparse
+    import math
+
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(v) or not 0 <= v <= 1:
+        raise argparse.ArgumentTypeError(f"{text} must be between 0 and 1 (a fraction of the finger length)")
+    return v
+
+
 def _non_negative_int(text: str) -> int:
     import argparse
 
@@ -44,6 +57,9 @@ def add_parser(sub) -> None:
     p.add_argument("--no-collision-set", action="store_true",
                    help="do not store the candidates the collision check rejected (labelled 'collision')")
     p.add_argument("--n-sample", type=positive_int, default=6000, help="rays cast by the antipodal sampler")
+    p.add_argument("--depth-jitter", type=_fraction, default=0.75, metavar="F",
+                   help="move half of the grasps back along their approach by up to F x the finger length, so the "
+                        "dataset holds fingertip grasps and misses too (0: every grasp at the generator's depth)")
     p.add_argument("--seed", type=_non_negative_int, default=0, help="seed of sampling, selection and perturbations")
     p.add_argument("--workers", type=positive_int, default=1, help="processes (objects run in parallel)")
     p.add_argument("--timeout", type=positive_float, default=None, metavar="S", help="seconds one object may take")
@@ -66,7 +82,8 @@ def run(args) -> int:
         raise FileNotFoundError(f"no mesh or URDF found in {' '.join(args.paths)}")
     cfg = DatasetCfg(grasps_per_object=args.grasps_per_object, n_directions=args.directions,
                      stable_poses=args.stable_poses, robustness=args.robustness,
-                     keep_collision=not args.no_collision_set, n_sample=args.n_sample, seed=args.seed)
+                     keep_collision=not args.no_collision_set, n_sample=args.n_sample, seed=args.seed,
+                     depth_jitter=args.depth_jitter)
     res = run_dataset(objects, out, gripper=args.gripper, cfg=cfg, workers=args.workers, backend=args.backend,
                       timeout=args.timeout, resume=args.resume, progress=progress_enabled(args))
     t = res["totals"]

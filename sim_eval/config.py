@@ -177,7 +177,14 @@ class GraspTrialCfg:
     max_drift_angle: float = math.radians(20)
     """Object rotation relative to the gripper from end of close to end of trial (rad)."""
     max_speed: float = 50.0
-    """Any generalised velocity above this (m/s or rad/s) means the simulation blew up."""
+    """Any generalised velocity above this (m/s or rad/s) means the simulation blew up; the
+    object's spin has its own limit, ``max_spin``."""
+    max_spin: float = 1000.0
+    """The object's angular speed (rad/s) above which the simulation blew up.  A small round
+    object squeezed out between the fingertips really spins at 50-65 rad/s (a 3 cm cylinder
+    leaving at 1.5 m/s surface speed: measured on dataset grasps of cylinder.obj caught 3 cm
+    short of their depth), which a 50 rad/s limit called ``unstable``; a diverging simulation
+    passes 1000 within a few steps (and MuJoCo's bad-state warnings catch it first)."""
 
     @classmethod
     def dataset(cls, fast: bool = True, **overrides) -> "GraspTrialCfg":
@@ -191,7 +198,7 @@ class GraspTrialCfg:
     def __post_init__(self):
         check_positive(self, "timestep", "impratio", "friction", "floor_friction", "object_density",
                        "close_duration", "lift_height", "lift_duration", "max_speed",
-                       "lift_fraction", "max_drift_position", "max_drift_angle")
+                       "lift_fraction", "max_drift_position", "max_drift_angle", "max_spin")
         check_positive(self, "pregrasp_distance", "hold_duration", "shake_amplitude", "shake_frequency",
                        "shake_duration", "penetration_tolerance", "torsional_friction", "shake_linear_amplitude",
                        "shake_linear_frequency", "shake_linear_duration", "shake_angular_amplitude",

@@ -189,6 +189,7 @@ class TrialRunner:
         self._links = hand_bodies(model, index.flange_body)  # recorded with record=True
         self._link_names = np.array([model.body(int(b)).name for b in self._links])
         self._object_dof = int(model.body_dofadr[index.object_body])  # free joint: 6 dofs from here
+        self._spin_dofs = slice(self._object_dof + 3, self._object_dof + 6)
         self._finger_limit = np.abs(model.actuator_forcerange[index.finger_act]).min(axis=1)
         self._turned = None  # rotation from the simulated world to the caller's in a turned trial
         self._turned_quat = None
@@ -323,8 +324,15 @@ class TrialRunner:
         if w[_BAD_QPOS] or w[_BAD_QVEL] or w[_BAD_QACC] or w[_BAD_CTRL]:
             return False
         # a NaN/inf velocity is not within max_speed; a sum is finite only if every term is
-        qvel, vmax = d.qvel, self.cfg.max_speed
-        return bool(-vmax < qvel.min() and qvel.max() < vmax and math.isfinite(qvel.sum() + d.qpos.sum()))
+        qvel, vmax, spin = d.qvel, self.cfg.max_speed, self._spin_dofs
+        if not math.isfinite(qvel.sum() + d.qpos.sum()):
+            return False
+        fast = np.abs(qvel) >= vmax
+        if not fast.any():
+            return True
+        w = qvel[spin]  # the object's angular velocity: its own limit
+        fast[spin] = False
+        return bool(not fast.any() and w @ w < self.cfg.max_spin ** 2)
 
     # --- the trial ------------------------------------------------------------------------
 

@@ -20,7 +20,7 @@ from graspkit.errors import ConfigError
 log = logging.getLogger(__name__)
 
 __all__ = ["DatasetCfg", "fibonacci_directions", "select_covering", "perturbation_draws", "stable_object_poses",
-           "build_object_dataset", "hull_volume_error"]
+           "build_object_dataset", "hull_volume_error", "depth_draws", "moved_back"]
 
 
 @configclass
@@ -55,6 +55,26 @@ class DatasetCfg:
     n_sample: int = 6000
     """Rays of the antipodal sampler: ~4-5k pairs cover an object's surface for 2,000 grasps, and
     candidate generation over 64 directions costs ~0.15 s per direction (20,000 rays: ~0.5 s)."""
+    pair_angle: float = math.radians(15.0)
+    """Half-angle (rad) of the antipodal sampler's cone (the generator's default, 15 deg)."""
+    wide_pair_angle: float = math.radians(40.0)
+    """An object with fewer candidates than ``grasps_per_object`` also gets the pairs of a cone
+    this wide (3 x ``n_sample`` more rays; 0 turns it off).  Round and low parts need it: on a
+    3 cm rod lying on the floor the surface leans past 15 deg except near its equator, where
+    the fingertips would reach through the floor, so the 15 deg cone gives no candidate at all
+    (random_urdfs 000 and 950, pybullet's teddy); 40 deg is just past atan(0.8) = 38.7 deg,
+    the pads' friction cone: flat pads find the tangent contact in sim and the trial labels the
+    grasp, slips included."""
+    depth_jitter: float = 0.75
+    """Grasps moved back along their approach by U(0, ``depth_jitter`` x the box model's finger
+    length) (Franka: up to 35 mm; 0 turns it off), so that the dataset also holds grasps caught
+    by the fingertips and the ones that miss: the boundary a learned model needs (the
+    generator's own grasps, pads centred on the contacts, nearly all hold).  Moving back stays
+    on the approach path the trial checks (``pregrasp_distance``, 5 cm)."""
+    depth_jitter_fraction: float = 0.5
+    """Share of the selected grasps that are moved back (seeded choice); the rest keep the
+    generator's depth.  When an object has fewer candidates than ``grasps_per_object``, the
+    candidates are used again, each extra use moved back by a fresh draw, up to the count."""
     seed: int = 0
     """Seeds the sampler, the selection and the perturbations: a dataset is reproducible."""
     refine_hulls: int = 48
@@ -65,7 +85,14 @@ class DatasetCfg:
     def __post_init__(self):
         check_int(self, "grasps_per_object", "n_directions")
         check_int(self, "stable_poses", "robustness", "n_sample", "refine_hulls", minimum=0)
-        check_positive(self, "pose_noise_position", "pose_noise_angle", allow_zero=True)
+        check_positive(self, "pose_noise_position", "pose_noise_angle", "wide_pair_angle", "depth_jitter",
+                       allow_zero=True)
+        check_positive(self, "pair_angle")
+        if not 0.0 <= self.depth_jitter_fraction <= 1.0:
+            raise ConfigError(f"DatasetCfg.depth_jitter_fraction must be in [0, 1], got {self.depth_jitter_fraction}")
+        for name in ("pair_angle", "wide_pair_angle"):
+            if getattr(self, name) >= math.pi / 2:
+                raise ConfigError(f"DatasetCfg.{name} must be below pi/2 (90 deg), got {getattr(self, name)}")
         for name in ("friction_range", "mass_range"):
             lo, hi = getattr(self, name)
             if not (0 < lo <= hi):
@@ -126,6 +153,31 @@ def select_covering(features: np.ndarray, groups: np.ndarray, n: int, first: np.
             dist = np.minimum(dist, np.linalg.norm(X - X[j], axis=1))
         out.append(idx[np.array(chosen)])
     return np.sort(np.concatenate(out))
+
+
+def depth_draws(pick: np.ndarray, n: int, cfg: DatasetCfg, finger_length: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(rows, depth)``: the selected candidate rows ``pick``, used again in turn up to ``n``
+    when they are fewer (only with ``depth_jitter`` on: a repeat is a new grasp only at a new
+    depth), and per row how far (m) the hand is moved back along its approach: 0, or for
+    ``depth_jitter_fraction`` of the first uses and for every repeat U(0, ``depth_jitter`` x
+    ``finger_length``), seeded by ``cfg.seed``."""
+    pick = np.asarray(pick, np.int64)
+    limit = cfg.depth_jitter * finger_length
+    if limit <= 0 or not len(pick):
+        return pick, np.zeros(len(pick))
+    rng = np.random.default_rng([cfg.seed, 0xDE97])
+    extra = max(0, n - len(pick))
+    rows = np.concatenate([pick, np.resize(pick, extra)])
+    moved = np.concatenate([rng.random(len(pick)) < cfg.depth_jitter_fraction, np.ones(extra, bool)])
+    depth = np.where(moved, rng.uniform(0.0, limit, len(rows)), 0.0)
+    return rows, depth
+
+
+def moved_back(poses: np.ndarray, depth: np.ndarray) -> np.ndarray:
+    """``poses (n, 4, 4)`` moved by ``depth (n,)`` m against their approach axis (z)."""
+    P = np.array(poses, np.float64, copy=True)
+    P[:, :3, 3] -= np.asarray(depth, np.float64)[:, None] * P[:, :3, 2]
+    return P
 
 
 def perturbation_draws(n: int, k: int, cfg: DatasetCfg, seed: int) -> dict[str, np.ndarray]:
@@ -223,10 +275,12 @@ def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | N
         obj_poses, pose_prob, pose_kind = resting_pose(V)[None], np.ones(1), "given"
     dirs = fibonacci_directions(cfg.n_directions)
     usable = dirs[:, 2] <= cfg.max_upward
-    gen_cfg = GraspGeneratorCfg(antipodal_sampler_cfg=AntipodalSamplerCfg(n_sample=cfg.n_sample, max_length=grip.max_opening,
-                                                                          seed=cfg.seed))
+    def gen_cfg(angle: float, seed: int, rays: int):
+        return GraspGeneratorCfg(antipodal_sampler_cfg=AntipodalSamplerCfg(
+            n_sample=rays, max_length=grip.max_opening, max_angle=angle, seed=seed))
 
     def candidates(hull_count: int | None, coacd_params: dict | None):
+        """Candidates of the pair cone, and of the wide one where they are fewer than N."""
         from graspkit.convex import ConvexCollisionChecker
 
         t = time.perf_counter()
@@ -236,34 +290,39 @@ def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | N
         hulls = ConvexCollisionChecker(V, F, gcfg.max_decomposition_hulls, coacd_params=coacd_params,
                                        max_hull_vertices=gcfg.max_hull_vertices,
                                        max_coacd_faces=gcfg.decomposition_max_faces).hulls
-        gen = GraspGenerator(V, F, gen_cfg, gripper_collision_cfg=gcfg, hulls=hulls)
         timings["decomposition"] = timings.get("decomposition", 0.0) + time.perf_counter() - t
-        t = time.perf_counter()
-        gen.generate()
-        timings["sampling"] = timings.get("sampling", 0.0) + time.perf_counter() - t
-        t = time.perf_counter()
-        rows = {k: [] for k in ("P", "W", "C", "dir", "pose")}
+        rows = {k: [] for k in ("P", "W", "C", "dir", "pose", "cone")}
         coll = {"P": [], "W": [], "dir": [], "pose": []}
-        for pi, T in enumerate(obj_poses):
-            for di in np.nonzero(usable)[0]:
-                c = gen.candidate_poses(torch.as_tensor(T), dirs[di].tolist(), include_colliding=cfg.keep_collision)
-                n = int(c["poses"].shape[0])
-                if n:
-                    rows["P"].append(c["poses"].cpu().double().numpy())
-                    rows["W"].append(c["open_lengths"].cpu().double().numpy())
-                    rows["C"].append(c["costs"].cpu().double().numpy())
-                    rows["dir"].append(np.full(n, di))
-                    rows["pose"].append(np.full(n, pi))
-                if cfg.keep_collision and int(c["colliding_poses"].shape[0]):
-                    m = int(c["colliding_poses"].shape[0])
-                    coll["P"].append(c["colliding_poses"].cpu().double().numpy())
-                    coll["W"].append(c["colliding_open_lengths"].cpu().double().numpy())
-                    coll["dir"].append(np.full(m, di))
-                    coll["pose"].append(np.full(m, pi))
-        timings["candidates"] = timings.get("candidates", 0.0) + time.perf_counter() - t
+        cones = [cfg.pair_angle] + ([cfg.wide_pair_angle] if cfg.wide_pair_angle > 0 else [])
+        for tier, angle in enumerate(cones):
+            if tier and sum(len(w) for w in rows["W"]) >= cfg.grasps_per_object:
+                break  # enough from the pair cone
+            t = time.perf_counter()
+            gen = GraspGenerator(V, F, gen_cfg(angle, cfg.seed + tier, cfg.n_sample * (1 + 2 * tier)), gripper_collision_cfg=gcfg, hulls=hulls)
+            gen.generate()
+            timings["sampling"] = timings.get("sampling", 0.0) + time.perf_counter() - t
+            t = time.perf_counter()
+            for pi, T in enumerate(obj_poses):
+                for di in np.nonzero(usable)[0]:
+                    c = gen.candidate_poses(torch.as_tensor(T), dirs[di].tolist(), include_colliding=cfg.keep_collision)
+                    n = int(c["poses"].shape[0])
+                    if n:
+                        rows["P"].append(c["poses"].cpu().double().numpy())
+                        rows["W"].append(c["open_lengths"].cpu().double().numpy())
+                        rows["C"].append(c["costs"].cpu().double().numpy())
+                        rows["dir"].append(np.full(n, di))
+                        rows["pose"].append(np.full(n, pi))
+                        rows["cone"].append(np.full(n, angle))
+                    if cfg.keep_collision and int(c["colliding_poses"].shape[0]):
+                        m = int(c["colliding_poses"].shape[0])
+                        coll["P"].append(c["colliding_poses"].cpu().double().numpy())
+                        coll["W"].append(c["colliding_open_lengths"].cpu().double().numpy())
+                        coll["dir"].append(np.full(m, di))
+                        coll["pose"].append(np.full(m, pi))
+            timings["candidates"] = timings.get("candidates", 0.0) + time.perf_counter() - t
         cat = {k: (np.concatenate(v) if v else None) for k, v in rows.items()}
         cc = {k: (np.concatenate(v) if v else None) for k, v in coll.items()}
-        return gen, hulls, cat, cc
+        return None, hulls, cat, cc
 
     _, hulls, cand, coll = candidates(None, None)
     hull_error = hull_volume_error(V, F, hulls)
@@ -285,6 +344,9 @@ def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | N
         "object_poses": obj_poses.tolist(), "object_pose_kind": pose_kind, "object_pose_probability": pose_prob.tolist(),
         "directions": dirs.tolist(), "directions_usable": usable.tolist(), "n_candidates": n_candidates,
         "n_hulls": len(hulls), "hull_error": hull_error, "refined": refined,
+        "candidates_by_cone_deg": ({f"{math.degrees(a):g}": int(c) for a, c in zip(*np.unique(cand["cone"], return_counts=True))}
+                                   if n_candidates else {}),
+        "depth_jitter_m": cfg.depth_jitter * grip.collision_cfg().finger_length,
     }
     # select, per object pose in proportion to its probability, covering directions and surface
     t = time.perf_counter()
@@ -293,8 +355,9 @@ def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | N
         pick = select_covering(_features(cand["P"], scale), groups, cfg.grasps_per_object, first=cand["C"])
     else:
         pick = np.zeros(0, int)
+    pick, depth = depth_draws(pick, cfg.grasps_per_object, cfg, grip.collision_cfg().finger_length)
     timings["selection"] = time.perf_counter() - t
-    P = cand["P"][pick] if n_candidates else np.zeros((0, 4, 4))
+    P = moved_back(cand["P"][pick], depth) if n_candidates else np.zeros((0, 4, 4))
     W = np.clip(cand["W"][pick], 0.0, grip.max_opening) if n_candidates else np.zeros(0)
     # simulate, one evaluator per object pose (its own floor contact)
     results: list = [None] * len(P)
@@ -331,6 +394,8 @@ def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | N
         ev0 = GraspEvaluator(V, F, gripper=grip, object_pose=obj_poses[0], trial_cfg=trial_cfg, hulls=hulls)
     physics = _object_physics(V, F, ev0)
     arrays = _label_arrays(P, W, cand, pick, results, robust, obj_poses, dirs, n_candidates)
+    arrays["depth_offset"] = depth
+    arrays["pair_cone"] = cand["cone"][pick] if n_candidates else np.zeros(0)
     if cfg.keep_collision and coll["P"] is not None:
         k = min(len(coll["P"]), cfg.grasps_per_object)
         cpick = select_covering(_features(coll["P"], scale), coll["pose"] * len(dirs) + coll["dir"], k)

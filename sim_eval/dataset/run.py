@@ -33,7 +33,7 @@ log = logging.getLogger(__name__)
 
 __all__ = ["DATASET_VERSION", "dataset_task", "run_dataset", "DatasetResult"]
 
-DATASET_VERSION = 1
+DATASET_VERSION = 2  # 2: wide pair cone for objects short of candidates, depth jitter, object spin limit
 
 
 def dataset_task(job: dict, obj_dir: str) -> tuple[dict, dict]:

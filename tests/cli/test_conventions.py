@@ -76,3 +76,10 @@ def test_verbose_after_the_subcommand_sets_the_log_level(tmp_path):
     assert logging.getLogger().level == logging.ERROR
     assert main(["-q", "generate", "/nonexistent.obj", "--out", str(tmp_path / "o")]) == 2
     assert logging.getLogger().level == logging.ERROR
+
+
+def test_dataset_refuses_a_depth_jitter_outside_zero_to_one(tmp_path, capsys):
+    for bad in ("1.5", "-0.1", "nan", "deep"):
+        assert main(["dataset", str(tmp_path), "--depth-jitter", bad, "--out", str(tmp_path / "o")]) == 2
+        assert "--depth-jitter" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()  # refused before any work or output

@@ -12,7 +12,8 @@ import trimesh
 from graspkit import load_mesh
 from sim_eval import GraspEvaluator, GraspTrialCfg
 from sim_eval.dataset import ACRONYM_KEYS, DatasetCfg, fibonacci_directions, read_object_h5, select_covering
-from sim_eval.dataset.build import perturbation_draws, perturbed_poses, stable_object_poses
+from sim_eval.dataset.build import (build_object_dataset, depth_draws, moved_back, perturbation_draws, perturbed_poses,
+                                   stable_object_poses)
 from test_trial import grasp
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -137,6 +138,12 @@ def test_dataset_of_a_box_and_of_an_ungraspable_ball(tmp_path, capsys):
     wide = np.abs(closing[:, 1]) > np.cos(np.radians(25))
     assert np.all(narrow | wide)  # the 10 cm height is beyond the gripper: no grasp closes across it
     assert np.sum(narrow & success) >= 10  # positives across the narrow side
+    # depth jitter: half the grasps moved back along their approach; the ones moved far fail more
+    depth = d["graspkit/depth_offset"]
+    limit = 0.75 * g.collision_cfg().finger_length
+    assert np.all((depth >= 0) & (depth <= limit)) and 20 <= np.sum(depth > 0) <= 40
+    assert rec["negatives"] > 0 and success[depth == 0].mean() > success[depth > limit / 2].mean()
+    np.testing.assert_allclose(d["graspkit/pair_cone"], np.radians(15.0))  # enough candidates: no wide cone
     # the rejected candidates: a separate set, labelled, never mixed with the simulated ones
     assert len(d["graspkit/collision/grasp_frames"]) == 60 and set(d["graspkit/collision/outcome"]) == {"collision"}
     assert d["gripper/configuration"][0] * 2 == pytest.approx(g.max_opening)
@@ -166,3 +173,38 @@ def test_confirm_best_grasp_can_ask_for_robustness(box):
     assert (not strict.success and "with robustness >= 1" in strict.reason) or strict.robustness == 1.0
     with pytest.raises(ValueError, match="min_robustness"):
         confirm_best_grasp(gen, ev, ev.object_pose, [0, 0, -1], min_robustness=1.5)
+
+
+def test_depth_draws_use_rows_again_only_at_new_depths():
+    cfg = DatasetCfg(depth_jitter=0.5, depth_jitter_fraction=0.5, seed=3)
+    rows, depth = depth_draws(np.array([4, 7, 9]), 10, cfg, finger_length=0.04)
+    assert rows.tolist() == [4, 7, 9, 4, 7, 9, 4, 7, 9, 4]
+    assert np.all(depth[3:] > 0) and np.all(depth <= 0.02)  # every repeat moved, within 0.5 x 4 cm
+    again = depth_draws(np.array([4, 7, 9]), 10, cfg, finger_length=0.04)
+    np.testing.assert_array_equal(depth, again[1])  # seeded
+    rows, depth = depth_draws(np.array([4, 7, 9]), 10, cfg.replace(depth_jitter=0.0), finger_length=0.04)
+    assert rows.tolist() == [4, 7, 9] and np.all(depth == 0)  # no jitter: no repeats (they would be the same grasp)
+    rows, depth = depth_draws(np.arange(2000), 2000, DatasetCfg(), finger_length=0.04)
+    assert abs(np.mean(depth > 0) - 0.5) < 0.05
+    P = grasp([0.01, 0.02, 0.1])[None]
+    moved = moved_back(P, np.array([0.03]))
+    np.testing.assert_allclose(moved[0, :3, 3], P[0, :3, 3] - 0.03 * P[0, :3, 2], atol=1e-15)
+    np.testing.assert_array_equal(moved[0, :3, :3], P[0, :3, :3])
+
+
+def test_a_rod_lying_on_the_floor_needs_the_wide_pair_cone(tmp_path):
+    """A 3 cm rod lying on the floor: its side leans past 15 deg except near the equator, where the
+    fingertips of a grasp from above reach through the floor and side grasps hit it: the 15 deg
+    cone gives no collision-free candidate.  The 40 deg cone does, and the sim confirms them."""
+    rod = trimesh.creation.cylinder(radius=0.015, height=0.12, sections=48)
+    rod.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0]))
+    rod.apply_translation([0, 0, 0.015])
+    v, f = np.asarray(rod.vertices), np.asarray(rod.faces)
+    cfg = DatasetCfg(grasps_per_object=40, n_directions=16, n_sample=3000, keep_collision=False)
+    narrow_only, _ = build_object_dataset(v, f, "franka_hand", cfg.replace(wide_pair_angle=0.0, depth_jitter=0.0))
+    assert narrow_only["n_candidates"] == 0 and narrow_only["grasps"] == 0
+    rec, arr = build_object_dataset(v, f, "franka_hand", cfg.replace(depth_jitter=0.0), workers=2)
+    assert rec["candidates_by_cone_deg"].get("40", 0) > 0 and rec["positives"] > 0
+    np.testing.assert_allclose(arr["pair_cone"], np.radians(40.0))
+    G = arr["world_transforms"][arr["success"]]
+    assert np.all(np.abs(G[:, 1, 0]) < np.sin(np.radians(40)))  # they close across the rod, not along it

@@ -242,6 +242,28 @@ def test_a_blow_up_is_reported_as_unstable(box):
     assert r.sim_time < cfg.close_duration  # stopped at the divergence, not run to the end
 
 
+def test_a_spinning_object_is_not_a_blow_up_but_a_spinning_hand_is(box):
+    """An object squeezed out between the fingertips spins at 50-65 rad/s for real: only its
+    own limit (max_spin, 1000 rad/s) calls that unstable; every other velocity keeps max_speed."""
+    import mujoco
+
+    ev = GraspEvaluator(*box, trial_cfg=GraspTrialCfg())
+    r = ev._runner
+    m, d = r.model, r.data
+    mujoco.mj_resetData(m, d)
+    o = r._object_dof
+    d.qvel[o + 3: o + 6] = [60.0, -30.0, 20.0]  # 70 rad/s
+    assert r._stable()
+    d.qvel[o + 3: o + 6] = [900.0, 500.0, 0.0]  # 1030 rad/s
+    assert not r._stable()
+    d.qvel[:] = 0.0
+    d.qvel[o] = 60.0  # the object flying at 60 m/s
+    assert not r._stable()
+    d.qvel[:] = 0.0
+    d.qvel[0] = 60.0  # the first mount joint
+    assert not r._stable()
+
+
 def _absurd_nan_cfg():
     # 10 ms steps, impratio 1e14, friction 1e6, 1e-9 kg squeezed with 20 N: MuJoCo's velocities
     # overflow (inf/NaN) while closing; max_speed 1e30 leaves only the NaN/inf check to notice

@@ -9,7 +9,8 @@ Two configurations of the same protocol (close, lift, hold, grasp-frame shake):
 Grasps: per (object, gripper), the generator's valid grasps (``get_valid_grasp_poses``, up to
 ``--per-set`` per approach, spread evenly over its ranking) for each approach: from above, from
 the side (+y, and -x: grasp z along world -x, where the mount's roll-pitch-yaw joints lock) and
-oblique.  Objects data/objects/*.obj and pybullet_data's objects/mug.obj, resting on the floor;
+oblique; and each of them again moved back along its approach by U(0, 0.75 finger lengths), as
+a dataset moves half of its grasps (approach names ``...+depth``).  Objects data/objects/*.obj and pybullet_data's objects/mug.obj, resting on the floor;
 grippers franka_hand and robotiq_2f_85.  Every grasp runs in both configurations, under two
 conditions (``CONDITIONS``: as a dataset runs it, and "marginal": 1 kg objects, 15 N per pad).
 The report gives per condition trials/s (1 worker: ``GraspEvaluator.evaluate``'s trial loop;
@@ -57,6 +58,7 @@ QUICK_PER_SET = 6
 CONDITIONS = {"default": {}, "marginal": {"object_mass": 1.0, "finger_force": 15.0}}
 #: speed changes measured with ``--ablation`` and left out of the fast preset
 REJECTED = [
+    {"noslip_iterations": 0},  # fine on centred grasps, not on the fingertip grasps of a dataset
     {"timestep": 0.0025, "chunk_steps": 8},  # 20 ms chunks as before
     {"timestep": 0.004, "chunk_steps": 5},  # contacts then 8 ms (scene.py: at least 2 x timestep)
     {"chunk_steps": 20},
@@ -110,8 +112,17 @@ def grasp_sets(objects, grippers, approaches, per_set: int):
                 A += [aname] * len(pick)
                 R += pick.tolist()
             if P:
-                out.append(dict(object=oname, gripper=gname, poses=np.concatenate(P), widths=np.concatenate(W),
+                P, W = np.concatenate(P), np.concatenate(W)
+                out.append(dict(object=oname, gripper=gname, poses=P, widths=W,
                                 approach=A, rank=R, mesh=(v, f), hulls=gen.hulls, grip=grip))
+                # the same grasps moved back along the approach as a dataset moves half of its grasps
+                # (DatasetCfg.depth_jitter): fingertip grasps and misses, the marginal cases of a dataset
+                from sim_eval.dataset.build import DatasetCfg, moved_back
+
+                rng = np.random.default_rng([len(out), 7])
+                depth = rng.uniform(0.0, DatasetCfg().depth_jitter * grip.collision_cfg().finger_length, len(W))
+                out.append(dict(object=oname, gripper=gname, poses=moved_back(P, depth), widths=W,
+                                approach=[a + "+depth" for a in A], rank=R, mesh=(v, f), hulls=gen.hulls, grip=grip))
     return out
 
 

@@ -242,9 +242,6 @@ DATASET_PROTOCOL = {
 #: objects and 15 N per pad (half of them fail): the share of success labels equal to the
 #: reference's (``dataset(fast=False)``) with the setting alone.
 DATASET_FAST = {
-    # the noslip passes are a quarter of the reference's wall time; without them a held object
-    # creeps a little more under load: 98.2 % / 98.8 %
-    "noslip_iterations": 0,
     # a settled close ends after 0.26 s on average instead of 0.4 s (the Franka squeezes fully
     # 7 mm after contact, at 0.05 m/s per finger): 100 % / 99.7 %
     "close_early_exit": True,
@@ -255,8 +252,11 @@ DATASET_FAST = {
     # the shake and settle that follow (0.6 s) catch what slips slowly: 99.4 % / 99.7 %
     "hold_duration": 0.1,
 }
-# Left out, same measurement: 2.5 ms steps (99.4 % / 97.1 % alone, 98.2 % / 95.3 % with the
+# Left out, same measurement: no noslip passes (98.2 % / 98.8 % alone on the generator's grasps,
+# and 17 % faster, but a dataset moves half its grasps back to the fingertips, and there the
+# reference holds them 1-2 mm firm where without noslip they slide out: 92.8 % on 180 such grasps
+# of mug, bottle and cylinder with both grippers; 1, 2, 3 passes: 97.2 %, 99.4 %, 100 %; the
+# fast preset keeps the reference's 5), 2.5 ms steps (99.4 % / 97.1 % alone, 98.2 % / 95.3 % with the
 # settings above, and hardly faster: 20 % fewer steps that cost 20 % more), 4 ms steps (contacts
 # soften to 8 ms, scene.py keeps them >= 2 x timestep: 85 % / 72 %), 20-step chunks (phases round
-# to 40 ms: 100 % / 98.2 %).  All of DATASET_FAST together: 98.8 % / 98.5 %, at 1.8 x the
-# reference's trials/s.
+# to 40 ms: 100 % / 98.2 %).  All of DATASET_FAST together: see README (bench_trials.py).

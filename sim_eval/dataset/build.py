@@ -300,6 +300,9 @@ def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | N
             t = time.perf_counter()
             gen = GraspGenerator(V, F, gen_cfg(angle, cfg.seed + tier, cfg.n_sample * (1 + 2 * tier)), gripper_collision_cfg=gcfg, hulls=hulls)
             gen.generate()
+            if gen.last_stats is not None:
+                sampling[f"{math.degrees(angle):g}"] = {"pairs": int(gen.last_stats.n_pairs),
+                                                        "explain": gen.last_stats.explain(gen.cfg.antipodal_sampler_cfg)}
             timings["sampling"] = timings.get("sampling", 0.0) + time.perf_counter() - t
             t = time.perf_counter()
             for pi, T in enumerate(obj_poses):
@@ -324,6 +327,7 @@ def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | N
         cc = {k: (np.concatenate(v) if v else None) for k, v in coll.items()}
         return None, hulls, cat, cc
 
+    sampling: dict[str, dict] = {}  # per sampler cone: pairs found, and why rays gave none (the sampler's words)
     _, hulls, cand, coll = candidates(None, None)
     hull_error = hull_volume_error(V, F, hulls)
     refined = None
@@ -347,6 +351,7 @@ def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | N
         "candidates_by_cone_deg": ({f"{math.degrees(a):g}": int(c) for a, c in zip(*np.unique(cand["cone"], return_counts=True))}
                                    if n_candidates else {}),
         "depth_jitter_m": cfg.depth_jitter * grip.collision_cfg().finger_length,
+        "sampling": sampling, "pieces": _pieces(V, F),
     }
     # select, per object pose in proportion to its probability, covering directions and surface
     t = time.perf_counter()
@@ -416,6 +421,13 @@ def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | N
         "trials_per_s": round(trials_run / timings["simulation"], 2) if timings["simulation"] > 0 and trials_run else None,
     })
     return record, arrays
+
+
+def _pieces(V: np.ndarray, F: np.ndarray) -> int:
+    """Connected pieces of the mesh (a grasp holds one piece: many small ones are hard to grasp)."""
+    import trimesh
+
+    return int(trimesh.Trimesh(V, F, process=False).body_count)
 
 
 def _object_frame(P: np.ndarray, T_obj: np.ndarray) -> np.ndarray:

@@ -53,6 +53,11 @@ def summary_markdown(records: Sequence[dict], totals: dict) -> str:
             ref = r.get("refined")
             why = ("no collision-free grasp from any direction" if r["n_candidates"] == 0 else
                    f"{r['grasps']} grasps tried, none held ({', '.join(f'{k} {v}' for k, v in r['outcomes'].items())})")
+            if r.get("pieces", 1) > 1:
+                why += f"; the mesh is {r['pieces']} separate pieces"
+            notes = [f"{cone} deg cone: {n['pairs']} pairs ({n['explain']})" for cone, n in (r.get("sampling") or {}).items()]
+            if notes:
+                why += "; sampler: " + "; ".join(notes)
             if ref:
                 why += (f"; decomposed again with {ref['hulls']} hulls (hull error {_f(ref['hull_error_before'])} -> "
                         f"{_f(ref['hull_error'])})")

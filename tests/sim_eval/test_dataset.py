@@ -116,6 +116,9 @@ def test_dataset_of_a_box_and_of_an_ungraspable_ball(tmp_path, capsys):
     assert "ball: no confirmed grasp (no collision-free grasp from any direction)" in capsys.readouterr().err
     summary = (out / "dataset_summary.md").read_text()
     assert "**ball**: no collision-free grasp from any direction" in summary
+    ball_line = next(line for line in summary.splitlines() if line.startswith("- **ball**"))
+    assert "15 deg cone: 0 pairs" in ball_line and "40 deg cone: 0 pairs" in ball_line  # both cones tried
+    assert "wider than the gripper opens" in ball_line  # the sampler's reason, in its words
     index = json.loads((out / "dataset.json").read_text())
     assert [o["name"] for o in index["objects"]] == ["ball", "slab"] and all(o["status"] == "ok" for o in index["objects"])
     d = read_object_h5(out / "slab.h5")
@@ -208,3 +211,13 @@ def test_a_rod_lying_on_the_floor_needs_the_wide_pair_cone(tmp_path):
     np.testing.assert_allclose(arr["pair_cone"], np.radians(40.0))
     G = arr["world_transforms"][arr["success"]]
     assert np.all(np.abs(G[:, 1, 0]) < np.sin(np.radians(40)))  # they close across the rod, not along it
+
+
+@pytest.mark.parametrize("bad", [dict(pair_angle=0.0), dict(pair_angle=np.pi / 2), dict(wide_pair_angle=2.0),
+                                 dict(wide_pair_angle=-0.1), dict(depth_jitter=-0.5), dict(depth_jitter_fraction=1.5),
+                                 dict(depth_jitter_fraction=-0.1)])
+def test_bad_sampling_and_depth_settings_are_refused(bad):
+    from graspkit.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=next(iter(bad))):
+        DatasetCfg(**bad)

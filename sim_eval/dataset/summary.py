@@ -88,7 +88,7 @@ def plot_dataset_summary(path: Path, records: Sequence[dict]) -> Path:
     a1.invert_yaxis()
     a1.set_xlabel("labelled grasps")
     a1.set_title("Grasps per object")
-    a1.legend(fontsize=8)
+    a1.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=2)  # below: bars reach the right edge
     hist = np.sum([r["robustness_histogram"] for r in ok if r.get("robustness_histogram")], axis=0) if any(
         r.get("robustness_histogram") for r in ok) else None
     if hist is not None and np.sum(hist):
@@ -99,7 +99,7 @@ def plot_dataset_summary(path: Path, records: Sequence[dict]) -> Path:
         a2.text(0.5, 0.5, "no robustness re-runs\n(--robustness K)", ha="center", va="center")
         a2.set_axis_off()
     tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110)
+    fig.savefig(tmp, dpi=110, bbox_inches="tight")
     plt.close(fig)
     tmp.replace(path)
     return path

@@ -20,7 +20,7 @@ from graspkit.errors import ConfigError
 log = logging.getLogger(__name__)
 
 __all__ = ["DatasetCfg", "fibonacci_directions", "select_covering", "perturbation_draws", "stable_object_poses",
-           "build_object_dataset", "hull_volume_error", "depth_draws", "moved_back"]
+           "build_object_dataset", "hull_volume_error", "depth_draws", "lateral_draws", "moved_back"]
 
 
 @configclass
@@ -71,6 +71,11 @@ class DatasetCfg:
     by the fingertips and the ones that miss: the boundary a learned model needs (the
     generator's own grasps, pads centred on the contacts, nearly all hold).  Moving back stays
     on the approach path the trial checks (``pregrasp_distance``, 5 cm)."""
+    repeat_lateral: float = 0.5
+    """A candidate used again (object short of candidates) is also slid along the pads' width
+    (grasp y) by U(-1, 1) x ``repeat_lateral`` x the finger's width (Franka: up to 1 cm): on a
+    rod a grasp 1 cm along it is another grasp, on a small part it may miss; the trial labels
+    either.  First uses keep their place."""
     depth_jitter_fraction: float = 0.5
     """Share of the selected grasps that are moved back (seeded choice); the rest keep the
     generator's depth.  When an object has fewer candidates than ``grasps_per_object``, the
@@ -86,7 +91,7 @@ class DatasetCfg:
         check_int(self, "grasps_per_object", "n_directions")
         check_int(self, "stable_poses", "robustness", "n_sample", "refine_hulls", minimum=0)
         check_positive(self, "pose_noise_position", "pose_noise_angle", "wide_pair_angle", "depth_jitter",
-                       allow_zero=True)
+                       "repeat_lateral", allow_zero=True)
         check_positive(self, "pair_angle")
         if not 0.0 <= self.depth_jitter_fraction <= 1.0:
             raise ConfigError(f"DatasetCfg.depth_jitter_fraction must be in [0, 1], got {self.depth_jitter_fraction}")
@@ -173,10 +178,23 @@ def depth_draws(pick: np.ndarray, n: int, cfg: DatasetCfg, finger_length: float)
     return rows, depth
 
 
-def moved_back(poses: np.ndarray, depth: np.ndarray) -> np.ndarray:
-    """``poses (n, 4, 4)`` moved by ``depth (n,)`` m against their approach axis (z)."""
+def lateral_draws(n_first: int, n: int, cfg: DatasetCfg, finger_width: float) -> np.ndarray:
+    """``(n,)`` slides (m) along the pads' width (grasp y): 0 for the first ``n_first`` rows (first
+    uses), U(-1, 1) x ``repeat_lateral`` x ``finger_width`` for the repeats after them; seeded."""
+    out = np.zeros(n)
+    if n > n_first and cfg.repeat_lateral > 0:
+        rng = np.random.default_rng([cfg.seed, 0x1A7E])
+        out[n_first:] = rng.uniform(-1.0, 1.0, n - n_first) * cfg.repeat_lateral * finger_width
+    return out
+
+
+def moved_back(poses: np.ndarray, depth: np.ndarray, lateral: np.ndarray | None = None) -> np.ndarray:
+    """``poses (n, 4, 4)`` moved by ``depth (n,)`` m against their approach axis (z) and by
+    ``lateral (n,)`` m along their y axis (the pads' width)."""
     P = np.array(poses, np.float64, copy=True)
     P[:, :3, 3] -= np.asarray(depth, np.float64)[:, None] * P[:, :3, 2]
+    if lateral is not None:
+        P[:, :3, 3] += np.asarray(lateral, np.float64)[:, None] * P[:, :3, 1]
     return P
 
 
@@ -360,9 +378,12 @@ def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | N
         pick = select_covering(_features(cand["P"], scale), groups, cfg.grasps_per_object, first=cand["C"])
     else:
         pick = np.zeros(0, int)
-    pick, depth = depth_draws(pick, cfg.grasps_per_object, cfg, grip.collision_cfg().finger_length)
+    n_first = len(pick)
+    box = grip.collision_cfg()
+    pick, depth = depth_draws(pick, cfg.grasps_per_object, cfg, box.finger_length)
+    lateral = lateral_draws(n_first, len(pick), cfg, box.y_thickness)
     timings["selection"] = time.perf_counter() - t
-    P = moved_back(cand["P"][pick], depth) if n_candidates else np.zeros((0, 4, 4))
+    P = moved_back(cand["P"][pick], depth, lateral) if n_candidates else np.zeros((0, 4, 4))
     W = np.clip(cand["W"][pick], 0.0, grip.max_opening) if n_candidates else np.zeros(0)
     # simulate, one evaluator per object pose (its own floor contact)
     results: list = [None] * len(P)
@@ -400,6 +421,8 @@ def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | N
     physics = _object_physics(V, F, ev0)
     arrays = _label_arrays(P, W, cand, pick, results, robust, obj_poses, dirs, n_candidates)
     arrays["depth_offset"] = depth
+    arrays["lateral_offset"] = lateral
+    record["distinct_candidates"] = int(n_first)
     arrays["pair_cone"] = cand["cone"][pick] if n_candidates else np.zeros(0)
     if cfg.keep_collision and coll["P"] is not None:
         k = min(len(coll["P"]), cfg.grasps_per_object)

@@ -8,8 +8,8 @@ density, friction, com, inertia, volume}``; ``gripper/{type, configuration}`` wh
 ``configuration`` is the open finger joint value of the file (readers take the width as
 ``2 * configuration[0]``).  graspkit's own (``graspkit/...``): the grasp (TCP) frames, outcome,
 success, robustness, object pose index and the object poses, approach direction, open length,
-cost, lift, depth offset (how far the hand was moved back along the approach) and the sampler
-cone of each grasp, the collision-rejected set, the gripper description (yaml + sha256) and the record.
+cost, lift, depth and lateral offsets (how far the hand was moved back along the approach and
+slid along the pads' width) and the sampler cone of each grasp, the collision-rejected set, the gripper description (yaml + sha256) and the record.
 Paths are stored relative to the dataset root where they lie under it.
 """
 from __future__ import annotations
@@ -87,7 +87,7 @@ def write_object_h5(path: Path, root: Path, obj: dict, record: dict, arrays: dic
             f[g + "grasp_frames"] = G
             f.create_dataset(g + "outcome", data=np.array(arrays["outcome"], dtype=object), dtype=str_dt)
             for key in ("success", "robustness", "open_length", "cost", "lift_height", "pose_index",
-                        "direction_index", "approach", "depth_offset", "pair_cone"):
+                        "direction_index", "approach", "depth_offset", "lateral_offset", "pair_cone"):
                 f[g + key] = arrays[key]
             f[g + "object_poses"] = np.asarray(record["object_poses"], np.float64)
             f[g + "object_pose_probability"] = np.asarray(record["object_pose_probability"], np.float64)
@@ -160,5 +160,6 @@ def write_graspgen_json(path: Path, root: Path, obj: dict, arrays: dict, gripper
                    "outcome": [str(x) for x in arrays["outcome"]],
                    "open_length": np.asarray(arrays["open_length"]).tolist(),
                    "depth_offset": np.asarray(arrays["depth_offset"]).tolist(),
+                   "lateral_offset": np.asarray(arrays["lateral_offset"]).tolist(),
                    "robustness": [None if not np.isfinite(x) else float(x) for x in arrays["robustness"]]},
     })

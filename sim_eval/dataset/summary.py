@@ -19,6 +19,12 @@ def _f(v, nd=2) -> str:
     return f"{v:.{nd}f}" if isinstance(v, float) else str(v)
 
 
+def _grasps(r: dict) -> str:
+    """Labelled grasps, and how many distinct candidates they came from where some were used again."""
+    distinct = r.get("distinct_candidates", r["grasps"])
+    return f"{r['grasps']} ({distinct} distinct)" if distinct < r["grasps"] else str(r["grasps"])
+
+
 def summary_markdown(records: Sequence[dict], totals: dict) -> str:
     lines = ["# Dataset summary", "",
              f"{totals['objects']} objects: {totals['ok']} built, {totals['failed']} failed; "
@@ -42,7 +48,7 @@ def summary_markdown(records: Sequence[dict], totals: dict) -> str:
             rob = float(np.dot(hist, centres) / sum(hist))
         lines.append(f"| {r['object']} | {len(r['object_poses'])} ({r['object_pose_kind']}) | "
                      f"{r['directions_with_candidates']} / {r['directions_with_positives']} of {usable} | "
-                     f"{r['n_candidates']} | {r['grasps']} | {r['positives']} | {r['negatives']} | {_f(rob)} | "
+                     f"{r['n_candidates']} | {_grasps(r)} | {r['positives']} | {r['negatives']} | {_f(rob)} | "
                      f"{r['n_hulls']}{' (refined)' if r.get('refined') else ''} | {_f(r.get('hull_error'))} | "
                      f"{_f(r.get('trials_per_s'), 1)} | {_f(r['timings'].get('total'), 1)} |")
         if r["positives"] == 0:

@@ -12,7 +12,7 @@ import trimesh
 from graspkit import load_mesh
 from sim_eval import GraspEvaluator, GraspTrialCfg
 from sim_eval.dataset import ACRONYM_KEYS, DatasetCfg, fibonacci_directions, read_object_h5, select_covering
-from sim_eval.dataset.build import (build_object_dataset, depth_draws, moved_back, perturbation_draws, perturbed_poses,
+from sim_eval.dataset.build import (build_object_dataset, depth_draws, lateral_draws, moved_back, perturbation_draws, perturbed_poses,
                                    stable_object_poses)
 from test_trial import grasp
 
@@ -193,6 +193,11 @@ def test_depth_draws_use_rows_again_only_at_new_depths():
     moved = moved_back(P, np.array([0.03]))
     np.testing.assert_allclose(moved[0, :3, 3], P[0, :3, 3] - 0.03 * P[0, :3, 2], atol=1e-15)
     np.testing.assert_array_equal(moved[0, :3, :3], P[0, :3, :3])
+    slid = moved_back(P, np.array([0.03]), np.array([-0.004]))
+    np.testing.assert_allclose(slid[0, :3, 3], P[0, :3, 3] - 0.03 * P[0, :3, 2] - 0.004 * P[0, :3, 1], atol=1e-15)
+    lat = lateral_draws(3, 10, cfg, finger_width=0.02)  # first uses stay, repeats slide within +-0.5 x 2 cm
+    assert np.all(lat[:3] == 0) and np.all(np.abs(lat[3:]) <= 0.01) and np.all(lat[3:] != 0)
+    assert np.all(lateral_draws(3, 10, cfg.replace(repeat_lateral=0.0), 0.02) == 0)
 
 
 def test_a_rod_lying_on_the_floor_needs_the_wide_pair_cone(tmp_path):
@@ -206,16 +211,20 @@ def test_a_rod_lying_on_the_floor_needs_the_wide_pair_cone(tmp_path):
     cfg = DatasetCfg(grasps_per_object=40, n_directions=16, n_sample=3000, keep_collision=False)
     narrow_only, _ = build_object_dataset(v, f, "franka_hand", cfg.replace(wide_pair_angle=0.0, depth_jitter=0.0))
     assert narrow_only["n_candidates"] == 0 and narrow_only["grasps"] == 0
-    rec, arr = build_object_dataset(v, f, "franka_hand", cfg.replace(depth_jitter=0.0), workers=2)
+    rec, arr = build_object_dataset(v, f, "franka_hand", cfg, workers=2)
     assert rec["candidates_by_cone_deg"].get("40", 0) > 0 and rec["positives"] > 0
     np.testing.assert_allclose(arr["pair_cone"], np.radians(40.0))
+    # fewer candidates than asked: used again, each repeat at its own depth and place along the rod
+    assert rec["distinct_candidates"] == rec["n_candidates"] < rec["grasps"] == 40
+    assert len(np.unique(arr["world_transforms"].reshape(40, -1).round(6), axis=0)) == 40  # 40 different poses
+    assert np.all(arr["lateral_offset"][: rec["distinct_candidates"]] == 0)
     G = arr["world_transforms"][arr["success"]]
     assert np.all(np.abs(G[:, 1, 0]) < np.sin(np.radians(40)))  # they close across the rod, not along it
 
 
 @pytest.mark.parametrize("bad", [dict(pair_angle=0.0), dict(pair_angle=np.pi / 2), dict(wide_pair_angle=2.0),
                                  dict(wide_pair_angle=-0.1), dict(depth_jitter=-0.5), dict(depth_jitter_fraction=1.5),
-                                 dict(depth_jitter_fraction=-0.1)])
+                                 dict(depth_jitter_fraction=-0.1), dict(repeat_lateral=-1.0)])
 def test_bad_sampling_and_depth_settings_are_refused(bad):
     from graspkit.errors import ConfigError
 

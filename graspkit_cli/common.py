@@ -99,6 +99,14 @@ def positive_int(text: str) -> int:
     return _number(int, text, lambda v: v >= 1, "an integer >= 1")
 
 
+def nonneg_int(text: str) -> int:
+    return _number(int, text, lambda v: v >= 0, "an integer >= 0")
+
+
+def fraction(text: str) -> float:
+    return _number(float, text, lambda v: 0 <= v <= 1, "a fraction between 0 and 1")
+
+
 def positive_float(text: str) -> float:
     return _number(float, text, lambda v: v > 0, "a positive number")
 

@@ -3,35 +3,10 @@ from __future__ import annotations
 
 import sys
 
-from .common import (sentence, EXIT_CODES_HELP, Formatter, add_common, check_out, positive_float, positive_int,
-                     progress_enabled)
+from .common import (sentence, EXIT_CODES_HELP, Formatter, add_common, check_out, fraction, nonneg_int, positive_float,
+                     positive_int, progress_enabled)
 
 HELP = "build a grasp dataset: every approach direction, positives and negatives labelled in MuJoCo"
-
-
-def _fraction(text: str) -> float:
-    import argparse
-    import math
-
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(v) or not 0 <= v <= 1:
-        raise argparse.ArgumentTypeError(f"{text} must be between 0 and 1 (a fraction of the finger length)")
-    return v
-
-
-def _non_negative_int(text: str) -> int:
-    import argparse
-
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"{v} must be >= 0")
-    return v
 
 
 def add_parser(sub) -> None:
@@ -50,17 +25,17 @@ def add_parser(sub) -> None:
     p.add_argument("--grasps-per-object", type=positive_int, default=2000, metavar="N", help="labelled grasps per object")
     p.add_argument("--directions", type=positive_int, default=64,
                    help="approach directions over the sphere (64: 95 %% of all directions within a 15 deg cone)")
-    p.add_argument("--stable-poses", type=_non_negative_int, default=0, metavar="K",
+    p.add_argument("--stable-poses", type=nonneg_int, default=0, metavar="K",
                    help="rest each object in its K most likely stable poses (0: its given orientation)")
-    p.add_argument("--robustness", type=_non_negative_int, default=0, metavar="K",
+    p.add_argument("--robustness", type=nonneg_int, default=0, metavar="K",
                    help="perturbed re-runs per grasp (pose noise 3 mm / 3 deg, friction and mass x0.7..1.3)")
     p.add_argument("--no-collision-set", action="store_true",
                    help="do not store the candidates the collision check rejected (labelled 'collision')")
     p.add_argument("--n-sample", type=positive_int, default=6000, help="rays cast by the antipodal sampler")
-    p.add_argument("--depth-jitter", type=_fraction, default=0.75, metavar="F",
+    p.add_argument("--depth-jitter", type=fraction, default=0.75, metavar="F",
                    help="move half of the grasps back along their approach by up to F x the finger length, so the "
                         "dataset holds fingertip grasps and misses too (0: every grasp at the generator's depth)")
-    p.add_argument("--seed", type=_non_negative_int, default=0, help="seed of sampling, selection and perturbations")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="seed of sampling, selection and perturbations")
     p.add_argument("--workers", type=positive_int, default=1, help="processes (objects run in parallel)")
     p.add_argument("--timeout", type=positive_float, default=None, metavar="S", help="seconds one object may take")
     p.add_argument("--backend", choices=("local", "ray"), default="local", help="local processes or Ray tasks")

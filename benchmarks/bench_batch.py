@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import sys
 import tempfile
 import time
@@ -24,7 +23,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
-from benchmarks.bench_common import emit  # noqa: E402
+from benchmarks.bench_common import emit, machine  # noqa: E402
 
 from benchmarks.bench_sim import RANDOM_URDFS  # noqa: E402  (the fixed list of issue C)
 
@@ -82,7 +81,7 @@ def main(argv=None) -> dict:
     report: dict = {"benchmark": "bench_batch", "objects": [o.name for o in objects], "gripper": "franka_hand",
                     "workers": args.workers, "backend": "local", "top_k": args.top_k, "n_sample": args.n_sample,
                     "rerun": not args.no_rerun,
-                    "machine": {"python": platform.python_version(), "cpu_count": os.cpu_count()}}
+                    "machine": machine()}
     with tempfile.TemporaryDirectory(prefix="bench_batch_") as tmp:
         os.environ["GRASPKIT_CACHE_DIR"] = str(Path(tmp) / "cache")
         for label in ("cold", "warm"):

@@ -1,8 +1,20 @@
-"""What the benchmarks share: printing their JSON report and writing it to ``--out``."""
+"""What the benchmarks share: the machine a report was measured on, printing the JSON report and
+writing it to ``--out``."""
 from __future__ import annotations
 
 import json
+import os
+import platform
 from pathlib import Path
+
+
+def machine(**extra) -> dict:
+    """Python, MuJoCo and torch versions, CPU count and torch threads of this process, plus ``extra``."""
+    import mujoco
+    import torch
+
+    return {"python": platform.python_version(), "mujoco": mujoco.__version__, "torch": torch.__version__,
+            "cpu_count": os.cpu_count(), "torch_threads": torch.get_num_threads(), **extra}
 
 
 def emit(report: dict, out: Path | None) -> dict:

@@ -17,8 +17,6 @@ run.  Usage:
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import sys
 import tempfile
 import time
@@ -26,7 +24,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
-from benchmarks.bench_common import emit  # noqa: E402
+from benchmarks.bench_common import emit, machine  # noqa: E402
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 PROJECT = ("mug", "bottle", "box", "cylinder", "bowl", "l_bracket")
@@ -104,8 +102,6 @@ def main() -> None:
     ap.add_argument("--all29", action="store_true", help="the 29 bench_sim objects instead of the 10")
     ap.add_argument("--keep", type=Path, default=None, help="keep the dataset in this folder (default: a temporary one)")
     args = ap.parse_args()
-    import torch
-
     from sim_eval.config import GraspTrialCfg
 
     objs = objects_29() if args.all29 else objects(args.quick)
@@ -114,7 +110,7 @@ def main() -> None:
     out = {"benchmark": "bench_dataset", "quick": args.quick, "gripper": args.gripper, "grasps_per_object": args.grasps,
            "robustness": 0, "n_objects": len(objs),
            "trial_protocol": (GraspTrialCfg.dataset() if hasattr(GraspTrialCfg, "dataset") else GraspTrialCfg(shake=True)).to_dict(),
-           "machine": {"python": platform.python_version(), "torch": torch.__version__, "cpu_count": os.cpu_count()},
+           "machine": machine(),
            "local": local}
     if args.ray:
         r = run(objs, args.gripper, args.grasps, args.workers, "ray")

@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -31,7 +30,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
-from benchmarks.bench_common import emit  # noqa: E402
+from benchmarks.bench_common import emit, machine  # noqa: E402
 
 PROJECT_OBJECTS = ("mug", "bottle", "box", "cylinder", "bowl", "l_bracket")
 #: pybullet_data meshes loaded directly: name -> (path inside pybullet_data, scale of its URDF)
@@ -238,9 +237,6 @@ def main(argv=None) -> dict:
     logging.disable(logging.WARNING)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-    import mujoco
-    import torch
-
     from graspkit.gripper import load_gripper
 
     grip = load_gripper(args.gripper)
@@ -312,9 +308,7 @@ def main(argv=None) -> dict:
         "gripper": grip.name, "gripper_file": str(grip.source), "gripper_sha256": grip.digest,
         "approach": list(APPROACH),
         "ranking": "default (seed cost of GraspGenerator)",
-        "machine": {"python": platform.python_version(), "mujoco": mujoco.__version__, "torch": torch.__version__,
-                    "cpu_count": os.cpu_count(), "torch_threads": torch.get_num_threads(),
-                    "cache_dir": os.environ.get("GRASPKIT_CACHE_DIR", str(Path.home() / ".cache" / "graspkit"))},
+        "machine": machine(cache_dir=os.environ.get("GRASPKIT_CACHE_DIR", str(Path.home() / ".cache" / "graspkit"))),
         "totals": totals,
         "speed": speed,
         "objects": objects,

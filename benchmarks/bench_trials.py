@@ -29,7 +29,6 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -38,7 +37,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
-from benchmarks.bench_common import emit  # noqa: E402
+from benchmarks.bench_common import emit, machine  # noqa: E402
 
 OBJECTS = ("box", "mug", "bottle", "cylinder", "bowl", "l_bracket", "pb_mug")
 GRIPPERS = ("franka_hand", "robotiq_2f_85")
@@ -256,9 +255,6 @@ def main(argv=None) -> dict:
     logging.disable(logging.WARNING)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-    import mujoco
-    import torch
-
     from sim_eval import GraspTrialCfg
     from sim_eval.config import DATASET_FAST, DATASET_PROTOCOL
 
@@ -319,8 +315,7 @@ def main(argv=None) -> dict:
         "n_grasps_by_approach": {a: sum(s["approach"].count(a) for s in sets) for a in approaches},
         "dataset_protocol": DATASET_PROTOCOL,
         "fast_settings": DATASET_FAST,
-        "machine": {"python": platform.python_version(), "mujoco": mujoco.__version__, "cpu_count": os.cpu_count(),
-                    "torch_threads": torch.get_num_threads()},
+        "machine": machine(),
         "conditions": conditions,
         "grasp_generation_s": t_gen,
         "total_wall_s": time.perf_counter() - t_start,

@@ -89,6 +89,7 @@ def grasp_sets(objects, grippers, approaches, per_set: int):
     from graspkit.arrays import to_numpy
     from graspkit.gripper import load_gripper
     from sim_eval import resting_pose
+    from sim_eval.dataset.build import DatasetCfg, moved_back
 
     out = []
     for gname in grippers:
@@ -116,8 +117,6 @@ def grasp_sets(objects, grippers, approaches, per_set: int):
                                 approach=A, rank=R, mesh=(v, f), hulls=gen.hulls, grip=grip))
                 # the same grasps moved back along the approach as a dataset moves half of its grasps
                 # (DatasetCfg.depth_jitter): fingertip grasps and misses, the marginal cases of a dataset
-                from sim_eval.dataset.build import DatasetCfg, moved_back
-
                 rng = np.random.default_rng([len(out), 7])
                 depth = rng.uniform(0.0, DatasetCfg().depth_jitter * grip.collision_cfg().finger_length, len(W))
                 out.append(dict(object=oname, gripper=gname, poses=moved_back(P, depth), widths=W,
@@ -312,7 +311,8 @@ def main(argv=None) -> dict:
         "approaches": {k: list(APPROACHES[k]) for k in approaches},
         "grasps_per_approach": per_set,
         "n_grasps": n_grasps,
-        "n_grasps_by_approach": {a: sum(s["approach"].count(a) for s in sets) for a in approaches},
+        "n_grasps_by_approach": {a: sum(s["approach"].count(a) for s in sets)
+                                 for a in [*approaches, *(f"{x}+depth" for x in approaches)]},
         "dataset_protocol": DATASET_PROTOCOL,
         "fast_settings": DATASET_FAST,
         "machine": machine(),

@@ -327,9 +327,9 @@ class TrialRunner:
         qvel, vmax, spin = d.qvel, self.cfg.max_speed, self._spin_dofs
         if not math.isfinite(qvel.sum() + d.qpos.sum()):
             return False
-        fast = np.abs(qvel) >= vmax
-        if not fast.any():
+        if -vmax < qvel.min() and qvel.max() < vmax:  # the common case, checked every chunk
             return True
+        fast = np.abs(qvel) >= vmax
         w = qvel[spin]  # the object's angular velocity: its own limit
         fast[spin] = False
         return bool(not fast.any() and w @ w < self.cfg.max_spin ** 2)

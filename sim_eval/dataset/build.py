@@ -293,6 +293,8 @@ def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | N
         obj_poses, pose_prob, pose_kind = resting_pose(V)[None], np.ones(1), "given"
     dirs = fibonacci_directions(cfg.n_directions)
     usable = dirs[:, 2] <= cfg.max_upward
+    box = grip.collision_cfg()  # the gripper's box model (collision check, finger size for the offsets)
+
     def gen_cfg(angle: float, seed: int, rays: int):
         return GraspGeneratorCfg(antipodal_sampler_cfg=AntipodalSamplerCfg(
             n_sample=rays, max_length=grip.max_opening, max_angle=angle, seed=seed))
@@ -302,7 +304,7 @@ def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | N
         from graspkit.convex import ConvexCollisionChecker
 
         t = time.perf_counter()
-        gcfg = grip.collision_cfg()
+        gcfg = box
         if hull_count is not None:
             gcfg = gcfg.replace(max_decomposition_hulls=hull_count)
         hulls = ConvexCollisionChecker(V, F, gcfg.max_decomposition_hulls, coacd_params=coacd_params,
@@ -316,7 +318,8 @@ def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | N
             if tier and sum(len(w) for w in rows["W"]) >= cfg.grasps_per_object:
                 break  # enough from the pair cone
             t = time.perf_counter()
-            gen = GraspGenerator(V, F, gen_cfg(angle, cfg.seed + tier, cfg.n_sample * (1 + 2 * tier)), gripper_collision_cfg=gcfg, hulls=hulls)
+            gen = GraspGenerator(V, F, gen_cfg(angle, cfg.seed + tier, cfg.n_sample * (1 + 2 * tier)),
+                                 gripper_collision_cfg=gcfg, hulls=hulls)
             gen.generate()
             if gen.last_stats is not None:
                 sampling[f"{math.degrees(angle):g}"] = {"pairs": int(gen.last_stats.n_pairs),
@@ -343,10 +346,10 @@ def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | N
             timings["candidates"] = timings.get("candidates", 0.0) + time.perf_counter() - t
         cat = {k: (np.concatenate(v) if v else None) for k, v in rows.items()}
         cc = {k: (np.concatenate(v) if v else None) for k, v in coll.items()}
-        return None, hulls, cat, cc
+        return hulls, cat, cc
 
     sampling: dict[str, dict] = {}  # per sampler cone: pairs found, and why rays gave none (the sampler's words)
-    _, hulls, cand, coll = candidates(None, None)
+    hulls, cand, coll = candidates(None, None)
     hull_error = hull_volume_error(V, F, hulls)
     refined = None
     if cand["P"] is None and cfg.refine_hulls > len(hulls):
@@ -355,7 +358,7 @@ def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | N
         finer = dict(COACD_PARAMS, threshold=min(0.02, COACD_PARAMS.get("threshold", 0.03)))
         log.info("no collision-free candidate with %d hulls; decomposing again with %d hulls (threshold %.3f)",
                  len(hulls), cfg.refine_hulls, finer["threshold"])
-        _, hulls2, cand2, coll2 = candidates(cfg.refine_hulls, finer)
+        hulls2, cand2, coll2 = candidates(cfg.refine_hulls, finer)
         refined = {"hulls_before": len(hulls), "hull_error_before": hull_error, "hulls": len(hulls2),
                    "hull_error": hull_volume_error(V, F, hulls2), "found": cand2["P"] is not None}
         if cand2["P"] is not None:
@@ -368,7 +371,7 @@ def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | N
         "n_hulls": len(hulls), "hull_error": hull_error, "refined": refined,
         "candidates_by_cone_deg": ({f"{math.degrees(a):g}": int(c) for a, c in zip(*np.unique(cand["cone"], return_counts=True))}
                                    if n_candidates else {}),
-        "depth_jitter_m": cfg.depth_jitter * grip.collision_cfg().finger_length,
+        "depth_jitter_m": cfg.depth_jitter * box.finger_length,
         "sampling": sampling, "pieces": _pieces(V, F),
     }
     # select, per object pose in proportion to its probability, covering directions and surface
@@ -379,7 +382,6 @@ def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | N
     else:
         pick = np.zeros(0, int)
     n_first = len(pick)
-    box = grip.collision_cfg()
     pick, depth = depth_draws(pick, cfg.grasps_per_object, cfg, box.finger_length)
     lateral = lateral_draws(n_first, len(pick), cfg, box.y_thickness)
     timings["selection"] = time.perf_counter() - t

@@ -9,7 +9,8 @@ density, friction, com, inertia, volume}``; ``gripper/{type, configuration}`` wh
 ``2 * configuration[0]``).  graspkit's own (``graspkit/...``): the grasp (TCP) frames, outcome,
 success, robustness, object pose index and the object poses, approach direction, open length,
 cost, lift, depth and lateral offsets (how far the hand was moved back along the approach and
-slid along the pads' width) and the sampler cone of each grasp, the collision-rejected set, the gripper description (yaml + sha256) and the record.
+slid along the pads' width) and the sampler cone of each grasp, the collision-rejected set, the
+gripper description (yaml + sha256) and the record.
 Paths are stored relative to the dataset root where they lie under it.
 """
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""What the benchmarks share: the machine a report was measured on, printing the JSON report and
+"""What the benchmarks share: the machine and package versions a report was measured on, printing the JSON report and
 writing it to ``--out``."""
 from __future__ import annotations
 
@@ -9,11 +9,19 @@ from pathlib import Path
 
 
 def machine(**extra) -> dict:
-    """Python, MuJoCo and torch versions, CPU count and torch threads of this process, plus ``extra``."""
-    import mujoco
+    """Python, the versions of the packages that change results (MuJoCo, torch, numpy, trimesh,
+    CoACD, open3d, manifold3d, ...; :data:`graspkit.versions.RESULT_PACKAGES`), whether they are
+    the locked ones, CPU count and torch threads of this process, plus ``extra``."""
     import torch
 
-    return {"python": platform.python_version(), "mujoco": mujoco.__version__, "torch": torch.__version__,
+    from graspkit.versions import compare_with_lock, find_lock, installed_versions, read_lock
+
+    versions = installed_versions()
+    lock = find_lock()
+    diffs = compare_with_lock(versions, read_lock(lock)) if lock is not None else None
+    return {"python": platform.python_version(), "mujoco": versions["mujoco"], "torch": versions["torch"],
+            "versions": versions, "locked": None if diffs is None else not diffs,
+            "unlocked": [] if diffs is None else [str(d) for d in diffs],
             "cpu_count": os.cpu_count(), "torch_threads": torch.get_num_threads(), **extra}
 
 

@@ -10,7 +10,7 @@ from .common import EXIT_CODES_HELP, EXIT_USAGE, Formatter, UsageError, setup_lo
 __all__ = ["SUBCOMMANDS", "build_parser", "main"]
 
 #: subcommand -> module of this package (imported only to add its parser: standard library only)
-SUBCOMMANDS = ("generate", "evaluate", "dataset", "export", "demo", "annotate", "assemble", "review", "gripper")
+SUBCOMMANDS = ("generate", "evaluate", "dataset", "export", "demo", "annotate", "assemble", "review", "gripper", "doctor")
 
 
 def _version() -> str:
@@ -22,12 +22,27 @@ def _version() -> str:
         return "unknown"
 
 
+class _VersionAction(argparse.Action):
+    """``--version``: graspkit's version and those of the packages that change results."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from graspkit.versions import installed_versions
+
+        deps = ", ".join(f"{k} {v}" for k, v in installed_versions().items() if v is not None)
+        print(f"graspkit {_version()}\n{deps}\n(`graspkit doctor` compares them with the lock)")
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="graspkit", formatter_class=Formatter, epilog=EXIT_CODES_HELP,
         description="Grasp poses for a parallel-jaw gripper from a triangle mesh, ranked and confirmed in MuJoCo; "
                     "URDF assembly. `graspkit COMMAND --help` describes each command.")
-    parser.add_argument("--version", action="version", version=f"graspkit {_version()}")
+    parser.add_argument("--version", action=_VersionAction,
+                        help="print graspkit's version and those of the packages that change results")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="log more: -v info, -vv debug")
     parser.add_argument("-q", "--quiet", action="store_true", help="print only errors")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")

@@ -31,7 +31,7 @@ def _options(sub) -> dict[str, list[str]]:
     return {opt: a for a in p._actions for opt in a.option_strings}
 
 
-WRITES_NOTHING: set = set()  # `gripper check` only reads (no --out); `gripper init` is the one checked
+WRITES_NOTHING = {"doctor"}  # reads versions only; (`gripper check` only reads too, but `gripper init` is the one checked)
 
 
 @pytest.mark.parametrize("sub", SUBCOMMANDS)

@@ -29,11 +29,14 @@ SQUARE = (np.array([[0.0, 0.0, 0.0], [0.05, 0.0, 0.0], [0.05, 0.05, 0.0], [0.0, 
 # --- DecompositionError ---------------------------------------------------------------------
 
 def test_a_single_triangle_gives_no_usable_hull(fresh_cache):
-    """CoACD runs on the open triangle and returns nothing with volume: no hull to check against."""
-    with pytest.raises(DecompositionError, match="no usable hull") as info:
+    """CoACD runs on the open triangle and returns nothing with volume (CoACD 1.0.14: one flat
+    3-vertex part, which the project drops) or fails on it (what another release may do): either
+    way the project says there is no hull to check against."""
+    no_hull = "no usable hull|CoACD failed on the mesh"
+    with pytest.raises(DecompositionError, match=no_hull) as info:
         decompose(*TRIANGLE, max_hulls=4)
     assert isinstance(info.value, RuntimeError) and isinstance(info.value, GraspkitError)
-    with pytest.raises(DecompositionError, match="no usable hull"):
+    with pytest.raises(DecompositionError, match=no_hull):
         ConvexCollisionChecker(*TRIANGLE)
     gen = GraspGenerator(*TRIANGLE)
     with pytest.raises(DecompositionError):

@@ -104,8 +104,8 @@ def test_mujoco_copy_resolves_packages_and_drops_unreadable_visuals(tmp_path):
         "<collision><geometry><mesh filename='package://pybullet_data/duck_vhacd.obj'/></geometry></collision>"
         "</link></robot>"
     )
-    with pytest.raises(ValueError):  # MuJoCo alone cannot read package:// paths
-        mujoco.MjModel.from_xml_path(str(urdf))
+    # (MuJoCo 4.0 alone cannot read package:// paths; whether a later release can does not matter:
+    # what is checked is the copy written below)
     before = files_under(tmp_path)
     ready = write_mujoco_urdf(urdf, discard_visual=False, package_dirs=[data])
     assert files_under(tmp_path) - before == {ready}

@@ -90,7 +90,11 @@ def test_mount_plus_franka_hand_subtree(layout):
     np.testing.assert_allclose(np.linalg.inv(hand) @ right[:, 3], [0, -0.03, 0.0584, 1], atol=1e-9)
 
     model = mujoco.MjModel.from_xml_path(str(path))
-    assert model.nmesh == 2  # collision hand + finger (visuals are discarded for MuJoCo)
+    # one mesh geom per collision mesh of the merged URDF (visuals are discarded for MuJoCo); how
+    # many mesh assets MuJoCo makes of the two fingers' shared finger.obj is its own business
+    collision_meshes = len(etree.parse(str(path)).getroot().findall("link/collision/geometry/mesh"))
+    assert collision_meshes == 3
+    assert int((model.geom_type == mujoco.mjtGeom.mjGEOM_MESH).sum()) == collision_meshes
     np.testing.assert_allclose(mujoco_pose(model, MOUNT_Q, "panda_hand"), mount_fk(MOUNT_Q) @ A_hand, atol=1e-6)
 
 

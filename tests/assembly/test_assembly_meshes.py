@@ -185,8 +185,8 @@ def test_geometry_count_check_detects_a_missing_mesh(tmp_path):
     path = merge(tmp_path / "out", robot_with_meshes(tmp_path / "inputs" / "h.urdf", "box.stl"))
     load_checked(path)
     (tmp_path / "out" / "meshes/hand/visual/box.stl").unlink()
-    robot = yourdfpy.URDF.load(str(path), build_scene_graph=True, load_meshes=True)
-    assert len(robot.scene.geometry) == 0  # yourdfpy does not fail, it just drops the mesh
+    with pytest.raises(AssertionError, match="missing"):  # yourdfpy itself only logs it
+        load_checked(path)
 
 
 def test_mesh_scale_is_kept(tmp_path):

@@ -84,8 +84,8 @@ MASS_ONLY = _robot('''
 def test_mass_only_inertials_get_an_inertia_from_the_collision_geometry(tmp_path, caplog):
     src = tmp_path / "mass_only.urdf"
     src.write_text(MASS_ONLY)
-    with pytest.raises(ValueError, match="inertia"):
-        mujoco.MjModel.from_xml_path(str(src))  # what the issue saw
+    # (MuJoCo 4.0 refuses this file for its mass-only inertials, what the issue saw; the test checks
+    # the merged robot's inertias against hand formulas, whatever a MuJoCo release does with the source)
     with caplog.at_level(logging.WARNING, logger="assembly"):
         mgr = URDFAssemblyManager()
         assert mgr.add_component("hand", src)
@@ -114,14 +114,19 @@ def test_the_robotiq_2f85_of_airo_models_assembles_and_compiles(tmp_path, caplog
     import airo_models
 
     urdf = airo_models.get_urdf_path("robotiq_2f_85")
-    assert b"drake:" in open(urdf, "rb").read() and b"xmlns:drake" not in open(urdf, "rb").read()
+    raw = open(urdf, "rb").read()
+    undeclared = b"drake:" in raw and b"xmlns:drake" not in raw  # airo-models 0.0.12; a later one may declare it
+    from lxml import etree
+
+    mimics = len(etree.fromstring(raw, etree.XMLParser(recover=True)).findall(".//mimic"))
+    assert mimics >= 1
     mgr = URDFAssemblyManager()
     mgr.name_case = {"joint": "original", "link": "original"}
     assert mgr.add_component("arm", MOUNT, attach_link="flange")
     with caplog.at_level(logging.WARNING, logger="assembly"):
         assert mgr.add_component("hand", urdf)
         mgr.merge_urdfs(tmp_path / "robot.urdf")
-    assert any("['drake']" in r.getMessage() for r in caplog.records)
+    assert any("['drake']" in r.getMessage() for r in caplog.records) == undeclared
     model = mujoco.MjModel.from_xml_path(str(tmp_path / "robot.urdf"))
-    assert model.neq == 5 and model.joint("finger_joint").id >= 0
+    assert model.neq == mimics and model.joint("finger_joint").id >= 0  # every <mimic> an equality
     assert all(model.eq_type[i] == mujoco.mjtEq.mjEQ_JOINT for i in range(model.neq))

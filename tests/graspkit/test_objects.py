@@ -4,6 +4,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import trimesh
@@ -40,13 +41,42 @@ def test_readme_lists_objects():
         assert f"{name}.obj" in text
 
 
+def _surface_distance(a: trimesh.Trimesh, b: trimesh.Trimesh, n: int = 4000) -> float:
+    """Largest distance (m) from ``n`` seeded points on ``a``'s surface to ``b``'s surface
+    (open3d's exact point-triangle distance)."""
+    import open3d as o3d
+
+    points, _ = trimesh.sample.sample_surface(a, n, seed=0)
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(o3d.core.Tensor(np.asarray(b.vertices, np.float32)),
+                        o3d.core.Tensor(np.asarray(b.faces, np.uint32)))
+    return float(scene.compute_distance(o3d.core.Tensor(points.astype(np.float32))).numpy().max())
+
+
 def test_script_reproduces_shipped_meshes(tmp_path):
+    """The script's output is the shipped geometry: same volume, bounds and surface (both ways,
+    to 20 µm: a real change of a wall, a handle or a radius moves it by far more). Vertex and
+    face counts are not compared: they follow the boolean engine's triangulation, which changes
+    between manifold3d releases without changing the shape."""
     import manifold3d  # noqa: F401  (installed by make setup: a missing one must fail)
     subprocess.run([sys.executable, str(SCRIPT), "--out", str(tmp_path)],
                    check=True, cwd=ROOT, capture_output=True)
     for name in NAMES:
         shipped = _load(OBJ_DIR / f"{name}.obj")
         fresh = _load(tmp_path / f"{name}.obj")
-        assert len(fresh.vertices) == len(shipped.vertices), name
-        assert len(fresh.faces) == len(shipped.faces), name
-        assert fresh.volume == pytest.approx(shipped.volume, rel=1e-9), name
+        assert fresh.is_watertight and fresh.is_winding_consistent, name
+        assert len(fresh.split(only_watertight=False)) == 1, name
+        assert fresh.volume == pytest.approx(shipped.volume, rel=1e-6), name
+        np.testing.assert_allclose(fresh.bounds, shipped.bounds, atol=1e-6, err_msg=name)
+        assert fresh.area == pytest.approx(shipped.area, rel=1e-5), name
+        assert _surface_distance(fresh, shipped) < 2e-5, name
+        assert _surface_distance(shipped, fresh) < 2e-5, name
+
+
+def test_surface_distance_sees_a_small_change():
+    """The reference above is sharp enough: a 0.2 mm thicker wall is far past its tolerance."""
+    shipped = _load(OBJ_DIR / "box.obj")
+    moved = shipped.copy()
+    top = moved.vertices[:, 2] > moved.vertices[:, 2].max() - 1e-9
+    moved.vertices[top, 2] += 2e-4
+    assert _surface_distance(shipped, moved) > 1e-4 or _surface_distance(moved, shipped) > 1e-4

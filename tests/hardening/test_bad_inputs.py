@@ -34,20 +34,27 @@ def run(capsys, *argv):
     return rc, cap.out, cap.err
 
 
-@pytest.mark.parametrize("case, message", [
-    ("garbage_bytes", "is not a mesh file trimesh can read"),
-    ("garbage_stl", "is not a mesh file trimesh can read"),
-    ("points_only", "3 points and no triangles"),
-    ("empty", "is not a mesh file"),
-    ("nan_vertex", "NaN"),
-    ("nan_stl", "NaN"),
-    ("index_out_of_range", "out of bounds"),
-    ("degenerate_only", "degenerate"),
+# Where trimesh's reader itself fails on a file (or reads it as nothing), the project says so with
+# one of its own two sentences; which of the two depends on the trimesh release (raise, or return
+# an empty or partial mesh), so either is right. What must hold: rc 2, the file named, the reason.
+_UNREADABLE = ("is not a mesh file trimesh can read", "cannot read mesh file")
+
+
+@pytest.mark.parametrize("case, messages", [
+    ("garbage_bytes", _UNREADABLE),
+    ("garbage_stl", _UNREADABLE),
+    ("points_only", ("3 points and no triangles",)),
+    ("empty", _UNREADABLE),
+    ("nan_vertex", ("NaN",)),
+    ("nan_stl", ("NaN",)),
+    ("index_out_of_range", ("face indices out of range", "cannot read mesh file")),
+    ("degenerate_only", ("degenerate",)),
 ])
-def test_generate_refuses_a_bad_mesh_with_its_reason(corpus, capsys, tmp_path, case, message):
+def test_generate_refuses_a_bad_mesh_with_its_reason(corpus, capsys, tmp_path, case, messages):
     rc, out, err = run(capsys, "generate", corpus[case], "--out", tmp_path / "o", "--n-sample", "500")
     assert rc == 2, err
-    assert message in err and corpus[case].name in err and "Traceback" not in err
+    assert any(m in err for m in messages), err
+    assert corpus[case].name in err and "Traceback" not in err
     assert not (tmp_path / "o").exists()  # nothing written for a refused input
 
 

@@ -2,6 +2,8 @@
 against descriptions measured by hand (the shipped ones) and through `gripper check`."""
 from __future__ import annotations
 
+import re
+
 from pathlib import Path
 
 import numpy as np
@@ -91,7 +93,9 @@ def test_the_robotiq_linkage_is_tabulated_by_forward_kinematics(tmp_path, capsys
     assert g.pads == ("left_inner_finger_pad", "right_inner_finger_pad")
     np.testing.assert_allclose(g.closing_sign, [1.0])
     text = path.read_text()
-    assert "pad middle moves 14.1 mm along the approach" in text and "guessed: the URDF effort" in text
+    assert "guessed: the URDF effort" in text
+    moves = re.search(r"pad middle moves ([0-9.]+) mm along the approach", text)
+    assert moves, text
     robot = yourdfpy.URDF.load(str(urdf), load_meshes=False, build_scene_graph=True,
                                filename_handler=yourdfpy.filename_handler_null)
 
@@ -114,6 +118,11 @@ def test_the_robotiq_linkage_is_tabulated_by_forward_kinematics(tmp_path, capsys
         assert opening == pytest.approx(ref, abs=2e-4), q
         mid_z = 0.5 * (np.concatenate([a, b])[:, 2].min() + np.concatenate([a, b])[:, 2].max())
         assert g.tcp_at(opening)[2, 3] == pytest.approx(mid_z, abs=5e-4), q
+    # the report's figure: how far the pad middle travels along the approach over the drive's range
+    lo, hi = float(g.table_q[:, 0].min()), float(g.table_q[:, 0].max())
+    mids = [0.5 * (np.concatenate(f)[:, 2].min() + np.concatenate(f)[:, 2].max())
+            for f in (pad_faces(q) for q in np.linspace(lo, hi, 81))]
+    assert float(moves.group(1)) == pytest.approx(1000 * np.ptp(mids), abs=0.3)
     assert g.opening_from_joints([0.0]) == pytest.approx(0.086, abs=1e-3)
     assert g.opening_from_joints([0.8]) < 0.003
     assert np.ptp(g.table_opening[1:] - g.table_opening[:-1]) > 1e-3  # not linear in q

@@ -264,31 +264,63 @@ def test_a_spinning_object_is_not_a_blow_up_but_a_spinning_hand_is(box):
     assert not r._stable()
 
 
-def _absurd_nan_cfg():
-    # 10 ms steps, impratio 1e14, friction 1e6, 1e-9 kg squeezed with 20 N: MuJoCo's velocities
-    # overflow (inf/NaN) while closing; max_speed 1e30 leaves only the NaN/inf check to notice
-    return GraspTrialCfg(object_mass=1e-9, friction=1e6, impratio=1e14, timestep=0.01, max_speed=1e30,
-                         finger_force=20.0)
+class _Inject:
+    """MuJoCo's control callback (``mjcb_control``, run inside every ``mj_step``) writing ``value``
+    into the object's velocity once the simulated time passes ``at`` s: a state the project's
+    detection must catch, made by the test itself rather than by how a MuJoCo release reacts to
+    absurd settings."""
+
+    def __init__(self, value, at=0.1):
+        self.value, self.at, self.fired = value, at, 0
+
+    def __call__(self, m, d):
+        if d.time >= self.at and not self.fired:
+            free = int(m.jnt_dofadr[int(np.flatnonzero(m.jnt_type == mujoco.mjtJoint.mjJNT_FREE)[0])])
+            d.qvel[free: free + 3] = self.value  # the object's linear velocity
+            self.fired += 1
+
+    def __enter__(self):
+        mujoco.set_mjcb_control(self)
+        return self
+
+    def __exit__(self, *exc):
+        mujoco.set_mjcb_control(None)
 
 
-BAD_STATE = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC)
+def test_box_grasp_without_injection_succeeds(franka_box):
+    """The reference for the injections below: the same grasp, untouched, holds."""
+    with _Inject(0.0, at=1e9) as inj:
+        r = franka_box.evaluate(grasp([0, 0, 0.1])[None], [0.05])[0]
+    assert r.outcome == "success" and inj.fired == 0
 
 
-def test_absurd_settings_make_mujoco_produce_non_finite_values(box):
-    """The scenario of the next test is real: MuJoCo meets inf/NaN (and auto-resets mjData)."""
-    ev = GraspEvaluator(*box, trial_cfg=_absurd_nan_cfg())
-    ev.evaluate(grasp([0, 0, 0.1])[None], [0.05])
-    d = ev._runner.data  # the runner's mjData after the trial: MuJoCo's warning counters
-    assert sum(d.warning[w].number for w in BAD_STATE) >= 1
-
-
-def test_non_finite_state_is_reported_as_unstable(box, tmp_path, monkeypatch):
-    """MuJoCo resets a NaN state itself (and counts a warning): the trial must still say unstable,
-    and MuJoCo's warning must not land in MUJOCO_LOG.TXT in the current folder."""
+@pytest.mark.parametrize("at,phase", [(0.1, "closing"), (0.8, "lifting")])
+def test_non_finite_state_is_reported_as_unstable(franka_box, tmp_path, monkeypatch, at, phase):
+    """A NaN in the state mid-trial (MuJoCo resets it and counts a warning, or lets it through):
+    the trial must say unstable in the phase it happened, and MuJoCo's warning must not land in
+    MUJOCO_LOG.TXT in the current folder."""
     monkeypatch.chdir(tmp_path)
-    r = GraspEvaluator(*box, trial_cfg=_absurd_nan_cfg()).evaluate(grasp([0, 0, 0.1])[None], [0.05])[0]
-    assert r.outcome == "unstable"
+    with _Inject(np.nan, at=at) as inj:
+        r = franka_box.evaluate(grasp([0, 0, 0.1])[None], [0.05])[0]
+    assert inj.fired == 1
+    assert r.outcome == "unstable" and phase in r.detail
     assert list(tmp_path.iterdir()) == []
+
+
+def test_absurd_speed_is_reported_as_unstable(franka_box):
+    """A finite but absurd velocity (1e4 m/s, past ``max_speed``): unstable, not a drop."""
+    with _Inject(1e4, at=0.8) as inj:
+        r = franka_box.evaluate(grasp([0, 0, 0.1])[None], [0.05])[0]
+    assert inj.fired == 1 and r.outcome == "unstable"
+
+
+def test_speed_below_the_limit_is_not_unstable(box):
+    """The same injection under a limit it does not reach: the object is knocked out of the hand,
+    which is a drop, not a blow-up (the limit is what decides)."""
+    ev = GraspEvaluator(*box, gripper="franka_hand", trial_cfg=GraspTrialCfg(max_speed=1e6))
+    with _Inject(1e4, at=0.8) as inj:
+        r = ev.evaluate(grasp([0, 0, 0.1])[None], [0.05])[0]
+    assert inj.fired == 1 and r.outcome in ("dropped", "slipped")
 
 
 def test_confirm_best_grasp_returns_the_first_success(box, franka_box):

@@ -20,6 +20,11 @@ with the reference, the confusion counts and the grasps whose success label diff
 
 Hulls and antipodal pairs are cached under $GRASPKIT_CACHE_DIR.  Usage:
     python benchmarks/bench_trials.py [--quick] [--out FILE] [--per-set N] [--ablation]
+                                      [--verdicts FILE] [--against FILE]
+
+``--verdicts`` writes every grasp and its outcomes; ``--against`` a run in another environment
+(``.venv-latest``, a newer MuJoCo) judges the very same grasps and reports how often the outcomes
+agree: whether the labels move with an upstream release.
 
 ``--ablation`` also runs the reference with each fast setting alone, and with the speed changes
 left out of the preset (``REJECTED``), and reports how often each keeps the reference's label.
@@ -232,6 +237,61 @@ def agreement(sets, ref, fast) -> dict:
     }
 
 
+def save_verdicts(path: Path, sets, verdicts: dict) -> None:
+    """Every grasp of ``sets`` (poses, open lengths, what it is) and its outcome per condition and
+    configuration (``verdicts[(condition, config)] = results per set``), for ``--against``."""
+    import json
+
+    arrays = {"meta": np.array(json.dumps([{k: s[k] for k in ("object", "gripper", "approach", "rank")} for s in sets]))}
+    for k, s in enumerate(sets):
+        arrays[f"poses_{k}"], arrays[f"widths_{k}"] = s["poses"], s["widths"]
+    for (cname, config), results in verdicts.items():
+        for k, rs in enumerate(results):
+            arrays[f"outcome/{cname}/{config}/{k}"] = np.array([r.outcome for r in rs])
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(path, **arrays)
+
+
+def load_verdicts(path: Path, sets) -> dict:
+    """Put the grasps of a ``--verdicts`` file into ``sets`` (the same objects and grippers, in the
+    same order) and return its outcomes: ``{(condition, config): [outcomes per set]}``."""
+    import json
+
+    with np.load(path, allow_pickle=False) as z:
+        meta = json.loads(str(z["meta"]))
+        if [(m["object"], m["gripper"]) for m in meta] != [(s["object"], s["gripper"]) for s in sets]:
+            raise SystemExit(f"{path}: its (object, gripper) sets are not this run's; run both with the same flags")
+        for k, (m, s) in enumerate(zip(meta, sets)):
+            s.update(poses=z[f"poses_{k}"], widths=z[f"widths_{k}"], approach=m["approach"], rank=m["rank"])
+        out: dict = {}
+        for key in z.files:
+            if key.startswith("outcome/"):
+                _, cname, config, k = key.split("/")
+                out.setdefault((cname, config), {})[int(k)] = z[key].tolist()
+    return {ck: [v[k] for k in sorted(v)] for ck, v in out.items()}
+
+
+def against(sets, verdicts: dict, other: dict) -> dict:
+    """Agreement of this run's outcomes with another run's on the same grasps, per condition and
+    configuration: success and outcome agreement, and the outcome changes."""
+    out = {}
+    for ck, results in verdicts.items():
+        theirs = other.get(ck)
+        if theirs is None:
+            continue
+        pairs = [(o, r.outcome) for rs, os_ in zip(results, theirs) for r, o in zip(rs, os_)]
+        n = len(pairs)
+        changes: dict = {}
+        for o, mine in pairs:
+            if o != mine:
+                changes[f"{o} -> {mine}"] = changes.get(f"{o} -> {mine}", 0) + 1
+        out["/".join(ck)] = {"n_grasps": n,
+                             "success_agreement": sum((o == "success") == (m == "success") for o, m in pairs) / n if n else None,
+                             "outcome_agreement": sum(o == m for o, m in pairs) / n if n else None,
+                             "outcome_changes_other_to_this": dict(sorted(changes.items(), key=lambda kv: -kv[1]))}
+    return out
+
+
 def counts(results) -> dict:
     c = {}
     for rs in results:
@@ -250,6 +310,11 @@ def main(argv=None) -> dict:
     ap.add_argument("--out", type=Path, default=None, help="also write the JSON to this file")
     ap.add_argument("--ablation", action="store_true",
                     help="also run the reference with each fast setting alone (1 worker): its agreement and steps")
+    ap.add_argument("--verdicts", type=Path, default=None,
+                    help="write every grasp and its outcomes (npz), for a later run's --against")
+    ap.add_argument("--against", type=Path, default=None,
+                    help="a --verdicts file of another run (say, another MuJoCo release): judge its very grasps "
+                         "and report the agreement of the outcomes (same flags otherwise)")
     args = ap.parse_args(argv)
     logging.disable(logging.WARNING)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -264,6 +329,8 @@ def main(argv=None) -> dict:
     log("[bench_trials] generating grasps ...")
     sets = grasp_sets(objects, GRIPPERS, approaches, per_set)
     t_gen = time.perf_counter() - t_start
+    other = load_verdicts(args.against, sets) if args.against else None
+    verdicts: dict = {}
     n_grasps = sum(len(s["widths"]) for s in sets)
     log(f"[bench_trials] {n_grasps} grasps on {len(sets)} (object, gripper) pairs ({t_gen:.0f} s)")
     conditions = {}
@@ -275,6 +342,7 @@ def main(argv=None) -> dict:
         log(f"[bench_trials] {cname}: fast ...")
         fast, fast_rec = run_config(sets, fast_cfg, "fast")
         log(f"[bench_trials]   {fast_rec['trials_per_s_workers1']:.1f} trials/s (1 worker), {fast_rec['trials_per_s_workers2']:.1f} (2)")
+        verdicts[(cname, "reference")], verdicts[(cname, "fast")] = ref, fast
         agree = agreement(sets, ref, fast)
         log(f"[bench_trials]   success agreement {agree['success_agreement']:.3f}, outcome {agree['outcome_agreement']:.3f}")
         ablation = None
@@ -317,9 +385,12 @@ def main(argv=None) -> dict:
         "fast_settings": DATASET_FAST,
         "machine": machine(),
         "conditions": conditions,
+        "against": None if other is None else {"file": str(args.against), **against(sets, verdicts, other)},
         "grasp_generation_s": t_gen,
         "total_wall_s": time.perf_counter() - t_start,
     }
+    if args.verdicts:
+        save_verdicts(args.verdicts, sets, verdicts)
     return emit(report, args.out)
 
 

@@ -21,9 +21,10 @@ from graspkit.errors import InputError
 from graspkit.fileio import atomic_write_json, check_out_dir
 
 from .inputs import BatchObject
+from .outlock import out_lock
 from .report import write_summary
 from .schedule import BACKENDS, run_jobs
-from .store import complete_record, object_dir, object_digest, result_key, store_outcome
+from .store import complete_record, object_digest, prepare_object_dir, result_key, store_outcome
 from .task import error_record
 
 log = logging.getLogger(__name__)
@@ -90,86 +91,87 @@ def run_batch(objects: Sequence[BatchObject], out: str | os.PathLike, *, gripper
     check_gripper(grip)  # ... and on one MuJoCo cannot simulate, before any object is touched
     robot_cache_warned = not robot_cache_usable()  # check_gripper said so: the workers need not repeat it
     out.mkdir(parents=True, exist_ok=True)
-    procs = min(workers, len(objects))
-    run_id = uuid.uuid4().hex[:12]
-    configs = _job_configs(n_sample, grip)
-    settings = {"gripper": str(grip.source), "gripper_name": grip.name, "gripper_sha256": grip.digest,
-                "top_k": top_k, "n_sample": n_sample, "approach": approach,
-                "trial_workers": max(1, workers // procs), "torch_threads": max(1, (os.cpu_count() or 1) // procs),
-                "cache_dir": os.environ.get("GRASPKIT_CACHE_DIR"), "configs": configs,
-                "log_level": logging.getLogger().getEffectiveLevel(), "robot_cache_warned": robot_cache_warned}
-    atomic_write_json(out / "batch.json", {
-        "version": BATCH_VERSION, "run_id": run_id, "gripper": grip.name, "gripper_file": str(grip.source),
-        "gripper_sha256": grip.digest, "top_k": top_k, "n_sample": n_sample, "approach": approach,
-        "rerun": rerun, "timeout": timeout, "objects": [asdict(o) for o in objects]})
-    records: list[dict | None] = [None] * len(objects)
-    keys: list[str] = []
-    pending: list[tuple[int, dict, Path]] = []
-    skipped: list[str] = []
-    for i, obj in enumerate(objects):
-        try:
-            digest = object_digest(obj.path)
-        except OSError as exc:  # the task reports the real error
-            digest = f"unreadable: {exc}"
-        job = {"mesh": obj.path, "scale": obj.scale, "name": obj.name, "object_sha256": digest,
-               "recording_id": f"graspkit/{run_id}/{obj.name}", **settings}
-        keys.append(result_key(job))
-        odir = object_dir(out, obj.name)
-        rec = complete_record(odir, keys[i], rerun) if resume else None
-        if rec is not None:
-            records[i] = rec
-            skipped.append(obj.name)
-        else:
-            pending.append((i, job, odir))
+    with out_lock(out, "graspkit evaluate"):  # one run at a time in --out
+        procs = min(workers, len(objects))
+        run_id = uuid.uuid4().hex[:12]
+        configs = _job_configs(n_sample, grip)
+        settings = {"gripper": str(grip.source), "gripper_name": grip.name, "gripper_sha256": grip.digest,
+                    "top_k": top_k, "n_sample": n_sample, "approach": approach,
+                    "trial_workers": max(1, workers // procs), "torch_threads": max(1, (os.cpu_count() or 1) // procs),
+                    "cache_dir": os.environ.get("GRASPKIT_CACHE_DIR"), "configs": configs,
+                    "log_level": logging.getLogger().getEffectiveLevel(), "robot_cache_warned": robot_cache_warned}
+        atomic_write_json(out / "batch.json", {
+            "version": BATCH_VERSION, "run_id": run_id, "gripper": grip.name, "gripper_file": str(grip.source),
+            "gripper_sha256": grip.digest, "top_k": top_k, "n_sample": n_sample, "approach": approach,
+            "rerun": rerun, "timeout": timeout, "objects": [asdict(o) for o in objects]})
+        records: list[dict | None] = [None] * len(objects)
+        keys: list[str] = []
+        pending: list[tuple[int, dict, Path]] = []
+        skipped: list[str] = []
+        for i, obj in enumerate(objects):
+            try:
+                digest = object_digest(obj.path)
+            except OSError as exc:  # the task reports the real error
+                digest = f"unreadable: {exc}"
+            job = {"mesh": obj.path, "scale": obj.scale, "name": obj.name, "object_sha256": digest,
+                   "recording_id": f"graspkit/{run_id}/{obj.name}", **settings}
+            keys.append(result_key(job))
+            odir = prepare_object_dir(out, obj.name)  # a symlinked folder is replaced before anything reads it
+            rec = complete_record(odir, keys[i], rerun) if resume else None
+            if rec is not None:
+                records[i] = rec
+                skipped.append(obj.name)
+            else:
+                pending.append((i, job, odir))
 
-    enabled = progress is None or bool(progress)
-    bar = None
-    if enabled and sys.stderr.isatty():
-        from tqdm import tqdm
+        enabled = progress is None or bool(progress)
+        bar = None
+        if enabled and sys.stderr.isatty():
+            from tqdm import tqdm
 
-        bar = tqdm(total=len(objects), initial=len(skipped), unit="obj", desc="evaluate", dynamic_ncols=True,
-                   bar_format="{desc} {n_fmt}/{total_fmt} |{bar}| {elapsed}<{remaining} {postfix}")
+            bar = tqdm(total=len(objects), initial=len(skipped), unit="obj", desc="evaluate", dynamic_ncols=True,
+                       bar_format="{desc} {n_fmt}/{total_fmt} |{bar}| {elapsed}<{remaining} {postfix}")
 
-    def line(msg: str) -> None:
-        if bar is not None:
-            bar.write(msg, file=sys.stderr)
-        elif enabled:
-            print(msg, file=sys.stderr, flush=True)
-    if skipped:
-        line(f"resume: {len(skipped)} object(s) already complete, skipped")
-    current: dict[int, str] = {}
+        def line(msg: str) -> None:
+            if bar is not None:
+                bar.write(msg, file=sys.stderr)
+            elif enabled:
+                print(msg, file=sys.stderr, flush=True)
+        if skipped:
+            line(f"resume: {len(skipped)} object(s) already complete, skipped")
+        current: dict[int, str] = {}
 
-    def on_start(idx, job):
-        current[idx] = job["name"]
-        if bar is not None:
-            bar.set_postfix_str(", ".join(current.values())[:60])
+        def on_start(idx, job):
+            current[idx] = job["name"]
+            if bar is not None:
+                bar.set_postfix_str(", ".join(current.values())[:60])
 
-    def on_done(idx, job, odir, outcome):
-        current.pop(idx, None)
-        if outcome[0] != "ok":
-            _, kind, message, tb = outcome
-            outcome = ("error", error_record(job, kind, message), tb)
-            log.info("%s failed: %s: %s", job["name"], kind, message)
-        records[idx] = rec = store_outcome(odir, outcome, keys[idx])
-        if rec["status"] != "ok":
-            status = f"FAILED ({rec['error']['type']}: {rec['error']['message']})"
-        else:
-            c = rec["counts"]
-            status = f"{c['successes']}/{c['trials']} trials held, best rank {rec['best_rank']}"
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix_str(", ".join(current.values())[:60])
+        def on_done(idx, job, odir, outcome):
+            current.pop(idx, None)
+            if outcome[0] != "ok":
+                _, kind, message, tb = outcome
+                outcome = ("error", error_record(job, kind, message), tb)
+                log.info("%s failed: %s: %s", job["name"], kind, message)
+            records[idx] = rec = store_outcome(odir, outcome, keys[idx])
             if rec["status"] != "ok":
-                line(f"{job['name']}: {status}")
-        else:
-            line(f"[{sum(r is not None for r in records)}/{len(objects)}] {job['name']}: {status}")
+                status = f"FAILED ({rec['error']['type']}: {rec['error']['message']})"
+            else:
+                c = rec["counts"]
+                status = f"{c['successes']}/{c['trials']} trials held, best rank {rec['best_rank']}"
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix_str(", ".join(current.values())[:60])
+                if rec["status"] != "ok":
+                    line(f"{job['name']}: {status}")
+            else:
+                line(f"[{sum(r is not None for r in records)}/{len(objects)}] {job['name']}: {status}")
 
-    try:
-        if pending:
-            run_jobs(pending, backend, procs, timeout, rerun, on_start, on_done)
-    finally:
-        if bar is not None:
-            bar.close()
-    final = [r for r in records if r is not None]
-    write_summary(out, final)
-    return BatchResult(out, final, skipped, time.perf_counter() - t0)
+        try:
+            if pending:
+                run_jobs(pending, backend, procs, timeout, rerun, on_start, on_done)
+        finally:
+            if bar is not None:
+                bar.close()
+        final = [r for r in records if r is not None]
+        write_summary(out, final)
+        return BatchResult(out, final, skipped, time.perf_counter() - t0)

@@ -21,7 +21,7 @@ from typing import Any, Callable, Sequence
 
 from graspkit.fileio import remove_own_temp_files
 
-from .store import OBJECT_FILES
+from .store import OBJECT_FILES, prepare_object_dir
 from .task import child_main, ray_task
 
 log = logging.getLogger(__name__)
@@ -170,7 +170,7 @@ def run_jobs(pending: Sequence[tuple[int, dict, Path]], backend: str, workers: i
         while queue or running:
             while queue and len(running) < workers:
                 idx, job, obj_dir = queue.popleft()
-                Path(obj_dir).mkdir(parents=True, exist_ok=True)
+                obj_dir = prepare_object_dir(Path(obj_dir).parent.parent, Path(obj_dir).name)
                 running[be.submit(job, obj_dir, rerun)] = (idx, job, obj_dir, time.monotonic())
                 on_start(idx, job)
             wait_s = 1.0

@@ -35,7 +35,7 @@ from graspkit.fileio import atomic_write_bytes, atomic_write_json, atomic_write_
 
 log = logging.getLogger(__name__)
 
-__all__ = ["OBJECTS_DIR", "BATCH_FILES", "OBJECT_FILES", "RESULT_KEY_VERSION", "object_dir", "file_digest",
+__all__ = ["OBJECTS_DIR", "BATCH_FILES", "OBJECT_FILES", "RESULT_KEY_VERSION", "object_dir", "prepare_object_dir", "file_digest",
            "object_digest", "result_key", "load_results", "complete_record", "store_outcome"]
 
 OBJECTS_DIR = "objects"
@@ -47,6 +47,35 @@ RESULT_KEY_VERSION = 3  # 3: records carry a copy of the gripper.yaml
 def object_dir(out: Path, name: str) -> Path:
     """The folder of object ``name`` under the batch folder ``out``."""
     return Path(out) / OBJECTS_DIR / name
+
+
+def _real_dir(path: Path, what: str) -> None:
+    """Make ``path`` a real folder: a symlink there is removed (the link, never what it points
+    to) and replaced by a folder; a file or another kind of entry is refused."""
+    from graspkit.errors import InputError
+
+    if path.is_symlink():
+        log.warning("%s %s is a symbolic link (to %s); replaced by a folder, the link's target is not touched",
+                    what, path, os.readlink(path))
+        path.unlink()
+    elif path.exists() and not path.is_dir():
+        raise InputError(f"{what} {str(path)!r} exists and is not a folder; move it away or choose another --out")
+    path.mkdir(exist_ok=True)
+
+
+def prepare_object_dir(out: Path, name: str) -> Path:
+    """The folder of object ``name``, created as a real folder inside ``out/objects``: a symbolic
+    link at ``out/objects`` or at the object's folder is replaced, never followed, so that no
+    write or delete of the batch lands outside ``out`` (:class:`InputError` for a file in the way)."""
+    from graspkit.errors import InputError
+
+    out = Path(out)
+    _real_dir(out / OBJECTS_DIR, "the batch's objects folder")
+    d = object_dir(out, name)
+    _real_dir(d, f"object folder of {name!r}")
+    if d.resolve().parent != (out / OBJECTS_DIR).resolve():
+        raise InputError(f"object folder {str(d)!r} resolves outside {str(out / OBJECTS_DIR)!r}")
+    return d
 
 
 def file_digest(path: str | os.PathLike, h=None) -> str:

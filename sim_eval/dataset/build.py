@@ -437,7 +437,8 @@ def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | N
     dir_pos = np.unique(arrays["direction_index"][succ]) if len(succ) else np.zeros(0, int)
     record.update({
         "physics": physics, "trials": int(trials_run), "grasps": int(len(P)), "positives": int(succ.sum()),
-        "negatives": int(len(P) - succ.sum()), "directions_with_candidates": int(len(np.unique(cand["dir"]))) if n_candidates else 0,
+        "negatives": int(len(P) - succ.sum()), "object_in_gripper": int(arrays["object_in_gripper"].sum()),
+        "directions_with_candidates": int(len(np.unique(cand["dir"]))) if n_candidates else 0,
         "directions_with_positives": int(len(dir_pos)),
         "outcomes": {o: int(c) for o, c in zip(*np.unique(arrays["outcome"], return_counts=True))} if len(P) else {},
         "robustness_histogram": (np.histogram(robust[np.isfinite(robust)], bins=10, range=(0, 1))[0].tolist()

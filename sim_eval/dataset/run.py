@@ -73,18 +73,54 @@ def _key(job: dict) -> str:
     return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()
 
 
-def _complete(path: Path, key: str) -> dict | None:
-    if not path.is_file():
+def _transforms_ok(T: np.ndarray, n: int) -> bool:
+    """``T`` holds ``n`` finite rigid 4x4 transforms (rotation orthonormal to 1e-4, det +1)."""
+    T = np.asarray(T, dtype=np.float64)
+    if T.shape != (n, 4, 4) or not np.isfinite(T).all():
+        return False
+    if n == 0:
+        return True
+    R = T[:, :3, :3]
+    return bool(np.allclose(R @ np.swapaxes(R, 1, 2), np.eye(3), atol=1e-4) and np.allclose(np.linalg.det(R), 1.0, atol=1e-4)
+                and np.allclose(T[:, 3], [0.0, 0.0, 0.0, 1.0]))
+
+
+def _complete(out: Path, name: str, key: str) -> dict | None:
+    """The stored record of object ``name`` when every one of its outputs (``name.h5`` and
+    ``name.json``) is there, loads, was made for ``key``, and holds what the record says: the
+    recorded number of finite rigid transforms and the recorded positives (a file damaged in
+    place, or one of the two missing, is computed again).  None otherwise."""
+    h5_path, json_path = out / f"{name}.h5", out / f"{name}.json"
+    if not (h5_path.is_file() and json_path.is_file()) or h5_path.is_symlink() or json_path.is_symlink():
         return None
     try:
         import h5py
 
-        with h5py.File(path, "r") as f:
+        with h5py.File(h5_path, "r") as f:
             if f.attrs.get("key") != key:
                 return None
-            return json.loads(f["graspkit/record"][()])  # bytes or str: json reads both
-    except Exception:  # unreadable: computed again
+            rec = json.loads(f["graspkit/record"][()])  # bytes or str: json reads both
+            n, positives = int(rec["grasps"]), int(rec["positives"])
+            success = np.asarray(f["graspkit/success"][()])
+            held = np.asarray(f["grasps/qualities/flex/object_in_gripper"][()])
+            outcomes = np.array([o.decode() if isinstance(o, bytes) else str(o) for o in f["graspkit/outcome"][()]])
+            if not (_transforms_ok(f["grasps/transforms"][()], n) and _transforms_ok(f["graspkit/grasp_frames"][()], n)):
+                return None
+        if success.shape != (n,) or held.shape != (n,) or int(success.astype(bool).sum()) != positives:
+            return None
+        if not set(np.unique(held).tolist()) <= {0, 1}:
+            return None
+        if "object_in_gripper" in rec and int(held.sum()) != int(rec["object_in_gripper"]):
+            return None  # ACRONYM's label, changed in place
+        if outcomes.shape != (n,) or {o: int(c) for o, c in zip(*np.unique(outcomes, return_counts=True))} != rec.get("outcomes", {}):
+            return None
+        with open(json_path, encoding="utf-8") as fh:
+            grasps = json.load(fh)["grasps"]
+        if not _transforms_ok(grasps["transforms"], n) or sum(bool(x) for x in grasps["success"]) != positives:
+            return None
+    except Exception:  # unreadable or not ours: computed again
         return None
+    return rec
 
 
 def run_dataset(objects: Sequence, out: str | os.PathLike, *, gripper: str = "franka_hand", cfg=None, trial_cfg=None,
@@ -96,6 +132,7 @@ def run_dataset(objects: Sequence, out: str | os.PathLike, *, gripper: str = "fr
 
     from ..batch.schedule import BACKENDS, run_jobs
     from ..batch.store import object_dir, object_digest
+    from ..batch.outlock import out_lock
     from ..config import GraspTrialCfg
     from ..scene import check_gripper
     from .build import DatasetCfg
@@ -115,88 +152,89 @@ def run_dataset(objects: Sequence, out: str | os.PathLike, *, gripper: str = "fr
     grip = load_gripper(gripper)
     check_gripper(grip)
     out.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
-    procs = min(workers, len(objects))
-    settings = {"task": "dataset", "gripper": str(grip.source), "gripper_name": grip.name, "gripper_sha256": grip.digest,
-                "dataset_cfg": cfg.to_dict(), "trial_cfg": trial_cfg.to_dict(),
-                "trial_workers": max(1, workers // procs), "torch_threads": max(1, (os.cpu_count() or 1) // procs),
-                "cache_dir": os.environ.get("GRASPKIT_CACHE_DIR"), "log_level": logging.getLogger().getEffectiveLevel(),
-                # the batch task's fields, unused by the dataset task
-                "approach": [0.0, 0.0, -1.0], "top_k": cfg.grasps_per_object, "n_sample": cfg.n_sample}
-    records: list[dict | None] = [None] * len(objects)
-    pending = []
-    for i, obj in enumerate(objects):
+    with out_lock(out, "graspkit dataset"):  # one run at a time in --out
+        t0 = time.perf_counter()
+        procs = min(workers, len(objects))
+        settings = {"task": "dataset", "gripper": str(grip.source), "gripper_name": grip.name, "gripper_sha256": grip.digest,
+                    "dataset_cfg": cfg.to_dict(), "trial_cfg": trial_cfg.to_dict(),
+                    "trial_workers": max(1, workers // procs), "torch_threads": max(1, (os.cpu_count() or 1) // procs),
+                    "cache_dir": os.environ.get("GRASPKIT_CACHE_DIR"), "log_level": logging.getLogger().getEffectiveLevel(),
+                    # the batch task's fields, unused by the dataset task
+                    "approach": [0.0, 0.0, -1.0], "top_k": cfg.grasps_per_object, "n_sample": cfg.n_sample}
+        records: list[dict | None] = [None] * len(objects)
+        pending = []
+        for i, obj in enumerate(objects):
+            try:
+                digest = object_digest(obj.path)
+            except OSError as exc:
+                digest = f"unreadable: {exc}"
+            job = {"mesh": obj.path, "scale": obj.scale, "name": obj.name, "object_sha256": digest, **settings}
+            job["key"] = _key(job)
+            rec = _complete(out, obj.name, job["key"]) if resume else None
+            if rec is not None:
+                records[i] = rec
+            else:
+                pending.append((i, job, object_dir(out, obj.name)))
+        skipped = len(objects) - len(pending)
+        show = progress is None or bool(progress)
+
+        def say(msg: str) -> None:
+            if show:
+                print(msg, file=sys.stderr, flush=True)
+
+        if skipped:
+            say(f"resume: {skipped} object(s) already complete, skipped")
+        stats = {"done": skipped, "trials": 0, "t": time.perf_counter()}
+
+        def on_start(idx, job):
+            log.info("dataset: %s started", job["name"])
+
+        def on_done(idx, job, obj_dir, outcome):
+            obj = objects[idx]
+            if outcome[0] == "ok":
+                _, rec, arrays = outcome
+                info = {"path": obj.path, "scale": rec["scale"]}
+                write_object_h5(out / f"{obj.name}.h5", out, info, rec, arrays, grip)
+                write_graspgen_json(out / f"{obj.name}.json", out, info, arrays, grip)
+                records[idx] = rec
+                stats["trials"] += rec["trials"]
+            else:
+                _, kind, message, tb = outcome
+                records[idx] = {"object": obj.name, "mesh": obj.path, "status": "error",
+                                "error": {"type": kind, "message": message}}
+            try:
+                Path(obj_dir).rmdir()  # the scratch folder, empty once the object is done
+            except OSError:
+                pass
+            stats["done"] += 1
+            dt = time.perf_counter() - stats["t"]
+            r = records[idx]
+            detail = (f"{r['grasps']} grasps ({r['positives']} positives), {r.get('trials_per_s') or 0:.1f} trials/s"
+                      if r.get("status") == "ok" else f"failed: {r['error']['type']}: {r['error']['message']}")
+            say(f"[{stats['done']}/{len(objects)}] {obj.name}: {detail}; {stats['done'] / max(dt, 1e-9) * 60:.1f} objects/min, "
+                f"{stats['trials'] / max(dt, 1e-9):.1f} trials/s overall")
+
+        if pending:
+            run_jobs(pending, backend, procs, timeout, False, on_start, on_done)
         try:
-            digest = object_digest(obj.path)
-        except OSError as exc:
-            digest = f"unreadable: {exc}"
-        job = {"mesh": obj.path, "scale": obj.scale, "name": obj.name, "object_sha256": digest, **settings}
-        job["key"] = _key(job)
-        rec = _complete(out / f"{obj.name}.h5", job["key"]) if resume else None
-        if rec is not None:
-            records[i] = rec
-        else:
-            pending.append((i, job, object_dir(out, obj.name)))
-    skipped = len(objects) - len(pending)
-    show = progress is None or bool(progress)
-
-    def say(msg: str) -> None:
-        if show:
-            print(msg, file=sys.stderr, flush=True)
-
-    if skipped:
-        say(f"resume: {skipped} object(s) already complete, skipped")
-    stats = {"done": skipped, "trials": 0, "t": time.perf_counter()}
-
-    def on_start(idx, job):
-        log.info("dataset: %s started", job["name"])
-
-    def on_done(idx, job, obj_dir, outcome):
-        obj = objects[idx]
-        if outcome[0] == "ok":
-            _, rec, arrays = outcome
-            info = {"path": obj.path, "scale": rec["scale"]}
-            write_object_h5(out / f"{obj.name}.h5", out, info, rec, arrays, grip)
-            write_graspgen_json(out / f"{obj.name}.json", out, info, arrays, grip)
-            records[idx] = rec
-            stats["trials"] += rec["trials"]
-        else:
-            _, kind, message, tb = outcome
-            records[idx] = {"object": obj.name, "mesh": obj.path, "status": "error",
-                            "error": {"type": kind, "message": message}}
-        try:
-            Path(obj_dir).rmdir()  # the scratch folder, empty once the object is done
+            (out / "objects").rmdir()
         except OSError:
             pass
-        stats["done"] += 1
-        dt = time.perf_counter() - stats["t"]
-        r = records[idx]
-        detail = (f"{r['grasps']} grasps ({r['positives']} positives), {r.get('trials_per_s') or 0:.1f} trials/s"
-                  if r.get("status") == "ok" else f"failed: {r['error']['type']}: {r['error']['message']}")
-        say(f"[{stats['done']}/{len(objects)}] {obj.name}: {detail}; {stats['done'] / max(dt, 1e-9) * 60:.1f} objects/min, "
-            f"{stats['trials'] / max(dt, 1e-9):.1f} trials/s overall")
-
-    if pending:
-        run_jobs(pending, backend, procs, timeout, False, on_start, on_done)
-    try:
-        (out / "objects").rmdir()
-    except OSError:
-        pass
-    wall = time.perf_counter() - t0
-    ok = [r for r in records if r and r.get("status") == "ok"]
-    totals = {"objects": len(objects), "ok": len(ok), "failed": len(objects) - len(ok),
-              "grasps": sum(r["grasps"] for r in ok), "positives": sum(r["positives"] for r in ok),
-              "negatives": sum(r["negatives"] for r in ok), "trials": sum(r["trials"] for r in ok),
-              "objects_with_positives": sum(1 for r in ok if r["positives"] > 0),
-              "objects_without_candidates": [r["object"] for r in ok if r["n_candidates"] == 0],
-              "wall_s": round(wall, 2)}
-    atomic_write_json(out / "dataset.json", {
-        "version": DATASET_VERSION, "gripper": grip.name, "gripper_file": str(grip.source),
-        "gripper_sha256": grip.digest, "dataset_cfg": cfg.to_dict(), "trial_cfg": trial_cfg.to_dict(),
-        "objects": [{"name": o.name, "path": o.path, "scale": o.scale if np.isscalar(o.scale) else list(o.scale),
-                     "status": (r or {}).get("status"), "error": (r or {}).get("error"),
-                     "file": f"{o.name}.h5" if (r or {}).get("status") == "ok" else None}
-                    for o, r in zip(objects, records)],
-        "totals": totals})
-    write_summary(out, [r for r in records if r], totals)
-    return DatasetResult(records=records, totals=totals, failed=[r["object"] for r in records if r and r.get("status") != "ok"])
+        wall = time.perf_counter() - t0
+        ok = [r for r in records if r and r.get("status") == "ok"]
+        totals = {"objects": len(objects), "ok": len(ok), "failed": len(objects) - len(ok),
+                  "grasps": sum(r["grasps"] for r in ok), "positives": sum(r["positives"] for r in ok),
+                  "negatives": sum(r["negatives"] for r in ok), "trials": sum(r["trials"] for r in ok),
+                  "objects_with_positives": sum(1 for r in ok if r["positives"] > 0),
+                  "objects_without_candidates": [r["object"] for r in ok if r["n_candidates"] == 0],
+                  "wall_s": round(wall, 2)}
+        atomic_write_json(out / "dataset.json", {
+            "version": DATASET_VERSION, "gripper": grip.name, "gripper_file": str(grip.source),
+            "gripper_sha256": grip.digest, "dataset_cfg": cfg.to_dict(), "trial_cfg": trial_cfg.to_dict(),
+            "objects": [{"name": o.name, "path": o.path, "scale": o.scale if np.isscalar(o.scale) else list(o.scale),
+                         "status": (r or {}).get("status"), "error": (r or {}).get("error"),
+                         "file": f"{o.name}.h5" if (r or {}).get("status") == "ok" else None}
+                        for o, r in zip(objects, records)],
+            "totals": totals})
+        write_summary(out, [r for r in records if r], totals)
+        return DatasetResult(records=records, totals=totals, failed=[r["object"] for r in records if r and r.get("status") != "ok"])

@@ -39,9 +39,12 @@ def load_mesh(path: str | os.PathLike, scale: float | tuple = 1.0) -> tuple[torc
     """
     import trimesh
 
+    from .paths import path_problem
+
     path = Path(path)
-    if not path.is_file():
-        raise MeshError(f"mesh file {str(path)!r} does not exist or is not a file")
+    problem = path_problem(path)
+    if problem is not None:
+        raise MeshError(f"mesh file {str(path)!r} {problem}")
     scale_arr = np.asarray(scale, dtype=np.float64).reshape(-1)
     if scale_arr.size not in (1, 3) or not np.all(np.isfinite(scale_arr)) or np.any(scale_arr <= 0):
         raise MeshError(f"scale for {str(path)!r} must be a positive number or 3 positive numbers, got {scale!r}")

@@ -5,7 +5,7 @@ import argparse
 from pathlib import Path
 
 from .common import (sentence, EXIT_CODES_HELP, Formatter, add_approach, add_common, check_approach, check_out, nonneg_float,
-                     positive_float, positive_int)
+                     bounded_int, check_n_sample_fits, n_sample_arg, positive_float, seed_arg)
 
 HELP = "pick the grasp region of a mesh by hand in the browser (viser page)"
 
@@ -18,17 +18,17 @@ def add_parser(sub) -> None:
     p.add_argument("mesh", nargs="?", default=None, help="mesh file")
     p.add_argument("--mesh-path", "--mesh_path", dest="mesh_path", default=None, help=argparse.SUPPRESS)
     p.add_argument("--scale", type=positive_float, default=1.0, help="multiply vertices (0.001 for a mesh in mm)")
-    p.add_argument("--viser-port", "--viser_port", dest="viser_port", type=positive_int, default=15531,
+    p.add_argument("--viser-port", "--viser_port", dest="viser_port", type=bounded_int(1, 65535), default=15531,
                    help="port of the page")
     p.add_argument("--viser-host", "--viser_host", dest="viser_host", default="127.0.0.1",
                    help="interface to serve on (127.0.0.1: this machine only)")
-    p.add_argument("--n-sample", "--n_sample", dest="n_sample", type=positive_int, default=20000,
+    p.add_argument("--n-sample", "--n_sample", dest="n_sample", type=n_sample_arg, default=20000,
                    help="rays cast by the antipodal sampler")
     p.add_argument("--max-length", "--max_length", dest="max_length", type=positive_float, default=0.1,
                    help="longest antipodal pair (m)")
     p.add_argument("--min-length", "--min_length", dest="min_length", type=nonneg_float, default=0.001,
                    help="shortest antipodal pair (m)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=seed_arg, default=0, help="seed of the sampler")
     p.add_argument("--device", default="cpu", help="torch device of the pairs (cpu, cuda)")
     p.add_argument("--timeout", type=positive_float, default=None, metavar="S",
                    help="give up after S seconds without a confirmed selection (default: wait)")
@@ -49,8 +49,10 @@ def run(args) -> int:
         raise UsageError(f"--viser-port {args.viser_port}: must be a port number (1-65535)")
     approach = check_approach(args.approach)
     out = check_out(args.out)
-    if not Path(mesh).is_file():
-        raise FileNotFoundError(f"mesh file {mesh!r} does not exist")
+    from graspkit.paths import require_file
+
+    require_file(mesh, "mesh file")
+    check_n_sample_fits(args.n_sample)
     import torch
 
     from graspkit import AntipodalSamplerCfg, GraspGenerator, GraspGeneratorCfg, load_mesh

@@ -20,8 +20,9 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     check_out(args.out)
-    if not args.spec.is_file():
-        raise FileNotFoundError(f"assembly spec {str(args.spec)!r} does not exist")
+    from graspkit.paths import require_file
+
+    require_file(args.spec, "assembly spec")
     from assembly.spec import assemble
 
     out_path = assemble(args.spec, args.out, use_signature_check=not args.force)

@@ -8,7 +8,8 @@ import sys
 from pathlib import Path
 
 __all__ = ["sentence", "EXIT_OK", "EXIT_FAILED", "EXIT_USAGE", "EXIT_CODES_HELP", "DEFAULT_OBJECT", "Formatter", "add_common",
-           "setup_logging", "progress_enabled", "check_out", "positive_int", "positive_float", "nonneg_float",
+           "setup_logging", "progress_enabled", "check_out", "positive_int", "positive_float", "nonneg_float", "bounded_int",
+           "MAX_N_SAMPLE", "MAX_SEED", "MAX_WORKERS", "MAX_TRIALS_PER_OBJECT", "n_sample_arg", "seed_arg", "workers_arg", "check_n_sample_fits",
            "UsageError"]
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
@@ -85,14 +86,74 @@ def check_out(path: str | os.PathLike, flag: str = "--out") -> Path:
     return check_out_dir(path, flag)
 
 
+def _integer(text: str) -> int:
+    """An integer from ``12``, ``1e3`` or ``2.0e4`` (scientific notation of a whole number is an
+    integer too: ``1e9`` is a size, not a typo); ValueError for anything else."""
+    try:
+        return int(text)
+    except ValueError:
+        value = float(text)  # ValueError: not a number at all
+        if value != value or value in (float("inf"), float("-inf")) or value != int(value):
+            raise ValueError(text) from None
+        return int(value)
+
+
 def _number(kind, text: str, test, what: str):
     try:
-        value = kind(text)
-    except ValueError:
+        value = _integer(text) if kind is int else kind(text)
+    except (ValueError, OverflowError):
         raise argparse.ArgumentTypeError(f"{text!r} is not {'an integer' if kind is int else 'a number'}") from None
     if value != value or value in (float("inf"), float("-inf")) or not test(value):
         raise argparse.ArgumentTypeError(f"{text!r}: must be {what}")
     return value
+
+
+def bounded_int(lo: int, hi: int, why: str = ""):
+    """An argparse type: an integer in [lo, hi]; ``why`` says where the upper bound comes from
+    (sizes past it would not fit a machine's memory or time, and are refused before any work)."""
+    def parse(text: str) -> int:
+        return _number(int, text, lambda v: lo <= v <= hi, f"an integer from {lo:,} to {hi:,}" + (f" ({why})" if why else ""))
+
+    parse.__name__ = f"integer {lo}..{hi}"
+    return parse
+
+
+#: rays of the antipodal sampler: ~1.8 kB each at the peak of sampling and pairing (measured:
+#: 0.84 GB for 1e5 rays, 2.44 GB for 1e6 on the box), so ~9 GB at the bound
+MAX_N_SAMPLE = 5_000_000
+RAY_BYTES, BASE_BYTES = 1800, 800_000_000
+#: seeds: what torch's and numpy's generators both take
+MAX_SEED = 2 ** 63 - 1
+#: worker processes: far past any machine's cores (each one is a process with its own MuJoCo)
+MAX_WORKERS = 1024
+#: simulated trials of one dataset object (grasps x (1 + robustness)): 2.5 days of one core
+MAX_TRIALS_PER_OBJECT = 10_000_000
+
+
+def n_sample_arg(text: str) -> int:
+    return bounded_int(1, MAX_N_SAMPLE, "about 2 kB of memory per ray")(text)
+
+
+def check_n_sample_fits(n_sample: int, processes: int = 1) -> None:
+    """UsageError when ``processes`` samplers of ``n_sample`` rays each would need more memory
+    than this machine has (estimated from the measured peak per ray), before any work."""
+    try:
+        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - no sysconf
+        return
+    need = processes * (BASE_BYTES + n_sample * RAY_BYTES)
+    if need > total:
+        raise UsageError(f"--n-sample {n_sample:,}{f' in {processes} processes' if processes > 1 else ''} needs about "
+                         f"{need / 2 ** 30:.1f} GiB of memory, more than this machine's {total / 2 ** 30:.1f} GiB; "
+                         "lower --n-sample" + (" or --workers" if processes > 1 else ""))
+
+
+def seed_arg(text: str) -> int:
+    return bounded_int(0, MAX_SEED)(text)
+
+
+def workers_arg(text: str) -> int:
+    return bounded_int(1, MAX_WORKERS, "one process each")(text)
 
 
 def positive_int(text: str) -> int:

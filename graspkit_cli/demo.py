@@ -5,7 +5,8 @@ import argparse
 import time
 from pathlib import Path
 
-from .common import sentence, DEFAULT_OBJECT, EXIT_CODES_HELP, Formatter, add_common, check_out, positive_int
+from .common import (sentence, DEFAULT_OBJECT, EXIT_CODES_HELP, Formatter, add_common, bounded_int, check_out,
+                     workers_arg)
 
 HELP = "the whole pipeline on the project mug: generate, simulate the top 10, log to Rerun"
 
@@ -18,8 +19,8 @@ def add_parser(sub) -> None:
     p.add_argument("--mesh", dest="mesh_opt", default=None, help=argparse.SUPPRESS)  # the old spelling
     p.add_argument("--gripper", default=None, help="gripper name or gripper.yaml (default franka_hand; "
                    "parallel_jaw when pybullet is missing)")
-    p.add_argument("--top-k", type=positive_int, default=10, help="ranked grasps tried in simulation")
-    p.add_argument("--workers", type=positive_int, default=1, help="processes running trials")
+    p.add_argument("--top-k", type=bounded_int(1, 100_000, "trials per object"), default=10, help="ranked grasps tried in simulation")
+    p.add_argument("--workers", type=workers_arg, default=1, help="processes running trials")
     p.add_argument("--out", default="out/demo", help="output folder")
     add_common(p, progress=False)
 
@@ -29,8 +30,9 @@ def run(args) -> int:
 
     mesh = Path(args.mesh or args.mesh_opt or DEFAULT_OBJECT)
     out = check_out(args.out)
-    if not mesh.is_file():
-        raise FileNotFoundError(f"mesh file {str(mesh)!r} does not exist")
+    from graspkit.paths import require_file
+
+    require_file(mesh, "mesh file")
     from graspkit.fileio import atomic_write_json
     from graspkit.gripper import load_gripper
     from sim_eval.pipeline import ObjectJob, run_object

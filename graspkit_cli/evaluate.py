@@ -5,7 +5,7 @@ import math
 import sys
 
 from .common import (sentence, EXIT_CODES_HELP, Formatter, add_approach, add_common, check_approach, check_out, positive_float,
-                     positive_int, progress_enabled)
+                     bounded_int, check_n_sample_fits, n_sample_arg, progress_enabled, workers_arg)
 
 HELP = "generate grasps for one or many objects and confirm the top ones in MuJoCo (batch)"
 
@@ -24,9 +24,9 @@ def add_parser(sub) -> None:
                    help="CSV with columns object,scale (a folder's own scales.csv is read too)")
     p.add_argument("--gripper", default="franka_hand", help="shipped gripper name or a gripper.yaml path")
     add_approach(p)
-    p.add_argument("--top-k", type=positive_int, default=10, help="ranked grasps tried in simulation")
-    p.add_argument("--n-sample", type=positive_int, default=20000, help="rays cast by the antipodal sampler")
-    p.add_argument("--workers", type=positive_int, default=1,
+    p.add_argument("--top-k", type=bounded_int(1, 100_000, "trials per object"), default=10, help="ranked grasps tried in simulation")
+    p.add_argument("--n-sample", type=n_sample_arg, default=20000, help="rays cast by the antipodal sampler")
+    p.add_argument("--workers", type=workers_arg, default=1,
                    help="processes: objects run in parallel (spare workers run one object's trials in parallel)")
     p.add_argument("--timeout", type=positive_float, default=None, metavar="S",
                    help="seconds one object may take; past it the object is recorded as failed (default: none)")
@@ -59,6 +59,7 @@ def run(args) -> int:
     objects = collect_inputs(args.paths, scale=args.scale, scales_file=args.scales)
     if not objects:
         raise FileNotFoundError(f"no mesh or URDF found in {' '.join(args.paths)}")
+    check_n_sample_fits(args.n_sample, min(args.workers, len(objects)))
     res = run_batch(objects, out, gripper=args.gripper, top_k=args.top_k, n_sample=args.n_sample,
                     approach=approach, workers=args.workers, backend=args.backend, timeout=args.timeout,
                     resume=args.resume, rerun=args.rerun, progress=progress_enabled(args))

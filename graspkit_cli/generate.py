@@ -5,7 +5,7 @@ import time
 from pathlib import Path
 
 from .common import (sentence, DEFAULT_OBJECT, EXIT_CODES_HELP, Formatter, add_approach, add_common, check_approach, check_out,
-                     positive_float, positive_int)
+                     bounded_int, check_n_sample_fits, n_sample_arg, positive_float, seed_arg)
 
 HELP = "sample antipodal pairs and rank collision-free grasps for a mesh"
 
@@ -20,9 +20,9 @@ def add_parser(sub) -> None:
     p.add_argument("--gripper", default="franka_hand",
                    help="shipped gripper name or a gripper.yaml path: its box model and largest opening")
     add_approach(p)
-    p.add_argument("--n-sample", type=positive_int, default=20000, help="rays cast by the antipodal sampler")
-    p.add_argument("--top-k", type=positive_int, default=50, help="grasps kept after suppression of duplicates")
-    p.add_argument("--seed", type=int, default=0, help="seed of the sampler (results are reproducible)")
+    p.add_argument("--n-sample", type=n_sample_arg, default=20000, help="rays cast by the antipodal sampler")
+    p.add_argument("--top-k", type=bounded_int(1, 1_000_000), default=50, help="grasps kept after suppression of duplicates")
+    p.add_argument("--seed", type=seed_arg, default=0, help="seed of the sampler (results are reproducible)")
     p.add_argument("--use-annotation", action="store_true",
                    help="use the region confirmed with `graspkit annotate` for this mesh and settings, if any")
     p.add_argument("--out", default="out/generate", help="output folder")
@@ -32,9 +32,10 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     approach = check_approach(args.approach)
     out = check_out(args.out)
-    mesh = Path(args.mesh)
-    if not mesh.is_file():
-        raise FileNotFoundError(f"mesh file {str(mesh)!r} does not exist")
+    from graspkit.paths import require_file
+
+    mesh = require_file(args.mesh, "mesh file")
+    check_n_sample_fits(args.n_sample)
     import torch
 
     from graspkit import AntipodalSamplerCfg, GraspGenerator, GraspGeneratorCfg, load_mesh

@@ -23,7 +23,19 @@ log = logging.getLogger(__name__)
 __all__ = ["load_urdf_object", "pybullet_data_path", "pybullet_object", "read_urdf", "urdf_mesh_files", "urdf_parser"]
 
 _WHICH = ("collision", "visual")
-_XML_DECL = re.compile(rb"\s*<\?xml\s[^>]*?version\s*=\s*[\"']([^\"']*)[\"'][^>]*\?>")
+# the declaration up to its first '>', then its version inside it: one pattern ``<\?xml\s[^>]*?version...[^>]*\?>``
+# tries the tail from every "version" of an unclosed declaration (quadratic time)
+_XML_DECL = re.compile(rb"\s*<\?xml\s[^>]*>")
+_XML_VERSION = re.compile(rb"version\s*=\s*[\"']([^\"']*)[\"']")
+
+
+def _xml_decl_version(text: bytes) -> tuple[int, bytes] | None:
+    """``(end, version)`` of the XML declaration that opens ``text``, or None."""
+    m = _XML_DECL.match(text)
+    if m is None or not m.group().endswith(b"?>"):
+        return None
+    v = _XML_VERSION.search(text, m.start(), m.end())
+    return None if v is None else (m.end(), v.group(1))
 
 
 def pybullet_data_path() -> Path:
@@ -96,9 +108,9 @@ def read_urdf(urdf: Path):
         text = urdf.read_bytes()
         # pybullet_data's URDFs declare <?xml version="0.0" ?>, which libxml2 rejects: drop a
         # declaration whose version is not 1.x (the files are ASCII, so nothing else is lost)
-        m = _XML_DECL.match(text)
-        if m is not None and not m.group(1).startswith(b"1."):
-            text = text[m.end():]
+        decl = _xml_decl_version(text)
+        if decl is not None and not decl[1].startswith(b"1."):
+            text = text[decl[0]:]
         return parse_xml_bytes(text, str(urdf))
     except (etree.XMLSyntaxError, OSError, ValueError) as exc:
         raise MeshError(f"cannot read URDF {str(urdf)!r}: {exc}") from exc
@@ -149,9 +161,12 @@ def load_urdf_object(urdf_path: str | os.PathLike, which: str = "collision",
     """
     if which not in _WHICH:
         raise ValueError(f"which must be one of {_WHICH}, got {which!r}")
+    from graspkit.paths import path_problem
+
     urdf = Path(urdf_path)
-    if not urdf.is_file():
-        raise MeshError(f"URDF {str(urdf)!r} does not exist or is not a file")
+    problem = path_problem(urdf)
+    if problem is not None:
+        raise MeshError(f"URDF {str(urdf)!r} {problem}")
     root = read_urdf(urdf)
     if root is None or root.tag != "robot":
         tag = None if root is None else root.tag

@@ -185,6 +185,8 @@ def check_gripper_description(name_or_path, sim_trials: int = 10) -> list[Check]
     results = ev.evaluate(P, W)
     held = sum(r.success for r in results)
     outcomes = sorted({r.outcome for r in results if not r.success})
-    msg = (f"{held}/{len(results)} grasps of the self-test box ({np.ptp(v, axis=0).round(3).tolist()} m) held"
+    fewer = (f" (ran {len(results)} of the {sim_trials} asked: the box has {len(results)} distinct collision-free "
+             "grasps from above)" if len(results) < sim_trials else "")
+    msg = (f"{held}/{len(results)} grasps of the self-test box ({np.ptp(v, axis=0).round(3).tolist()} m) held{fewer}"
            + (f"; others: {outcomes} ({results[[r.success for r in results].index(False)].detail})" if held < len(results) else ""))
     return checks + [Check("self_test", held == len(results), msg)]

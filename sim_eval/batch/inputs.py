@@ -65,7 +65,9 @@ def read_scales(path: str | os.PathLike) -> dict[str, float | tuple]:
     UTF-8 text CSV raises :class:`~graspkit.errors.InputError` naming the file."""
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"scales file {str(path)!r} does not exist")
+        from graspkit.paths import require_file
+
+        require_file(path, "scales file")
     try:
         text = path.read_bytes().decode("utf-8-sig")
     except UnicodeDecodeError as exc:
@@ -159,6 +161,12 @@ def collect_inputs(paths: Sequence[str], scale: float | tuple | None = None,
                     found.append((f, s))
             elif q.is_file():
                 found.append((q, _scale_for(q, global_scales, None)))
+            else:  # a FIFO, a device, a socket: reading it could block or never end
+                from graspkit.paths import path_problem
+
+                if q == p:  # named by the user: say what it is
+                    raise InputError(f"input {raw!r} {path_problem(q)}; give mesh files, URDFs, folders or globs")
+                log.warning("%s %s; skipped", q, path_problem(q))
     unique: list[tuple[Path, Any]] = []
     seen: set[str] = set()
     for f, s in found:

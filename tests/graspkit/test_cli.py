@@ -89,7 +89,7 @@ def test_garbage_mesh_and_bad_values(tmp_path, capsys):
     rc, _, stderr = _run(capsys, "generate", str(bad), "--out", str(tmp_path / "a"))
     assert rc == 2 and "bad.stl" in stderr
     rc, _, stderr = _run(capsys, "generate", str(BOX), "--out", str(tmp_path / "b"), "--n-sample", "0")
-    assert rc == 2 and "--n-sample" in stderr and "integer >= 1" in stderr
+    assert rc == 2 and "--n-sample" in stderr and "must be an integer from 1 to" in stderr
     rc, _, stderr = _run(capsys, "generate", str(BOX), "--out", str(tmp_path / "c"), "--scale", "-1")
     assert rc == 2 and "scale" in stderr
 

@@ -570,7 +570,7 @@ def _signature_matches(sig_file: Path, out_path: Path, signature: str) -> bool:
         return False
     try:
         record = json.loads(sig_file.read_text())
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, RecursionError) as exc:  # RecursionError: nested thousands deep
         logger.warning("signature file %s is unreadable (%s); rebuilding", sig_file, exc)
         return False
     if not isinstance(record, dict) or record.get("signature") != signature:

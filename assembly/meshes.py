@@ -23,6 +23,7 @@ from urllib.parse import unquote, urlparse
 from lxml import etree
 
 from assembly.errors import AssemblyError, URDFError
+from assembly.xmlio import file_mode
 
 __all__ = [
     "PackageDirs",
@@ -343,7 +344,7 @@ class MeshPlanner:
                     else:
                         with open(planned.source, "rb") as src:
                             shutil.copyfileobj(src, fh, 1 << 20)
-                os.chmod(tmp, 0o644)
+                os.chmod(tmp, file_mode())  # as open() would create it, not mkstemp's 0o600
                 os.replace(tmp, planned.dest)
             except BaseException:
                 try:

@@ -44,6 +44,11 @@ __all__ = ["ComponentSpec", "SensorSpec", "AssemblySpec", "load_assembly_spec", 
 
 DEFAULT_OUTPUT_NAME = "assembly_robot.urdf"
 
+#: A spec is a few levels deep; deeper nesting (or a YAML alias that contains itself) is refused, and so
+#: is a document whose aliases expand to more values than any spec needs.
+MAX_YAML_DEPTH = 32
+MAX_YAML_VALUES = 1_000_000
+
 
 @dataclass
 class ComponentSpec:
@@ -103,17 +108,46 @@ def _mapping(value: Any, where: str) -> dict[str, Any]:
     return dict(value)
 
 
+def _load_yaml(text: str, where: Path) -> Any:
+    """``yaml.safe_load(text)`` with every failure an :class:`AssemblyError` naming ``where``:
+    YAML syntax, nesting deeper than :data:`MAX_YAML_DEPTH` (the parser recurses per level, so a
+    file of thousands of ``[`` would end in a ``RecursionError``), a self-containing alias, or
+    aliases expanding to more than :data:`MAX_YAML_VALUES` values.  (``graspkit.gripper`` has
+    its own copy: the packages do not import each other.)"""
+    too_deep = (f"{where}: the YAML nests too deeply (more than {MAX_YAML_DEPTH} levels of lists/mappings, "
+                "or an alias that contains itself); a spec is a few levels deep, check the brackets.")
+    try:
+        data = yaml.safe_load(text)
+    except RecursionError:
+        raise AssemblyError(too_deep) from None
+    except yaml.YAMLError as exc:
+        raise AssemblyError(f"{where}: cannot read the spec ({exc}).") from exc
+    stack, count = [(data, 0)], 0
+    while stack:  # iterative: the check itself never recurses
+        node, depth = stack.pop()
+        count += 1
+        if count > MAX_YAML_VALUES:
+            raise AssemblyError(f"{where}: the YAML expands to more than {MAX_YAML_VALUES} values (aliases "
+                                "repeating aliases?); write the spec out.")
+        if isinstance(node, (dict, list)):
+            if depth >= MAX_YAML_DEPTH:
+                raise AssemblyError(too_deep)
+            stack.extend((v, depth + 1) for v in (node.values() if isinstance(node, dict) else node))
+    return data
+
+
 def load_assembly_spec(path: str | os.PathLike[str]) -> AssemblySpec:
     """Read an assembly spec YAML; :class:`AssemblyError` naming the file and field if malformed."""
     src = Path(path).expanduser().absolute()
     if not src.is_file():
         raise AssemblyError(f"assembly spec '{src}' not found; pass the path of a spec YAML.")
     try:
-        data = yaml.safe_load(src.read_bytes().decode("utf-8"))
+        text = src.read_bytes().decode("utf-8")
     except UnicodeDecodeError:
         raise AssemblyError(f"{src}: not a UTF-8 text file, so not an assembly spec (YAML).") from None
-    except (OSError, yaml.YAMLError) as exc:
+    except OSError as exc:
         raise AssemblyError(f"{src}: cannot read the spec ({exc}).") from exc
+    data = _load_yaml(text, src)
     if not isinstance(data, Mapping):
         raise AssemblyError(f"{src}: the spec must be a mapping with a 'components' list.")
     known = {"robot_name", "output", "name_case", "prefixes", "components", "sensors"}

@@ -7,6 +7,7 @@ joints that name existing links, at most one parent per link, no cycles.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -14,7 +15,7 @@ from lxml import etree
 
 from assembly.errors import AssemblyError, URDFError
 
-__all__ = ["KinematicTree", "read_tree", "select_subtree", "single_leaf", "validate_robot"]
+__all__ = ["KinematicTree", "check_numbers", "read_tree", "select_subtree", "single_leaf", "validate_robot"]
 
 JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
 
@@ -46,13 +47,66 @@ def _attr(el: etree._Element, name: str, what: str, source: str) -> str:
     return value
 
 
+# (element path below a <joint> or <link>, its numeric attributes, how many numbers each may hold)
+_JOINT_NUMBERS = (
+    ("origin", ("xyz", "rpy"), (3,)),
+    ("axis", ("xyz",), (3,)),
+    ("limit", ("lower", "upper", "effort", "velocity"), (1,)),
+    ("mimic", ("multiplier", "offset"), (1,)),
+    ("dynamics", ("damping", "friction"), (1,)),
+    ("safety_controller", ("soft_lower_limit", "soft_upper_limit", "k_position", "k_velocity"), (1,)),
+    ("calibration", ("rising", "falling"), (1,)),
+)
+_LINK_NUMBERS = (
+    ("inertial/origin", ("xyz", "rpy"), (3,)),
+    ("inertial/mass", ("value",), (1,)),
+    ("inertial/inertia", ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"), (1,)),
+    ("visual/origin", ("xyz", "rpy"), (3,)),
+    ("collision/origin", ("xyz", "rpy"), (3,)),
+    ("*/geometry/box", ("size",), (3,)),
+    ("*/geometry/cylinder", ("radius", "length"), (1,)),
+    ("*/geometry/sphere", ("radius",), (1,)),
+    ("*/geometry/mesh", ("scale",), (1, 3)),
+)
+
+
+def check_numbers(robot: etree._Element, source: str) -> None:
+    """Check the numeric attributes of every ``<joint>`` (origin, axis, limit, mimic, dynamics,
+    safety controller, calibration) and ``<link>`` (inertial origin, mass and inertia, visual and
+    collision origins, geometry sizes, mesh scale) of ``robot``: each must be as many finite
+    numbers as URDF says.  Raises :class:`URDFError` naming ``source``, the joint or link, the
+    element and the attribute: a NaN or infinity would otherwise pass into the merged URDF."""
+    for kind, specs in (("joint", _JOINT_NUMBERS), ("link", _LINK_NUMBERS)):
+        for owner in robot.iterfind(kind):
+            for path, attrs, counts in specs:
+                for el in owner.iterfind(path):
+                    for attr in attrs:
+                        text = el.get(attr)
+                        if text is not None:
+                            _check_number_attr(text, counts, f"{kind} '{owner.get('name')}'",
+                                               f"<{etree.QName(el).localname} {attr}>", source)
+
+
+def _check_number_attr(text: str, counts: tuple[int, ...], owner: str, what: str, source: str) -> None:
+    want = " or ".join(("one", "two", "three")[n - 1] for n in counts) + (" number" if counts == (1,) else " numbers")
+    try:
+        values = [float(p) for p in text.split()]
+    except ValueError:
+        raise URDFError(f"{source}: {owner}: {what} is {text!r}, not {want}; write {want}.") from None
+    if len(values) not in counts:
+        raise URDFError(f"{source}: {owner}: {what} is {text!r}, {len(values)} value(s), not {want}.")
+    if not all(math.isfinite(v) for v in values):
+        raise URDFError(f"{source}: {owner}: {what} is {text!r}, which is not finite (NaN or infinity); "
+                        "URDF values must be finite numbers.")
+
+
 def read_tree(robot: etree._Element, source: str, *, require_single_root: bool = True) -> KinematicTree:
     """Read and check the kinematic tree of ``robot``.
 
     Raises :class:`URDFError` (naming ``source``) for: a root element that is not ``<robot>``, no
     links, duplicate link or joint names, a joint whose parent/child link does not exist, a link
-    with two parents, a cycle, an unknown joint type, and (if ``require_single_root``) more than one
-    root link.
+    with two parents, a cycle, an unknown joint type, a numeric attribute that is not finite or not
+    a number (:func:`check_numbers`), and (if ``require_single_root``) more than one root link.
     """
     if not isinstance(robot.tag, str) or etree.QName(robot).localname != "robot":
         raise URDFError(
@@ -116,6 +170,7 @@ def read_tree(robot: etree._Element, source: str, *, require_single_root: bool =
             f"{source}: links {cyclic} form a cycle (no path from a root link reaches them); a URDF "
             "must be a tree."
         )
+    check_numbers(robot, source)
     if require_single_root and len(tree.roots) != 1:
         raise URDFError(
             f"{source}: {len(tree.roots)} root links {tree.roots} (links that are nobody's child); "

@@ -2,7 +2,8 @@
 
 Parsing never expands entities and never touches the network: a document that declares entities
 (the "billion laughs" attack and its relatives) is rejected before libxml2 sees its body.
-Writing always goes to a temporary file in the destination folder, then ``os.replace``.
+Writing always goes to a temporary file in the destination folder, then ``os.replace``; the file
+gets the mode ``open(path, "w")`` would give it (``0o666`` less the umask).
 """
 
 from __future__ import annotations
@@ -24,12 +25,17 @@ __all__ = [
     "to_lxml",
     "xml_bytes",
     "atomic_write_bytes",
+    "file_mode",
 ]
 
 logger = logging.getLogger(__name__)
 
-# The internal DTD subset of a DOCTYPE: ``<!DOCTYPE name [ ... ]>``.
-_DOCTYPE_SUBSET = re.compile(rb"<!DOCTYPE[^\[>]*\[(.*?)\]\s*>", re.DOTALL)
+# The internal DTD subset of a DOCTYPE, ``<!DOCTYPE name [ ... ]>``, is found by forward-only
+# searches (see _doctype_subset): a pattern such as ``<!DOCTYPE[^\[>]*\[(.*?)\]\s*>`` rescans the
+# rest of the input from every ``<!DOCTYPE``, quadratic time on a file of repeated openings.
+_DOCTYPE = b"<!DOCTYPE"
+_SUBSET_OPEN_OR_END = re.compile(rb"[\[>]")
+_SUBSET_CLOSE = re.compile(rb"\]\s*>")
 
 
 def _parser() -> etree.XMLParser:
@@ -45,9 +51,28 @@ def _parser() -> etree.XMLParser:
     )
 
 
+def _doctype_subset(data: bytes) -> bytes | None:
+    r"""The internal subset of the first ``<!DOCTYPE name [ ... ]>`` of ``data`` (what the regex
+    ``<!DOCTYPE[^\[>]*\[(.*?)\]\s*>`` finds first), or None; linear time: every search starts
+    where the previous one ended."""
+    pos = 0
+    while True:
+        start = data.find(_DOCTYPE, pos)
+        if start < 0:
+            return None
+        delim = _SUBSET_OPEN_OR_END.search(data, start + len(_DOCTYPE))
+        if delim is None:
+            return None
+        if delim.group() == b">":  # no subset; a DOCTYPE that starts before this '>' ends at it too
+            pos = delim.end()
+            continue
+        close = _SUBSET_CLOSE.search(data, delim.end())  # none here: none after any later '[' either
+        return None if close is None else data[delim.end():close.start()]
+
+
 def _reject_entities(data: bytes, source: str) -> None:
-    match = _DOCTYPE_SUBSET.search(data[: 1 << 20])
-    if match is not None and b"<!ENTITY" in match.group(1):
+    subset = _doctype_subset(data[: 1 << 20])
+    if subset is not None and b"<!ENTITY" in subset:
         raise URDFError(
             f"{source}: the document declares XML entities in its DOCTYPE; entity expansion is "
             "disabled for safety (billion-laughs protection). Remove the <!DOCTYPE ...> block "
@@ -92,7 +117,8 @@ def parse_xml_bytes(data: bytes, source: str = "<bytes>") -> etree._Element:
     return root
 
 
-_PREFIX_USE = re.compile(rb"<\s*/?\s*([A-Za-z_][\w.-]*):[A-Za-z_]|\s([A-Za-z_][\w.-]*):[A-Za-z_][\w.-]*\s*=")
+# ``<\s*(?:/\s*)?``, not ``<\s*/?\s*``: two adjacent ``\s*`` split a run of blanks in quadratically many ways
+_PREFIX_USE = re.compile(rb"<\s*(?:/\s*)?([A-Za-z_][\w.-]*):[A-Za-z_]|\s([A-Za-z_][\w.-]*):[A-Za-z_][\w.-]*\s*=")
 _PREFIX_DECL = re.compile(rb"xmlns:([A-Za-z_][\w.-]*)\s*=")
 _UNDECLARED_NS = "urn:graspkit:undeclared:"
 
@@ -104,10 +130,42 @@ def _undeclared_prefixes(data: bytes) -> list[str]:
     return sorted(used - declared - {"xml", "xmlns"})
 
 
+_START_TAG = re.compile(rb"<([A-Za-z_][\w.:-]*)")
+_SKIPPED = ((b"<?", b"?>"), (b"<!--", b"-->"), (b"<!DOCTYPE", b">"))  # PIs, comments, the DOCTYPE
+
+
+def _first_start_tag(data: bytes) -> re.Match[bytes] | None:
+    r"""The first ``<name`` of ``data`` outside processing instructions, comments and the
+    DOCTYPE, in linear time: each closer is searched forward from where it was last found
+    (``re.sub(rb"<\?.*?\?>|...")`` rescans to the end from every unclosed ``<?``)."""
+    found: dict[bytes, tuple[int, int]] = {}  # closer -> (searched from, found at or -1)
+
+    def closer_at(closer: bytes, start: int) -> int:
+        since, at = found.get(closer, (len(data) + 1, -1))
+        if not (since <= start and (at < 0 or at >= start)):
+            at = data.find(closer, start)
+            found[closer] = (start, at)
+        return at
+
+    pos = 0
+    while True:
+        i = data.find(b"<", pos)
+        if i < 0:
+            return None
+        opener = next((o for o in _SKIPPED if data.startswith(o[0], i)), None)
+        if opener is None:
+            m = _START_TAG.match(data, i)
+            if m is not None:
+                return m
+            pos = i + 1
+            continue
+        end = closer_at(opener[1], i + len(opener[0]))
+        pos = i + 1 if end < 0 else end + len(opener[1])
+
+
 def _declare_prefixes(data: bytes, prefixes: list[str]) -> bytes:
     """``data`` with ``prefixes`` declared on its root element (a placeholder namespace each)."""
-    m = re.search(rb"<([A-Za-z_][\w.:-]*)", re.sub(rb"<\?.*?\?>|<!--.*?-->|<!DOCTYPE[^>]*>", lambda x: b" " * len(x.group()),
-                                                 data, flags=re.S))
+    m = _first_start_tag(data)
     if m is None:
         return data
     decl = b"".join(f' xmlns:{p}="{_UNDECLARED_NS}{p}"'.encode() for p in prefixes)
@@ -169,6 +227,26 @@ def xml_bytes(root: etree._Element) -> bytes:
     return etree.tostring(root, pretty_print=True, xml_declaration=True, encoding="utf-8")
 
 
+def file_mode() -> int:
+    """``0o666`` less the process's umask: the mode of a file created by ``open(path, "w")``.
+    The umask is read from ``/proc/self/status`` where there is one (Linux), which changes
+    nothing; elsewhere set and restored with ``os.umask``.  (``graspkit.fileio.current_umask``
+    is the same; the packages do not import each other.)"""
+    mask = None
+    try:
+        with open("/proc/self/status", "rb") as fh:
+            for line in fh:
+                if line.startswith(b"Umask:"):
+                    mask = int(line.split()[1], 8)
+                    break
+    except (OSError, ValueError, IndexError):
+        pass
+    if mask is None:
+        mask = os.umask(0o022)
+        os.umask(mask)
+    return 0o666 & ~mask
+
+
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
     """Write ``data`` to ``path`` through a temporary file in the same folder, then rename.
 
@@ -179,7 +257,7 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
-        os.chmod(tmp, 0o644)
+        os.chmod(tmp, file_mode())  # mkstemp's 0o600 would survive the rename
         os.replace(tmp, dest)
     except BaseException:
         try:

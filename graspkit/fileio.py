@@ -1,7 +1,9 @@
 """Atomic file writes: a temporary file in the destination folder, then ``os.replace``.
 
 A reader never sees a half-written file, and a process killed mid-write leaves the old file (or
-none) plus at most one hidden temporary file named ``.<name>.<pid>.<random>.tmp``.  ``graspkit``
+none) plus at most one hidden temporary file named ``.<name>.<pid>.<random>.tmp``.  The file gets
+the mode a plain ``open(path, "w")`` would give it (``0o666`` less the umask), not the ``0o600``
+of ``tempfile.mkstemp``.  ``graspkit``
 and ``sim_eval`` write through these helpers; ``assembly`` keeps its own copy
 (``assembly/xmlio.py``) because the packages must not import each other (docs/design.md).
 """
@@ -18,7 +20,23 @@ from typing import Any
 import numpy as np
 
 __all__ = ["check_out_dir", "atomic_write_bytes", "atomic_write_text", "atomic_write_json", "atomic_write_npz",
-           "temp_name_pattern", "remove_own_temp_files"]
+           "temp_name_pattern", "remove_own_temp_files", "current_umask"]
+
+
+def current_umask() -> int:
+    """The process's umask.  Read from ``/proc/self/status`` where there is one (Linux), which
+    changes nothing; elsewhere set and restored with ``os.umask`` (another thread creating a file
+    in between would get ``0o022``)."""
+    try:
+        with open("/proc/self/status", "rb") as fh:
+            for line in fh:
+                if line.startswith(b"Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
 
 def _tmp_prefix(path: Path) -> str:
@@ -31,6 +49,7 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=_tmp_prefix(path), suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, 0o666 & ~current_umask())  # mkstemp's 0o600 would survive the rename
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()

@@ -44,6 +44,7 @@ This module does not import ``assembly`` or ``sim_eval``.
 from __future__ import annotations
 
 import importlib.util
+import logging
 import math
 import os
 from collections.abc import Mapping, Sequence
@@ -58,6 +59,8 @@ from graspkit.errors import GripperError
 
 if TYPE_CHECKING:  # pragma: no cover
     from graspkit.collision import GripperCollisionCfg
+
+logger = logging.getLogger(__name__)
 
 __all__ = [
     "GRIPPERS_DIR",
@@ -78,6 +81,15 @@ GRIPPERS_DIR = Path(__file__).resolve().parents[1] / "data" / "grippers"
 
 _PYBULLET = "pybullet_data://"
 _PKG = "pkg://"
+
+#: Top-level keys a gripper.yaml may have (any version, then per version); others are warned about.
+_COMMON_KEYS = ("version", "name", "urdf", "root_link", "tcp", "box_model")
+_VERSION_KEYS = {1: ("fingers", "actuation"), 2: ("axes", "drive", "pads", "kinematics", "opening_range")}
+
+#: A gripper.yaml is a few levels deep; deeper nesting (or a YAML alias that contains itself) is refused,
+#: and so is a document whose aliases expand to more values than any description needs.
+MAX_YAML_DEPTH = 32
+MAX_YAML_VALUES = 1_000_000
 
 
 @dataclass(frozen=True)
@@ -443,20 +455,50 @@ def _opening_range(rng: Any, where: str, key: str) -> tuple[float, float]:
     return float(rng[0]), float(rng[1])
 
 
+def _load_yaml(text: str, where: str | os.PathLike[str]) -> Any:
+    """``yaml.safe_load(text)`` with every failure a :class:`GripperError` naming ``where``:
+    YAML syntax, nesting deeper than :data:`MAX_YAML_DEPTH` (the parser recurses per level, so a
+    file of thousands of ``[`` would end in a ``RecursionError``), a self-containing alias, or
+    aliases expanding to more than :data:`MAX_YAML_VALUES` values."""
+    too_deep = (f"{where}: the YAML nests too deeply (more than {MAX_YAML_DEPTH} levels of lists/mappings, "
+                "or an alias that contains itself); a gripper description is a few levels deep, check the brackets.")
+    try:
+        data = yaml.safe_load(text)
+    except RecursionError:
+        raise GripperError(too_deep) from None
+    except yaml.YAMLError as exc:
+        raise GripperError(f"{where}: cannot read the gripper description ({exc}).") from exc
+    stack, count = [(data, 0)], 0
+    while stack:  # iterative: the check itself never recurses
+        node, depth = stack.pop()
+        count += 1
+        if count > MAX_YAML_VALUES:
+            raise GripperError(f"{where}: the YAML expands to more than {MAX_YAML_VALUES} values (aliases "
+                               "repeating aliases?); write the description out.")
+        if isinstance(node, (dict, list)):
+            if depth >= MAX_YAML_DEPTH:
+                raise GripperError(too_deep)
+            stack.extend((v, depth + 1) for v in (node.values() if isinstance(node, dict) else node))
+    return data
+
+
 def _from_bytes(raw: bytes, path: Path, require_urdf: bool) -> GripperDescription:
     try:
         text = raw.decode("utf-8")
-        data = yaml.safe_load(text)
     except UnicodeDecodeError:
         raise GripperError(f"{path}: not a UTF-8 text file, so not a gripper description (YAML).") from None
-    except yaml.YAMLError as exc:
-        raise GripperError(f"{path}: cannot read the gripper description ({exc}).") from exc
+    data = _load_yaml(text, path)
     if not isinstance(data, Mapping):
         raise GripperError(f"{path}: expected a mapping at the top level.")
     where = str(path)
     version = data.get("version", 1)
     if version not in (1, 2) or isinstance(version, bool):
         raise GripperError(f"{where}: 'version' must be 1 or 2 (this graspkit reads both), got {version!r}.")
+    unknown = sorted(str(k) for k in data if k not in _COMMON_KEYS + _VERSION_KEYS[version])
+    if unknown:
+        logger.warning("%s: top-level key(s) %s are not part of a version-%d gripper description and are "
+                       "ignored (known: %s); check their spelling", where, unknown, version,
+                       ", ".join(_COMMON_KEYS + _VERSION_KEYS[version]))
     name = data.get("name", path.parent.name)
     if not isinstance(name, str) or not name:
         raise GripperError(f"{where}: 'name' must be a non-empty string.")

@@ -21,6 +21,7 @@ import mujoco
 import numpy as np
 
 from graspkit.cache import cache_dir
+from graspkit.fileio import current_umask
 from graspkit.gripper import GripperDescription
 
 from .config import FINGER_ARMATURE_ANGULAR, FINGER_KP, FINGER_KV, MOUNT_KP_ANGULAR, MOUNT_KP_LINEAR, MOUNT_KV_ANGULAR, MOUNT_KV_LINEAR, GraspTrialCfg
@@ -138,6 +139,7 @@ def robot_urdf(gripper: GripperDescription, out_root: Path | None = None) -> Pat
     root.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.", suffix=".tmp", dir=root))
     try:
+        os.chmod(tmp, 0o777 & ~current_umask())  # as mkdir would make it: mkdtemp's 0o700 survives the rename
         mgr.merge_urdfs(str(tmp / "robot.urdf"), use_signature_check=False)
         try:
             os.rename(tmp, final)

@@ -35,7 +35,9 @@ def _holder(fd: int) -> str:
     try:
         os.lseek(fd, 0, os.SEEK_SET)
         info = json.loads(os.read(fd, 4096).decode() or "{}")
-    except (OSError, ValueError):
+    except (OSError, ValueError, RecursionError):
+        info = {}
+    if not isinstance(info, dict):
         info = {}
     if not info:
         return "another run"

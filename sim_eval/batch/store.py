@@ -127,7 +127,7 @@ def load_results(obj_dir: Path) -> dict | None:
     """An object's results.json, or None when missing or unreadable."""
     try:
         rec = json.loads((Path(obj_dir) / "results.json").read_text())
-    except (OSError, ValueError):
+    except (OSError, ValueError, RecursionError):
         return None
     return rec if isinstance(rec, dict) else None
 

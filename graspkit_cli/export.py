@@ -12,7 +12,8 @@ def add_parser(sub) -> None:
     p = sub.add_parser("export", help=HELP, formatter_class=Formatter,
                        description=f"{sentence(HELP)}: one OUT/<object>.h5 (acronym) or OUT/<object>.json "
                                    "(graspgen) per object of the batch that has tried grasps.",
-                       epilog=EXIT_CODES_HELP + " (1: no object could be exported)")
+                       epilog=EXIT_CODES_HELP + " (1: an object was skipped - failed in the batch, not run, or its "
+                              "files are damaged - and the rest exported; stderr says which and why)")
     p.add_argument("batch_dir", nargs="?", default=None, metavar="BATCH_DIR",
                    help="the --out folder of `graspkit evaluate` (default out/evaluate)")
     p.add_argument("--from", dest="batch_from", default=None, help=argparse.SUPPRESS)  # the old spelling
@@ -23,7 +24,9 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from .common import UsageError
+    import sys
+
+    from .common import EXIT_FAILED, EXIT_OK, UsageError
 
     if args.batch_dir and args.batch_from and args.batch_dir != args.batch_from:
         raise UsageError("give the batch folder once (BATCH_DIR), not also --from")
@@ -32,8 +35,9 @@ def run(args) -> int:
     from sim_eval.export import export_batch
 
     res = export_batch(batch, out, args.format)
+    for name, why in res["skipped"].items():  # per-object failures: shown with -q too
+        print(f"skipped {name}: {why}", file=sys.stderr)
     if not getattr(args, "quiet", False):
-        for name, why in res["skipped"].items():
-            print(f"skipped {name}: {why}")
-        print(f"wrote {len(res['written'])} {args.format} file(s) to {out}")
-    return 0 if res["written"] else 1
+        print(f"wrote {len(res['written'])} {args.format} file(s) to {out}"
+              + (f"; skipped {len(res['skipped'])} object(s)" if res["skipped"] else ""))
+    return EXIT_FAILED if res["skipped"] or not res["written"] else EXIT_OK

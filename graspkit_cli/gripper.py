@@ -1,7 +1,7 @@
 """``graspkit gripper check NAME|YAML``: validate a gripper description before any object."""
 from __future__ import annotations
 
-from .common import EXIT_CODES_HELP, Formatter, add_common, sentence
+from .common import EXIT_CODES_HELP, Formatter, add_common, bounded_int, sentence
 
 HELP = "check a gripper description (files, URDF, MuJoCo, a 10-trial self-test) before using it"
 
@@ -14,26 +14,25 @@ def add_parser(sub) -> None:
                            formatter_class=Formatter, epilog="exit codes: 0 every check passed; 1 a check failed; "
                            "2 bad arguments")
     c.add_argument("gripper", metavar="NAME|YAML", help="shipped gripper name, gripper folder or gripper.yaml")
-    c.add_argument("--trials", type=int, default=10, help="self-test trials (0: the file checks only)")
+    c.add_argument("--trials", type=bounded_int(0, 1000), default=10,
+                   help="self-test trials, at most the self-test box's distinct grasps (0: the file checks only)")
     add_common(c, progress=False)
     i = actions.add_parser("init", help="write DIR/gripper.yaml measured from a URDF (forward kinematics)",
                            formatter_class=Formatter, epilog=EXIT_CODES_HELP + " (1: the URDF cannot be described "
                            "automatically; the message says why)")
-    i.add_argument("urdf", metavar="URDF", help="the gripper's URDF, or a robot's URDF with --root-link")
-    i.add_argument("--root-link", default=None, help="the hand's root link (default: the URDF's root)")
+    i.add_argument("urdf", metavar="URDF", help="the gripper's URDF, or a robot's URDF (its hand is found; "
+                   "--root-link narrows the search)")
+    i.add_argument("--root-link", default=None, help="the hand's root link (default: the URDF's root; for a robot, "
+                   "the root of the hand found in it)")
     i.add_argument("--name", default=None, help="gripper name (default: the URDF's file name)")
     i.add_argument("--out", default=None, help="folder for gripper.yaml (default out/gripper/<name>)")
     i.add_argument("--force", action="store_true", help="replace an existing gripper.yaml")
-    add_common(i, progress=False)
+    add_common(i, progress=True)
 
 
 def run(args) -> int:
     if args.gripper_command == "init":
         return run_init(args)
-    from .common import UsageError
-
-    if args.trials < 0:
-        raise UsageError(f"--trials {args.trials}: must be >= 0")
     from sim_eval.gripper_check import check_gripper_description
 
     checks = check_gripper_description(args.gripper, sim_trials=args.trials)
@@ -47,21 +46,46 @@ def run(args) -> int:
     return 1 if bad else 0
 
 
+PROGRESS_AFTER_S = 2.0  # s: `gripper init` prints its stages on stderr once it has run this long
+
+
+def _init_progress(args):
+    """The stage reporter of `gripper init`: one line per stage on stderr once the run has
+    taken :data:`PROGRESS_AFTER_S` (None with -q, --no-progress, or -v, which logs the stages)."""
+    import logging
+    import sys
+    import time
+
+    from .common import progress_enabled
+
+    if progress_enabled(args) is False or logging.getLogger().getEffectiveLevel() <= logging.INFO:
+        return None
+    t0 = time.monotonic()
+
+    def report(message: str) -> None:
+        elapsed = time.monotonic() - t0
+        if elapsed >= PROGRESS_AFTER_S:
+            print(f"graspkit gripper init: {message} ({elapsed:.0f} s so far)", file=sys.stderr, flush=True)
+
+    return report
+
+
 def run_init(args) -> int:
     from pathlib import Path
 
     from .common import check_out
 
-    urdf = Path(args.urdf)
-    if not urdf.is_file():
-        raise FileNotFoundError(f"URDF {str(urdf)!r} does not exist")
+    from graspkit.paths import require_file
+
+    urdf = require_file(args.urdf, "URDF")
     name = args.name or urdf.stem
     out = check_out(args.out or Path("out") / "gripper" / name)
     from sim_eval.gripper_init import GripperInitError, measure_gripper, write_description
 
+    progress = _init_progress(args)
     try:
-        m = measure_gripper(urdf, root_link=args.root_link, name=name)
-        path = write_description(m, out, force=args.force)
+        m = measure_gripper(urdf, root_link=args.root_link, name=name, progress=progress)
+        path = write_description(m, out, force=args.force, progress=progress)
     except GripperInitError as exc:
         import sys
 

@@ -9,7 +9,9 @@ HELP = "one Rerun recording of a batch: every object's best grasp and the outcom
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("review", help=HELP, formatter_class=Formatter, epilog=EXIT_CODES_HELP,
+    p = sub.add_parser("review", help=HELP, formatter_class=Formatter,
+                       epilog=EXIT_CODES_HELP + " (1: an object's files are damaged; it is not shown, stderr says "
+                              "which file and why)",
                        description=f"{sentence(HELP)}. Writes BATCH_DIR/review.rrd (or --out); open it with "
                                    "`rerun FILE`.")
     p.add_argument("batch_dir", metavar="BATCH_DIR", help="the --out folder of `graspkit evaluate`")
@@ -24,9 +26,16 @@ def run(args) -> int:
     out = Path(args.out) if args.out else batch / "review.rrd"
     if out.is_dir():
         raise IsADirectoryError(f"--out {str(out)!r} is a folder; give the recording's file name")
-    from sim_eval.review import write_batch_review
+    import sys
 
-    path = write_batch_review(batch, out)
+    from sim_eval.review import review_batch
+
+    from .common import EXIT_FAILED, EXIT_OK
+
+    res = review_batch(batch, out)
+    for name, why in res.skipped.items():  # per-object failures: shown with -q too
+        print(f"skipped {name}: {why}", file=sys.stderr)
     if not getattr(args, "quiet", False):
-        print(f"wrote {path}; open it with: rerun {path}")
-    return 0
+        print(f"wrote {res.path}; open it with: rerun {res.path}"
+              + (f" ({len(res.skipped)} object(s) not shown: their files are damaged)" if res.skipped else ""))
+    return EXIT_FAILED if res.skipped else EXIT_OK

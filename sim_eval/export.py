@@ -1,7 +1,11 @@
 """Dataset export of a batch's sim-confirmed grasps (``graspkit export BATCH_DIR --format ... --out DIR``).
 
 For every object of a batch folder whose results.json says ``"status": "ok"``, one file (an
-object without any tried grasp gets one with zero grasps, so the export lists every object):
+object without any tried grasp gets one with zero grasps, so the export lists every object).
+The batch's files are read through :mod:`sim_eval.outputs`, which checks them: an object whose
+results.json or grasps.npz is damaged (unreadable, truncated, a missing array, poses that are
+not finite rigid (N, 4, 4) transforms, ...) is skipped with the file and the problem, as are
+objects that failed in the batch or have not run; the rest is exported.
 
 * ``acronym``: ``OUT_DIR/<object>.h5`` as ACRONYM lays it out —
   ``grasps/transforms`` (N, 4, 4) float64, ``grasps/qualities/flex/object_in_gripper`` (N,)
@@ -30,6 +34,7 @@ move along the approach as they close).
 from __future__ import annotations
 
 import json
+import logging
 import os
 from pathlib import Path
 from typing import Any
@@ -41,7 +46,9 @@ from graspkit.fileio import atomic_write_json
 from graspkit.errors import GraspkitError, InputError
 
 from .batch.inputs import safe_name
-from .batch.store import OBJECTS_DIR, load_results, object_dir
+from .outputs import OutputFileError, read_batch_index, read_grasps, read_object, record_problem
+
+log = logging.getLogger(__name__)
 
 __all__ = ["FORMATS", "export_batch", "object_grasps"]
 
@@ -82,14 +89,15 @@ def _gripper_of(record: dict):
 
 
 def object_grasps(obj_dir: Path, record: dict) -> dict[str, Any]:
-    """The exported quantities of one object of a batch (from its grasps.npz and record)."""
-    with np.load(obj_dir / "grasps.npz", allow_pickle=False) as z:
-        poses = z["poses"].astype(np.float64)
-        widths = z["open_lengths"].astype(np.float64)
-        success = z["success"].astype(bool)
-        outcomes = [str(o) for o in z["outcomes"]]
-        costs = z["costs"].astype(np.float64)
-        object_pose = z["object_pose"].astype(np.float64)
+    """The exported quantities of one object of a batch (from its grasps.npz and record, both
+    checked: :class:`sim_eval.outputs.OutputFileError` names a damaged file)."""
+    obj_dir = Path(obj_dir)
+    problem = record_problem(record)
+    if problem:
+        raise OutputFileError(obj_dir / "results.json", problem)
+    tried = read_grasps(obj_dir, record)
+    poses, widths, success = tried.poses, tried.open_lengths, tried.success
+    outcomes, costs, object_pose = list(tried.outcomes), tried.costs, tried.object_pose
     from .dataset.io import root_link_frames
 
     grip = _gripper_of(record)
@@ -161,35 +169,31 @@ def export_batch(batch_dir: str | os.PathLike, out_dir: str | os.PathLike, fmt: 
     out_dir = check_out_dir(out_dir)
     if (batch_dir / "dataset.json").is_file():
         return _export_dataset(batch_dir, out_dir, fmt)
-    batch = batch_dir / "batch.json"
-    names = None
-    if batch.is_file():
-        try:
-            names = [str(o["name"]) for o in json.loads(batch.read_text())["objects"]]
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            raise InputError(f"{batch}: not a batch file of `graspkit evaluate` ({exc})") from None
-    else:
-        names = sorted(p.parent.name for p in (batch_dir / OBJECTS_DIR).glob("*/results.json"))
+    _, names = read_batch_index(batch_dir)  # a damaged batch.json: OutputFileError (an InputError)
     if not names:
         raise FileNotFoundError(f"{str(batch_dir)!r} holds no batch results (no batch.json, no objects/*/results.json)")
     written: list[str] = []
     skipped: dict[str, str] = {}
     out_dir.mkdir(parents=True, exist_ok=True)
     for name in names:
-        if safe_name(name) != name:
-            skipped[name] = "not a safe object name (batch.json edited by hand?)"
+        try:
+            obj = read_object(batch_dir, name)  # both files checked
+        except OutputFileError as exc:
+            skipped[name] = str(exc)
+            log.info("skipped %s: %s", name, exc)
             continue
-        rec = load_results(object_dir(batch_dir, name))
-        if rec is None:
-            skipped[name] = "no results.json (not run yet?)"
+        if obj.record is None:
+            skipped[name] = f"no {obj.folder / 'results.json'} (not run yet?)"
             continue
-        if rec.get("status", "ok") != "ok":
-            skipped[name] = f"failed in the batch: {rec.get('error', {}).get('message', '?')}"
+        if obj.status != "ok":
+            err = obj.record["error"]
+            skipped[name] = f"failed in the batch: {err['type']}: {err['message']}"
             continue
         try:
-            g = object_grasps(object_dir(batch_dir, name), rec)
-        except GraspkitError as exc:
+            g = object_grasps(obj.folder, obj.record)
+        except GraspkitError as exc:  # the gripper or the mesh the record names
             skipped[name] = str(exc)
+            log.info("skipped %s: %s", name, exc)
             continue
         if fmt == "acronym":
             path = out_dir / f"{name}.h5"
@@ -205,21 +209,31 @@ def _export_dataset(root: Path, out_dir: Path, fmt: str) -> dict:
     """Copy a dataset folder's per-object files of ``fmt`` (they are in that layout already)."""
     import shutil
 
+    index_file = root / "dataset.json"
     try:
-        index = json.loads((root / "dataset.json").read_text())
+        index = json.loads(index_file.read_text())
         objects = index["objects"]
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise InputError(f"{root / 'dataset.json'}: not a dataset index of `graspkit dataset` ({exc})") from None
+    except (OSError, ValueError, KeyError, TypeError, RecursionError) as exc:
+        raise InputError(f"{index_file}: not a dataset index of `graspkit dataset` "
+                         f"({type(exc).__name__}: {exc})") from None
+    if not isinstance(objects, list):
+        raise InputError(f"{index_file}: 'objects' is not a list: not a dataset index of `graspkit dataset`")
     written: list[str] = []
     skipped: dict[str, str] = {}
     out_dir.mkdir(parents=True, exist_ok=True)
-    for o in objects:
-        name = str(o.get("name"))
+    for i, o in enumerate(objects):
+        if not isinstance(o, dict) or not isinstance(o.get("name"), str):
+            skipped[f"#{i}"] = f"{index_file}: object {i} is {str(o)[:60]!r}, not an object with a 'name'"
+            continue
+        name = o["name"]
         if safe_name(name) != name:
-            skipped[name] = "not a safe object name (dataset.json edited by hand?)"
+            skipped[name] = f"{index_file}: {name!r} is not a safe object name (edited by hand?)"
             continue
         if o.get("status") != "ok":
-            skipped[name] = f"failed in the dataset: {(o.get('error') or {}).get('message', '?')}"
+            err = o.get("error")
+            why = (f"{err.get('type', '?')}: {err.get('message', '?')}" if isinstance(err, dict)
+                   else f"{index_file} says status {o.get('status')!r}, error {str(err)[:60]!r}")
+            skipped[name] = f"failed in the dataset: {why}"
             continue
         src = root / f"{name}.{'h5' if fmt == 'acronym' else 'json'}"
         if not src.is_file():

@@ -1,6 +1,17 @@
 """``graspkit gripper init URDF``: a gripper.yaml (version 2) measured from the URDF and its meshes.
 
-Forward kinematics (yourdfpy, which follows ``<mimic>`` joints) of the hand's subtree:
+Forward kinematics of the hand's subtree (the URDF read by yourdfpy; every link's transform
+computed once per configuration in one pass down the tree, ``<mimic>`` joints following their
+leader, so the cost grows linearly with the links):
+
+* the **hand**: the subtree under ``root_link``; without one, the URDF's root for a gripper
+  alone, and for a robot (an actuated joint with another below it: an arm) the hand is found
+  (:func:`hand_roots`): the actuated joints with none below them (the finger joints) grouped
+  by the rigid part that carries them, each group's root the lowest link above all of its joints
+  and their mimics; the one group whose subtree measures as a parallel gripper is the hand
+  (several: the caller is asked for ``root_link``).  A URDF of more than
+  :data:`ROOT_LINK_HINT` links without ``root_link`` gets a warning that naming it narrows the
+  search;
 
 * the **driven joints** are the hand's actuated (non-mimic) prismatic/revolute joints; each one
   is swept alone (the others at mid-range) to see which links it moves;
@@ -26,6 +37,7 @@ from __future__ import annotations
 import logging
 import math
 import os
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -34,7 +46,7 @@ import numpy as np
 log = logging.getLogger(__name__)
 
 __all__ = ["GripperInitError", "MeasuredGripper", "measure_gripper", "description_yaml", "write_description",
-           "subtree_links", "box_model_coverage", "fk_openings"]
+           "subtree_links", "hand_roots", "box_model_coverage", "fk_openings", "ROOT_LINK_HINT"]
 
 SAMPLES = 21  # rows of the kinematics table
 TIE = 0.002  # m: pad pairs approaching within this of the best are told apart by their gap
@@ -42,6 +54,10 @@ PATCH = 0.002  # m: pad vertices this close to the facing surface make the conta
 MAX_JAW_FORCE = 1000.0  # N: an effort giving more than this at the jaws is not a real limit
 GUESS_JAW_FORCE = 100.0  # N
 GUESS_JAW_SPEED = 0.05  # m/s
+ROOT_LINK_HINT = 30  # links: a URDF this big without root_link gets a warning that naming it narrows the search
+
+#: ``progress(message)``: told at the start of each stage of a measurement (also logged at info)
+Progress = Callable[[str], None]
 
 
 class GripperInitError(ValueError):
@@ -127,6 +143,13 @@ def subtree_links(robot, root: str) -> list[str]:
     return out
 
 
+def _base_link(robot) -> str | None:
+    """The URDF's root link, as yourdfpy picks it: the first link (in file order) that is no
+    joint's child (None: every link is one)."""
+    children = {j.child for j in robot.joint_map.values()}
+    return next((ln.name for ln in robot.robot.links if ln.name not in children), None)
+
+
 def _rpy(R: np.ndarray) -> list[float]:
     from scipy.spatial.transform import Rotation
 
@@ -139,19 +162,108 @@ def _load(urdf: Path):
     if not urdf.is_file():
         raise GripperInitError(f"URDF {str(urdf)!r} does not exist")
     try:
-        return load_yourdfpy(urdf, build_scene_graph=True)  # meshes: resolved here
+        robot = load_yourdfpy(urdf, build_scene_graph=False)  # forward kinematics: _Hand; meshes: _link_points
     except Exception as exc:  # yourdfpy raises many kinds
         raise GripperInitError(f"{urdf}: yourdfpy cannot read it ({type(exc).__name__}: {exc})") from exc
+    _check_tree(robot, urdf)
+    return robot
+
+
+def _check_tree(robot, urdf: Path) -> None:
+    """:class:`GripperInitError` unless the joints make the links a tree (what every walk down
+    it relies on: a link with two parents or a loop of joints would never end)."""
+    links = set(robot.link_map)
+    parents: dict[str, list[str]] = {}
+    for j in robot.joint_map.values():
+        for end in (j.parent, j.child):
+            if end not in links:
+                raise GripperInitError(f"{urdf}: joint {j.name!r} names the link {end!r}, which the URDF does not have")
+        parents.setdefault(j.child, []).append(j.name)
+    two = {ln: js for ln, js in parents.items() if len(js) > 1}
+    if two:
+        ln, js = next(iter(two.items()))
+        raise GripperInitError(f"{urdf}: link {ln!r} is the child of the joints {js}; a URDF's links form a tree "
+                               "(one parent joint per link)")
+    kids: dict[str, list[str]] = {}
+    for j in robot.joint_map.values():
+        kids.setdefault(j.parent, []).append(j.child)
+    seen, stack = set(), [ln for ln in links if ln not in parents]
+    while stack:
+        n = stack.pop()
+        seen.add(n)
+        stack += kids.get(n, [])
+    if len(seen) < len(links):
+        raise GripperInitError(f"{urdf}: the links {_some(links - seen)} are in a loop of joints (no root link above "
+                               "them); a URDF's links form a tree")
+
+
+def _joint_motion(joint, value: float) -> np.ndarray:
+    """Parent link -> child link transform of a yourdfpy joint at ``value`` (as yourdfpy's own
+    forward kinematics: a prismatic joint moves by ``value * axis``, a revolute or continuous
+    one turns about the normalised axis; fixed, floating and planar joints are their origin)."""
+    import trimesh.transformations as tra
+
+    origin = np.eye(4) if joint.origin is None else np.asarray(joint.origin, np.float64)
+    if joint.type == "prismatic":
+        return origin @ tra.translation_matrix(value * np.asarray(joint.axis, np.float64))
+    if joint.type in ("revolute", "continuous"):
+        return origin @ tra.rotation_matrix(float(value), joint.axis)
+    return origin
 
 
 class _Hand:
-    """Forward kinematics of a hand's links with collision geometry (points in the root frame)."""
+    """Forward kinematics of a hand's links with collision geometry (points in the root frame).
+
+    The joints of the subtree are kept in an order where every joint comes after the one above
+    it, so one pass gives every link's transform at a configuration (linear in the links)."""
 
     def __init__(self, robot, root: str, urdf: Path):
         self.robot, self.root, self.urdf = robot, root, urdf
-        sub = subtree_links(robot, root)
+        kids: dict[str, list] = {}
+        for j in robot.joint_map.values():
+            kids.setdefault(j.parent, []).append(j)
+        self.joints, stack, sub = [], [root], []
+        while stack:
+            n = stack.pop()
+            sub.append(n)
+            for j in kids.get(n, []):
+                self.joints.append(j)
+                stack.append(j.child)
+        actuated = set(robot.actuated_joint_names)
+        #: mimic joint -> its leader's name (None: the leader is not actuated: the offset alone, as yourdfpy does)
+        self._leader = {j.name: (j.mimic.joint if j.mimic.joint in actuated else None)
+                        for j in self.joints if j.mimic is not None}
         self.points = {ln: p for ln in sub if (p := _link_points(robot, ln, urdf.parent)) is not None}
+        self._centre = np.array([p.mean(0) for p in self.points.values()]).reshape(-1, 3)  # link frames
         self._hull: dict[str, np.ndarray] | None = None
+        self._motions: dict[tuple[str, float], np.ndarray] = {}  # (joint, value) -> its motion
+
+    def _motion(self, joint, value: float) -> np.ndarray:
+        key = (joint.name, value)  # a sweep moves one joint: the others' motions are reused
+        m = self._motions.get(key)
+        if m is None:
+            m = self._motions[key] = _joint_motion(joint, value)
+        return m
+
+    def transforms(self, q: dict[str, float]) -> dict[str, np.ndarray]:
+        """Every link of the subtree in the root frame at ``q`` (joint name -> value; mimic
+        joints follow their leader, joints not named are at 0)."""
+        T = {self.root: np.eye(4)}
+        for j in self.joints:
+            if j.mimic is not None:
+                lead = self._leader[j.name]
+                value = (float(q.get(lead, 0.0)) if lead is not None else 0.0) * j.mimic.multiplier + j.mimic.offset
+            else:
+                value = float(q.get(j.name, 0.0))
+            T[j.child] = T[j.parent] @ self._motion(j, value)
+        return T
+
+    def centres(self, q: dict[str, float]) -> np.ndarray:
+        """(L, 3) the centre (mean vertex) of each link of :attr:`points`, in its order, in the
+        root frame at ``q``."""
+        T = self.transforms(q)
+        M = np.stack([T[ln] for ln in self.points]) if self.points else np.zeros((0, 4, 4))
+        return np.einsum("lij,lj->li", M[:, :3, :3], self._centre) + M[:, :3, 3]
 
     @property
     def hull_points(self) -> dict[str, np.ndarray]:
@@ -161,12 +273,8 @@ class _Hand:
 
     def world(self, q: dict[str, float], hull: bool = False) -> dict[str, np.ndarray]:
         """Each link's vertices (``hull``: its convex-hull points) in the root frame at ``q``."""
-        self.robot.update_cfg(q)
-        out = {}
-        for ln, p in (self.hull_points if hull else self.points).items():
-            T = self.robot.get_transform(ln, self.root)
-            out[ln] = p @ T[:3, :3].T + T[:3, 3]
-        return out
+        T = self.transforms(q)
+        return {ln: p @ T[ln][:3, :3].T + T[ln][:3, 3] for ln, p in (self.hull_points if hull else self.points).items()}
 
 
 def _gap(pa: np.ndarray, pb: np.ndarray, x: np.ndarray) -> float:
@@ -183,16 +291,106 @@ def _pad_middle(pa: np.ndarray, pb: np.ndarray, x: np.ndarray, y: np.ndarray, z:
     return mx * x + my * y + mz * z
 
 
-def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, name: str | None = None) -> MeasuredGripper:
-    """Measure a parallel gripper from its URDF (see the module docstring)."""
-    urdf = Path(urdf_path).absolute()
-    robot = _load(urdf)
-    root = root_link or robot.base_link
-    if root not in robot.link_map:
-        raise GripperInitError(f"{urdf}: no link {root!r}; links: {sorted(robot.link_map)}")
+def _stage(progress: Progress | None, message: str) -> None:
+    """Start of a measurement stage: logged at info and told to ``progress``."""
+    log.info("%s", message)
+    if progress is not None:
+        progress(message)
+
+
+def _some(names, n: int = 12) -> str:
+    """``names`` sorted, the first ``n`` of them (a robot's 300 links make no message)."""
+    names = sorted(names)
+    return ", ".join(names[:n]) + (f", ... ({len(names)} in all)" if len(names) > n else "")
+
+
+def hand_roots(robot) -> list[str]:
+    """Candidate root links of the hand of a yourdfpy URDF, in joint order; ``[]`` for a gripper
+    alone (no actuated joint has another actuated joint below it).
+
+    On a robot, the actuated joints with no actuated joint below them are the finger joints (an
+    arm's joints all carry the hand).  They are grouped by the rigid part carrying them (found
+    going up through fixed and mimic joints to the next actuated joint); a group's root is the
+    lowest link above every joint of the group and every mimic joint following one of them
+    (the palm, not the arm links it is welded to).  Linear in the links."""
+    actuated = set(robot.actuated_joint_names)
+    kids: dict[str, list] = {}
+    above: dict[str, object] = {}  # link -> the joint above it
+    for j in robot.joint_map.values():
+        kids.setdefault(j.parent, []).append(j)
+        above[j.child] = j
+    order: list[str] = []  # links, every parent before its children
+    stack = [ln.name for ln in robot.robot.links if ln.name not in above]
+    while stack:
+        n = stack.pop()
+        order.append(n)
+        stack += [j.child for j in kids.get(n, [])]
+    holds: dict[str, bool] = {}  # the link's subtree has an actuated joint
+    for n in reversed(order):
+        holds[n] = any(j.name in actuated or holds.get(j.child, False) for j in kids.get(n, []))
+    joints = list(robot.joint_map.values())
+    if not any(j.name in actuated and holds.get(j.child, False) for j in joints):
+        return []
+    depth = {}
+    for n in order:
+        depth[n] = depth[above[n].parent] + 1 if n in above else 0
+
+    def carrier(link: str) -> str:  # the top of the part that moves with link
+        while link in above and above[link].name not in actuated:
+            link = above[link].parent
+        return link
+
+    def lowest_common(a: str, b: str) -> str:
+        while a != b:
+            if depth[a] >= depth[b]:
+                a = above[a].parent
+            else:
+                b = above[b].parent
+        return a
+
+    groups: dict[str, list[str]] = {}  # carrier -> parent links of its finger joints
+    leader_group: dict[str, str] = {}
+    for j in joints:
+        if j.name in actuated and not holds.get(j.child, False):
+            c = carrier(j.parent)
+            groups.setdefault(c, []).append(j.parent)
+            leader_group[j.name] = c
+    for j in joints:
+        if j.mimic is not None and j.mimic.joint in leader_group:
+            groups[leader_group[j.mimic.joint]].append(j.parent)
+    roots = []
+    for parents in groups.values():
+        r = parents[0]
+        for p in parents[1:]:
+            r = lowest_common(r, p)
+        if r not in roots:
+            roots.append(r)
+    return roots
+
+
+@dataclass
+class _Found:
+    """What the search of a hand subtree found: its drive, each joint's open and closed end,
+    the pads and the closing axis (from pad ``a`` to pad ``b``)."""
+    root: str
+    sub: list[str]
+    driven: list[str]
+    mimics: list[str]
+    lims: dict[str, tuple[float, float]]
+    hand: _Hand
+    open_q: dict[str, float]
+    closed_q: dict[str, float]
+    a: str
+    b: str
+    x: np.ndarray
+
+
+def _search(robot, root: str, urdf: Path, progress: Progress | None) -> _Found:
+    """The drive, closing sense and pads of the subtree under ``root`` (steps 1-3 of the module
+    docstring); :class:`GripperInitError` when it is no parallel gripper."""
     sub = subtree_links(robot, root)
-    report = [f"URDF {urdf}, hand subtree under {root!r} ({len(sub)} links)"]
-    inside = {n for n, j in robot.joint_map.items() if j.parent in sub and j.child in sub}
+    inside_links = set(sub)
+    inside = {n for n, j in robot.joint_map.items() if j.parent in inside_links and j.child in inside_links}
     driven = [n for n in robot.actuated_joint_names
               if n in inside and robot.joint_map[n].type in ("prismatic", "revolute")]
     if not driven:
@@ -208,6 +406,7 @@ def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, 
         if lim is None or lim.lower is None or lim.upper is None or not lim.upper > lim.lower:
             raise GripperInitError(f"{urdf}: joint {n!r} has no usable <limit lower upper>")
         lims[n] = (float(lim.lower), float(lim.upper))
+    _stage(progress, f"reading the collision geometry of the {len(sub)} link(s) under {root!r}")
     hand = _Hand(robot, root, urdf)
     points = hand.points
     bare = [robot.joint_map[n].child for n in driven
@@ -221,13 +420,12 @@ def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, 
         raise GripperInitError(f"{urdf}: fewer than two links with collision geometry below {root!r}")
     mid = {n: 0.5 * (lo + hi) for n, (lo, hi) in lims.items()}
     # 1. each driven joint alone: how the distance between every two links' centres changes
+    _stage(progress, f"sweeping {len(driven)} driven joint(s) under {root!r} "
+                     f"({len(points)} links with collision geometry)")
     names = list(points)
     delta = {}
     for n, (lo, hi) in lims.items():
-        ends = []
-        for v in (lo, hi):
-            w = hand.world({**mid, n: v})
-            ends.append(np.array([w[ln].mean(0) for ln in names]))
+        ends = [hand.centres({**mid, n: v}) for v in (lo, hi)]
         d0 = np.linalg.norm(ends[0][:, None] - ends[0][None], axis=-1)
         d1 = np.linalg.norm(ends[1][:, None] - ends[1][None], axis=-1)
         delta[n] = d1 - d0  # (L, L): > 0 when the joint's upper end separates the two links
@@ -262,7 +460,74 @@ def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, 
     _, a, b, x = best
     if x[int(np.argmax(np.abs(x)))] < 0:  # deterministic: the closing axis along the root's positive axis
         a, b, x = b, a, -x
+    return _Found(root, sub, driven, mimics, lims, hand, open_q, closed_q, a, b, x)
+
+
+def _find_hand(robot, urdf: Path, progress: Progress | None) -> tuple[_Found, list[str]]:
+    """The hand of a URDF given without a root link: the subtree under the URDF's root for a
+    gripper alone, else the one candidate of :func:`hand_roots` that measures as a parallel
+    gripper; returns it and the report lines saying how it was found."""
+    base = _base_link(robot)
+    if base is None:
+        raise GripperInitError(f"{urdf}: no root link (every link is some joint's child)")
+    roots = hand_roots(robot)
+    if not roots:
+        return _search(robot, base, urdf, progress), []
+    _stage(progress, f"a robot ({len(robot.link_map)} links, actuated joints carrying others): looking for the hand "
+                     f"under {len(roots)} candidate root link(s): {_some(roots)}")
+    found, failed = [], {}
+    for r in roots:
+        try:
+            found.append(_search(robot, r, urdf, progress))
+        except GripperInitError as exc:
+            failed[r] = str(exc).removeprefix(f"{urdf}: ")
+            log.info("no hand under %r: %s", r, failed[r])
+    if len(found) == 1:
+        f = found[0]
+        return f, [f"guessed: a robot; the hand is the subtree under {f.root!r}, the lowest link carrying the finger "
+                   f"joints {f.driven}" + (f" and their mimics {f.mimics}" if f.mimics else "")
+                   + f" (give --root-link {f.root} to say so)"]
+    if not found:
+        why = "; ".join(f"under {r!r}: {m}" for r, m in failed.items())
+        raise GripperInitError(f"{urdf}: a robot (its actuated joints carry others), and no subtree below them "
+                               f"measures as a parallel gripper ({why}); give --root-link of the hand")
+    raise GripperInitError(f"{urdf}: a robot with {len(found)} subtrees that measure as parallel grippers, under "
+                           f"{[f.root for f in found]}; give --root-link of the one to describe")
+
+
+def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, name: str | None = None,
+                    progress: Progress | None = None) -> MeasuredGripper:
+    """Measure a parallel gripper from its URDF (see the module docstring).  ``root_link``: the
+    hand's root link (None: the URDF's root, or for a robot the hand found in it); ``progress``
+    is told of each stage as it starts (each stage is also logged at info)."""
+    urdf = Path(urdf_path).absolute()
+    _stage(progress, f"reading {urdf}")
+    robot = _load(urdf)
+    if root_link is None:
+        if len(robot.link_map) > ROOT_LINK_HINT:
+            log.warning("%s has %d links and no root link was given: the whole robot is searched for the hand; "
+                        "give the hand's root link (--root-link LINK) to narrow the search", urdf.name,
+                        len(robot.link_map))
+        found, notes = _find_hand(robot, urdf, progress)
+    else:
+        if root_link not in robot.link_map:
+            raise GripperInitError(f"{urdf}: no link {root_link!r}; links: {_some(robot.link_map, 40)}")
+        try:
+            found, notes = _search(robot, root_link, urdf, progress), []
+        except GripperInitError as exc:
+            below = set(subtree_links(robot, root_link))
+            hands = [r for r in hand_roots(robot) if r in below and r != root_link]
+            if not hands:
+                raise
+            raise GripperInitError(f"{exc} (the subtree under {root_link!r} holds an arm - actuated joints carrying "
+                                   f"others - and the hand looks to be under {_some(hands)}: give that --root-link)"
+                                   ) from exc
+    root, sub, driven, mimics, hand = found.root, found.sub, found.driven, found.mimics, found.hand
+    open_q, closed_q, a, b, x = found.open_q, found.closed_q, found.a, found.b, found.x
+    points = hand.points
+    report = [f"URDF {urdf}, hand subtree under {root!r} ({len(sub)} links)", *notes]
     # 4. the table, open -> closed
+    _stage(progress, f"tabulating the opening over {SAMPLES} rows between pads {a!r} and {b!r}")
     ts = np.linspace(0.0, 1.0, SAMPLES)
     rows = [{n: open_q[n] + t * (closed_q[n] - open_q[n]) for n in driven} for t in ts]
     worlds = [hand.world(r) for r in rows]
@@ -298,6 +563,7 @@ def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, 
         report.append(f"measured: the pads overlap by {-openings[-1] * 1000:.1f} mm when closed; the range starts at 0")
     report.append(f"measured: TCP at the pad middle when open, {(np.round(tcp[:3, 3], 4) + 0.0).tolist()} m in {root!r}; "
                   f"approach {(np.round(z, 4) + 0.0).tolist()}, closing {(np.round(x, 4) + 0.0).tolist()}")
+    _stage(progress, "sizing the box model over the table (collision hulls)")
     box = _box_model(points, [hand.world(r, hull=True) for r in rows], ptcp, R, a, b, openings, report)
     # 5. drive limits
     D = len(driven)
@@ -513,9 +779,11 @@ def _urdf_reference(urdf: Path, out_dir: Path) -> str:
         return str(urdf)
 
 
-def write_description(m: MeasuredGripper, out_dir: str | os.PathLike, force: bool = False) -> Path:
+def write_description(m: MeasuredGripper, out_dir: str | os.PathLike, force: bool = False,
+                      progress: Progress | None = None) -> Path:
     """Write ``out_dir/gripper.yaml`` (nothing else); refuses to overwrite unless ``force``.
-    The written file is read back (its coverage added to the report) before it is kept."""
+    The written file is read back (its coverage added to the report) before it is kept;
+    ``progress`` as for :func:`measure_gripper`."""
     from graspkit.fileio import atomic_write_text
     from graspkit.gripper import gripper_from_copy
 
@@ -524,6 +792,7 @@ def write_description(m: MeasuredGripper, out_dir: str | os.PathLike, force: boo
     if path.exists() and not force:
         raise GripperInitError(f"{path} exists; pass --force to replace it")
     text = description_yaml(m, out)
+    _stage(progress, "reading the description back and checking the box model's coverage")
     g = gripper_from_copy(text, path)  # the file as a user will load it
     cov = box_model_coverage(g)
     line = (f"measured: the box model covers {cov['fraction'] * 100:.1f} % of the collision hulls (points 4 mm apart) over the "

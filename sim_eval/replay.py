@@ -295,6 +295,8 @@ def cached_link_visuals(urdf: Path, link_names) -> dict[str, list[Part]]:
     time of a recording.  A file that does not load or check is recomputed; a folder that
     cannot be written only costs the time."""
     import hashlib
+    import zipfile
+    import zlib
 
     from graspkit.fileio import atomic_write_npz
 
@@ -310,7 +312,7 @@ def cached_link_visuals(urdf: Path, link_names) -> dict[str, list[Part]]:
                         raise ValueError("bad part")
                     out.setdefault(str(n), []).append(Part(v, f, c))
                 return out
-    except (OSError, KeyError, ValueError):
+    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile, zlib.error):  # a truncated or damaged file
         pass
     visuals = link_visuals(urdf, names)
     arrays: dict[str, np.ndarray] = {"links": np.array(names, dtype=str)}

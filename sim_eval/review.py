@@ -1,8 +1,11 @@
 """One Rerun recording of a whole batch (``graspkit review BATCH_DIR``): every object's best
 grasp with the real gripper, and the outcome statistics.
 
-Read from the batch folder only (``batch.json``, ``objects/<name>/results.json``, the meshes the
-records name).  All data is static (nothing moves).  Entities:
+Read from the batch folder only (``batch.json``, ``objects/<name>/results.json`` and
+``grasps.npz``, the meshes the records name), through the checks of :mod:`sim_eval.outputs`: an
+object whose files are damaged is not shown (its cell's label and a warning name the file and
+the problem; :func:`review_batch` returns them) and the rest of the batch is.  All data is
+static (nothing moves).  Entities:
 
 * ``/batch/objects/<name>``: the object's grid cell (a static transform), with ``mesh`` (at its
   resting pose), ``label`` (name and result), ``best/box_model`` (the grasp shown: the best
@@ -16,8 +19,8 @@ records name).  All data is static (nothing moves).  Entities:
 """
 from __future__ import annotations
 
-import json
 import logging
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -28,32 +31,53 @@ from .rerun_log import OUTCOME_COLOURS, atomic_recording, box_model_arrays, enti
 
 log = logging.getLogger(__name__)
 
-__all__ = ["write_batch_review", "load_batch_records", "shown_grasp", "outcome_counts"]
+__all__ = ["BatchReview", "review_batch", "write_batch_review", "load_batch_records", "shown_grasp", "outcome_counts"]
 
 CELL_MARGIN = 0.25  # m between objects, room for the hand
 
 
-def load_batch_records(batch_dir: str | Path) -> tuple[dict, list[tuple[str, dict | None]]]:
-    """``(batch.json or {}, [(name, record or None when not run yet)])`` in batch order."""
+@dataclass
+class BatchReview:
+    """A written review: its file and the objects not shown (name -> the damaged file and the
+    problem)."""
+
+    path: Path
+    skipped: dict[str, str] = field(default_factory=dict)
+
+
+def load_batch_records(batch_dir: str | Path) -> tuple[dict, list[tuple[str, dict | None]], dict[str, str]]:
+    """``(batch.json or {}, [(name, checked record or None)], {name: problem})`` in batch order:
+    a record is None when the object has not run yet or when its files are damaged (then the
+    third item says which file and why; :mod:`sim_eval.outputs`).  A damaged batch.json is
+    warned about and the objects are taken from the ``objects/`` folders."""
     from graspkit.errors import InputError
 
-    from .batch.store import OBJECTS_DIR, load_results, object_dir
+    from .batch.store import OBJECTS_DIR
+    from .outputs import OutputFileError, read_batch_index, read_object
 
     batch_dir = Path(batch_dir)
     if not batch_dir.is_dir():
         raise FileNotFoundError(f"batch folder {str(batch_dir)!r} does not exist; run `graspkit evaluate ... --out DIR` first")
     try:
-        batch = json.loads((batch_dir / "batch.json").read_text())
-    except (OSError, ValueError):
-        batch = {}
-    names = [o["name"] for o in batch.get("objects", []) if isinstance(o, dict) and "name" in o]
+        batch, names = read_batch_index(batch_dir)
+    except OutputFileError as exc:
+        log.warning("%s; showing the objects found under %s/ instead", exc, OBJECTS_DIR)
+        batch, names = {}, []
     if not names:
         names = sorted(p.parent.name for p in (batch_dir / OBJECTS_DIR).glob("*/results.json"))
-    items = [(n, load_results(object_dir(batch_dir, n))) for n in names]
+    items: list[tuple[str, dict | None]] = []
+    damaged: dict[str, str] = {}
+    for n in names:
+        try:
+            items.append((n, read_object(batch_dir, n).record))
+        except OutputFileError as exc:
+            items.append((n, None))
+            damaged[n] = str(exc)
     if not any(rec is not None for _, rec in items):
-        raise InputError(f"{batch_dir} holds no {OBJECTS_DIR}/<object>/results.json: not the --out folder of "
-                         "`graspkit evaluate`, or no object has finished yet")
-    return batch, items
+        why = "".join(f"; {n}: {m}" for n, m in damaged.items())
+        raise InputError(f"{batch_dir} holds no readable {OBJECTS_DIR}/<object>/results.json: not the --out folder of "
+                         f"`graspkit evaluate`, or no object has finished yet{why}")
+    return batch, items, damaged
 
 
 def shown_grasp(rec: dict) -> dict | None:
@@ -75,7 +99,9 @@ def outcome_counts(records) -> dict[str, int]:
     return counts
 
 
-def _label(name: str, rec: dict | None) -> str:
+def _label(name: str, rec: dict | None, damaged: str | None = None) -> str:
+    if damaged is not None:
+        return f"{name}: NOT SHOWN (damaged files: {damaged})"
     if rec is None:
         return f"{name}: not run"
     if rec.get("status", "ok") != "ok":
@@ -89,7 +115,7 @@ def _label(name: str, rec: dict | None) -> str:
     return f"{name}: {c.get('successes', 0)}/{c['trials']} held, {head}"
 
 
-def _summary_text(batch: dict, items, counts: dict[str, int]) -> str:
+def _summary_text(batch: dict, items, counts: dict[str, int], damaged: dict[str, str] | None = None) -> str:
     from .batch.report import summary_markdown, summary_row
 
     total = sum(counts.values())
@@ -99,9 +125,12 @@ def _summary_text(batch: dict, items, counts: dict[str, int]) -> str:
                   f"{batch.get('n_sample')} rays, approach {batch.get('approach')}", ""]
     lines += ["| outcome | trials | share |", "|---|---:|---:|"]
     lines += [f"| {k} | {v} | {v / total:.0%} |" if total else f"| {k} | {v} | – |" for k, v in counts.items()]
-    missing = [n for n, rec in items if rec is None]
+    damaged = damaged or {}
+    missing = [n for n, rec in items if rec is None and n not in damaged]
     if missing:
         lines += ["", f"not run yet: {', '.join(missing)}"]
+    if damaged:
+        lines += ["", "not shown, their files are damaged:", ""] + [f"- {n}: {m}" for n, m in damaged.items()]
     rows = [summary_row(rec) for _, rec in items if rec is not None]
     return "\n".join(lines) + "\n\n" + summary_markdown(rows)
 
@@ -128,10 +157,21 @@ def _blueprint(names):
 
 def write_batch_review(batch_dir: str | Path, out: str | Path | None = None, *, application_id: str = "graspkit_review",
                        recording_id: str | None = None) -> Path:
-    """Write the batch's review recording to ``out`` (default ``BATCH_DIR/review.rrd``) and
-    return its path; ``recording_id`` None: a new unique id.  Objects whose mesh cannot be read
-    any more are shown without it (a warning says so); a gripper that cannot be loaded raises
-    :class:`graspkit.errors.GripperError`."""
+    """:func:`review_batch`, returning the recording's path; each object not shown (its files
+    are damaged) is a warning naming the file and the problem."""
+    res = review_batch(batch_dir, out, application_id=application_id, recording_id=recording_id)
+    for name, why in res.skipped.items():
+        log.warning("%s: not shown: %s", name, why)
+    return res.path
+
+
+def review_batch(batch_dir: str | Path, out: str | Path | None = None, *, application_id: str = "graspkit_review",
+                 recording_id: str | None = None) -> BatchReview:
+    """Write the batch's review recording to ``out`` (default ``BATCH_DIR/review.rrd``);
+    ``recording_id`` None: a new unique id.  Objects whose files are damaged are not shown
+    (:attr:`BatchReview.skipped` and their label name the file and the problem);
+    objects whose mesh cannot be read any more are shown without it (a warning says so); a
+    gripper that cannot be loaded raises :class:`graspkit.errors.GripperError`."""
     import rerun as rr
 
     from graspkit.gripper import load_gripper
@@ -139,10 +179,13 @@ def write_batch_review(batch_dir: str | Path, out: str | Path | None = None, *, 
     from .pipeline import load_object
 
     batch_dir = Path(batch_dir)
-    batch, items = load_batch_records(batch_dir)
+    batch, items, damaged = load_batch_records(batch_dir)
+    for name, why in damaged.items():
+        log.info("%s: not shown: %s", name, why)
     out = Path(out) if out is not None else batch_dir / "review.rrd"
     done = [rec for _, rec in items if rec is not None]
-    gname = batch.get("gripper_file") or next((r.get("gripper_file") or r.get("gripper") for r in done if r.get("gripper")), None)
+    gname = batch.get("gripper_file") if isinstance(batch.get("gripper_file"), str) else None
+    gname = gname or next((r.get("gripper_file") or r.get("gripper") for r in done if r.get("gripper")), None)
     gripper = load_gripper(gname) if gname else None
     cfg = gripper.collision_cfg() if gripper is not None else None
 
@@ -179,7 +222,7 @@ def write_batch_review(batch_dir: str | Path, out: str | Path | None = None, *, 
             if shown is not None:
                 status_colour = OUTCOME_COLOURS[shown["outcome"]]
             rec_stream.log(f"{base}/label", rr.Points3D([[0.0, 0.0, top]], radii=0.002, colors=status_colour,
-                                                        labels=_label(name, rec)), static=True)
+                                                        labels=_label(name, rec, damaged.get(name))), static=True)
             if shown is None or cfg is None:
                 continue
             for tr in rec["trials"]:
@@ -209,6 +252,6 @@ def write_batch_review(batch_dir: str | Path, out: str | Path | None = None, *, 
         precision = [float(rec.get("top_k_precision") or 0.0) if rec is not None and rec.get("status", "ok") == "ok"
                      else 0.0 for _, rec in items]
         rec_stream.log("/stats/top_k_precision", rr.BarChart(precision, abscissa=np.arange(len(items))), static=True)
-        rec_stream.log("/stats/summary", rr.TextDocument(_summary_text(batch, items, counts),
+        rec_stream.log("/stats/summary", rr.TextDocument(_summary_text(batch, items, counts, damaged),
                                                          media_type=rr.MediaType.MARKDOWN), static=True)
-    return out
+    return BatchReview(out, dict(damaged))

@@ -42,8 +42,8 @@ def expected(batch: Path, name: str):
 
 def test_acronym_hdf5(batch, tmp_path, capsys):
     out = tmp_path / "acronym"
-    assert cli_main(["export", str(batch), "--format", "acronym", "--out", str(out)]) == 0
-    assert "skipped broken" in capsys.readouterr().out
+    assert cli_main(["export", str(batch), "--format", "acronym", "--out", str(out)]) == 1  # broken.obj failed
+    assert "skipped broken: failed in the batch: MeshError: " in capsys.readouterr().err
     assert sorted(p.name for p in out.iterdir()) == ["050.h5", "box.h5"]
     for name in ("box", "050"):
         rec, T, success, tcp = expected(batch, name)
@@ -76,7 +76,7 @@ def test_acronym_hdf5(batch, tmp_path, capsys):
 
 def test_graspgen_json(batch, tmp_path):
     out = tmp_path / "graspgen"
-    assert cli_main(["export", str(batch), "--format", "graspgen", "--out", str(out), "--quiet"]) == 0
+    assert cli_main(["export", str(batch), "--format", "graspgen", "--out", str(out), "--quiet"]) == 1  # broken.obj
     assert sorted(p.name for p in out.iterdir()) == ["050.json", "box.json"]
     for name in ("box", "050"):
         rec, T, success, _ = expected(batch, name)

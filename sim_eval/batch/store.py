@@ -133,15 +133,19 @@ def load_results(obj_dir: Path) -> dict | None:
 
 
 def complete_record(obj_dir: Path, key: str, rerun: bool) -> dict | None:
-    """The stored record when the object's result is complete for the job of ``key``."""
-    rec = load_results(obj_dir)
-    if not rec or rec.get("status") != "ok" or rec.get("key") != key:
-        return None
+    """The stored record when the object's result is complete for the job of ``key``: its
+    results.json and grasps.npz pass the checks of every reader of batch outputs
+    (:mod:`sim_eval.outputs`: valid fields, finite rigid poses, the npz agreeing with the record),
+    and with ``rerun`` its recording is there; None otherwise (the object is run again)."""
+    from ..outputs import OutputFileError, read_grasps, read_record
+
     try:
-        with np.load(Path(obj_dir) / "grasps.npz", allow_pickle=False) as z:
-            if z["poses"].shape[0] != rec["counts"]["trials"]:
-                return None
-    except Exception:
+        rec = read_record(obj_dir)
+        if not rec or rec.get("status") != "ok" or rec.get("key") != key:
+            return None
+        read_grasps(obj_dir, rec)
+    except OutputFileError as exc:
+        log.info("--resume runs %s again: %s", Path(obj_dir).name, exc)
         return None
     if rerun and not (Path(obj_dir) / "run.rrd").is_file():
         return None

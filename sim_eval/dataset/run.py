@@ -76,10 +76,10 @@ def _key(job: dict) -> str:
 def _transforms_ok(T: np.ndarray, n: int) -> bool:
     """``T`` holds ``n`` finite rigid 4x4 transforms (rotation orthonormal to 1e-4, det +1)."""
     T = np.asarray(T, dtype=np.float64)
+    if n == 0:
+        return T.size == 0  # (0, 4, 4) in an h5, [] in a JSON
     if T.shape != (n, 4, 4) or not np.isfinite(T).all():
         return False
-    if n == 0:
-        return True
     R = T[:, :3, :3]
     return bool(np.allclose(R @ np.swapaxes(R, 1, 2), np.eye(3), atol=1e-4) and np.allclose(np.linalg.det(R), 1.0, atol=1e-4)
                 and np.allclose(T[:, 3], [0.0, 0.0, 0.0, 1.0]))

@@ -188,3 +188,21 @@ def test_a_symlinked_lock_file_is_refused(tmp_path):
         with out_lock(out, "graspkit dataset"):
             pass
     assert target.read_text() == "x"
+
+
+def test_evaluate_resume_runs_again_an_object_whose_grasps_were_damaged(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["evaluate", str(BOX), *FAST, "--out", str(out)]) == 0
+    npz = out / "objects" / "box" / "grasps.npz"
+    with np.load(npz) as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays["poses"] = np.full_like(arrays["poses"], np.nan)  # loads, with the recorded count, but NaN
+    np.savez(npz, **arrays)
+    damaged = npz.stat().st_mtime_ns
+    assert main(["evaluate", str(BOX), *FAST, "--out", str(out), "--resume"]) == 0
+    with np.load(npz) as z:
+        assert np.isfinite(z["poses"]).all()  # run again
+    again = npz.stat().st_mtime_ns
+    assert again != damaged
+    assert main(["evaluate", str(BOX), *FAST, "--out", str(out), "--resume"]) == 0
+    assert npz.stat().st_mtime_ns == again  # intact now: kept

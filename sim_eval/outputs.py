@@ -143,7 +143,7 @@ def read_batch_index(batch_dir: str | Path) -> tuple[dict, list[str]]:
     """``(batch.json's content, object names in batch order)``; without a batch.json,
     ``({}, the folders of objects/*/results.json, sorted)``.  :class:`OutputFileError` when
     batch.json exists but cannot be read or lists no objects the way ``evaluate`` writes them."""
-    from .batch.store import OBJECTS_DIR
+    from .batch.layout import OBJECTS_DIR
 
     batch_dir = Path(batch_dir)
     path = batch_dir / "batch.json"
@@ -363,7 +363,7 @@ def read_object(batch_dir: str | Path, name: str, grasps: bool = True) -> Object
     file and the problem when any of them is damaged, or when ``name`` is no safe object
     folder name (``batch.json`` edited by hand: the object is not read)."""
     from .batch.inputs import safe_name
-    from .batch.store import object_dir
+    from .batch.layout import object_dir
 
     if safe_name(name) != name:
         raise OutputFileError(Path(batch_dir) / "batch.json", f"object name {_show(name)} is not a safe folder name "

@@ -1,6 +1,7 @@
 """Batch evaluation: many objects through :func:`sim_eval.pipeline.run_object`, resumable.
 
-One job per module: :mod:`.inputs` (files, folders, globs, scales, safe names), :mod:`.store`
+One job per module: :mod:`.inputs` (files, folders, globs, scales, safe names), :mod:`.layout`
+(file names), :mod:`.outlock` (one run per folder), :mod:`.store`
 (the output layout, the resume key, results on disk), :mod:`.task` (the per-object task),
 :mod:`.schedule` (one loop over the local and Ray backends), :mod:`.report` (summary files),
 :mod:`.run` (``run_batch``, which ties them together).

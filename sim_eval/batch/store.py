@@ -33,20 +33,14 @@ import numpy as np
 
 from graspkit.fileio import atomic_write_bytes, atomic_write_json, atomic_write_npz
 
+from .layout import BATCH_FILES, OBJECT_FILES, OBJECTS_DIR, object_dir
+
 log = logging.getLogger(__name__)
 
 __all__ = ["OBJECTS_DIR", "BATCH_FILES", "OBJECT_FILES", "RESULT_KEY_VERSION", "object_dir", "prepare_object_dir", "file_digest",
            "object_digest", "result_key", "load_results", "complete_record", "store_outcome"]
 
-OBJECTS_DIR = "objects"
-BATCH_FILES = ("batch.json", "summary.csv", "summary.md", "summary.png")
-OBJECT_FILES = ("results.json", "grasps.npz", "run.rrd", "traceback.txt")
 RESULT_KEY_VERSION = 3  # 3: records carry a copy of the gripper.yaml
-
-
-def object_dir(out: Path, name: str) -> Path:
-    """The folder of object ``name`` under the batch folder ``out``."""
-    return Path(out) / OBJECTS_DIR / name
 
 
 def _real_dir(path: Path, what: str) -> None:

@@ -27,6 +27,7 @@ installed pybullet package)::
 from __future__ import annotations
 
 import os
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -108,6 +109,16 @@ def _mapping(value: Any, where: str) -> dict[str, Any]:
     return dict(value)
 
 
+
+class _Loader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that also reads ``1e308`` and ``7e1`` as numbers: PyYAML follows YAML
+    1.1, whose floats need a dot (``1.0e3``), and takes a bare exponent for a string; YAML 1.2
+    and every other reader a user checks the file with take it for a number."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float", re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"), list("-+0123456789"))
+
 def _load_yaml(text: str, where: Path) -> Any:
     """``yaml.safe_load(text)`` with every failure an :class:`AssemblyError` naming ``where``:
     YAML syntax, nesting deeper than :data:`MAX_YAML_DEPTH` (the parser recurses per level, so a
@@ -117,7 +128,7 @@ def _load_yaml(text: str, where: Path) -> Any:
     too_deep = (f"{where}: the YAML nests too deeply (more than {MAX_YAML_DEPTH} levels of lists/mappings, "
                 "or an alias that contains itself); a spec is a few levels deep, check the brackets.")
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_Loader)  # noqa: S506 (a SafeLoader)
     except RecursionError:
         raise AssemblyError(too_deep) from None
     except yaml.YAMLError as exc:

@@ -47,6 +47,7 @@ import importlib.util
 import logging
 import math
 import os
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -455,6 +456,16 @@ def _opening_range(rng: Any, where: str, key: str) -> tuple[float, float]:
     return float(rng[0]), float(rng[1])
 
 
+class _Loader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that also reads ``1e308`` and ``7e1`` as numbers: PyYAML follows YAML
+    1.1, whose floats need a dot (``1.0e3``), and takes a bare exponent for a string; YAML 1.2
+    and every other reader a user checks the file with take it for a number."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float", re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"), list("-+0123456789"))
+
+
 def _load_yaml(text: str, where: str | os.PathLike[str]) -> Any:
     """``yaml.safe_load(text)`` with every failure a :class:`GripperError` naming ``where``:
     YAML syntax, nesting deeper than :data:`MAX_YAML_DEPTH` (the parser recurses per level, so a
@@ -463,7 +474,7 @@ def _load_yaml(text: str, where: str | os.PathLike[str]) -> Any:
     too_deep = (f"{where}: the YAML nests too deeply (more than {MAX_YAML_DEPTH} levels of lists/mappings, "
                 "or an alias that contains itself); a gripper description is a few levels deep, check the brackets.")
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_Loader)  # noqa: S506 (a SafeLoader)
     except RecursionError:
         raise GripperError(too_deep) from None
     except yaml.YAMLError as exc:

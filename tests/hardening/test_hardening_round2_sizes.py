@@ -140,3 +140,18 @@ def test_a_failed_dataset_object_is_not_reported_as_written(capsys, tmp_path):
     assert rc == 1 and "flat failed" in err
     assert "flat.h5" not in out and "no object file (every object failed)" in out
     assert not (tmp_path / "o" / "flat.h5").exists()
+
+
+def test_a_number_with_an_exponent_and_no_dot_is_a_number_in_yaml(tmp_path, capsys):
+    """PyYAML (YAML 1.1) reads ``7e1`` as a string; a gripper.yaml or spec reader must not."""
+    from assembly.spec import _load_yaml as spec_yaml
+    from graspkit.gripper import _load_yaml as gripper_yaml
+
+    for load in (gripper_yaml, spec_yaml):
+        assert load("a: 1e308\nb: 7e1\nc: -2.5E-3\nd: e5\ne: 1.5\n", "x") == {"a": 1e308, "b": 70.0, "c": -0.0025,
+                                                                            "d": "e5", "e": 1.5}
+    src = (ROOT / "data" / "grippers" / "franka_hand" / "gripper.yaml").read_text()
+    assert "max_finger_force: 70.0 " in src
+    (tmp_path / "gripper.yaml").write_text(src.replace("max_finger_force: 70.0 ", "max_finger_force: 7e1 "))
+    rc, out, err = run(capsys, "gripper", "check", tmp_path / "gripper.yaml", "--trials", "0")
+    assert rc == 0 and "70 N at the jaws" in out, out + err

@@ -9,7 +9,7 @@ import math
 from graspkit.config import check_int, check_positive, configclass
 from graspkit.errors import ConfigError
 
-__all__ = ["GraspTrialCfg", "OUTCOMES", "SHAKE_MODES", "DATASET_PROTOCOL", "DATASET_FAST", "MOUNT_KP_LINEAR",
+__all__ = ["GraspTrialCfg", "OUTCOMES", "SHAKE_MODES", "SUPPORTS", "DATASET_PROTOCOL", "DATASET_FAST", "MOUNT_KP_LINEAR",
            "MOUNT_KV_LINEAR", "MOUNT_KP_ANGULAR", "MOUNT_KV_ANGULAR", "FINGER_KP", "FINGER_KV", "FINGER_ARMATURE_ANGULAR"]
 
 # Tuned constants of the scene's servos (not per-trial settings: they are part of the robot model).
@@ -34,6 +34,8 @@ FINGER_ARMATURE_ANGULAR = 1e-3
 OUTCOMES = ("collision_at_start", "unstable", "missed", "dropped", "slipped", "success")
 #: ``GraspTrialCfg.shake_mode`` values
 SHAKE_MODES = ("world_x", "grasp")
+#: ``GraspTrialCfg.support`` values
+SUPPORTS = ("floor", "free")
 
 
 @configclass
@@ -77,7 +79,21 @@ class GraspTrialCfg:
     approach_checks: int = 6
     """Poses along the approach checked kinematically (pre-grasp ... grasp)."""
     close_duration: float = 0.4
-    """Fingers close with the full force; 0.4 s covers 4 cm at the Franka's 0.1 m/s pace."""
+    """Fingers close with the full force for at least this long; 0.4 s covers 4 cm at the
+    Franka's 0.1 m/s pace.  A close that has not settled by then (the jaws still travelling
+    from a wide opening: a grasp from another planner given at the gripper's full opening)
+    goes on until the jaws have settled on the object (:attr:`close_early_exit`'s test) or
+    closed fully, at most the time the jaws need from the trial's opening to closed at the
+    gripper's speed plus :attr:`close_settle_duration`: never a fixed time a wide opening
+    cannot finish in."""
+    close_settle_duration: float = 0.2
+    """s past the jaws' full travel time (opening / speed) that a close may take to settle."""
+    support: str = "floor"
+    """``"floor"``: the object rests on a floor at z = 0 (``evaluate``'s default: a table-top
+    pick, where grasps from below are infeasible).  ``"free"``: no floor; the object is held in
+    place (a weld to the world) until the fingers have closed, then free under gravity for the
+    lift, hold and shake, the way ACRONYM-style simulators judge grasps from every direction
+    (``label``'s and ``dataset --support free``'s)."""
     lift_height: float = 0.10
     lift_duration: float = 0.5
     """Smooth (cosine) lift of ``lift_height`` along world +z."""
@@ -202,11 +218,14 @@ class GraspTrialCfg:
         check_positive(self, "pregrasp_distance", "hold_duration", "shake_amplitude", "shake_frequency",
                        "shake_duration", "penetration_tolerance", "torsional_friction", "shake_linear_amplitude",
                        "shake_linear_frequency", "shake_linear_duration", "shake_angular_amplitude",
-                       "shake_angular_frequency", "shake_angular_duration", "shake_settle_duration", allow_zero=True)
+                       "shake_angular_frequency", "shake_angular_duration", "shake_settle_duration",
+                       "close_settle_duration", allow_zero=True)
         check_positive(self, "close_stall_speed")
         check_int(self, "noslip_iterations", minimum=0)
         check_int(self, "approach_checks", minimum=1)
         check_int(self, "chunk_steps", minimum=1)
+        if self.support not in SUPPORTS:
+            raise ConfigError(f"GraspTrialCfg.support must be one of {SUPPORTS}, got {self.support!r}")
         if self.shake_mode not in SHAKE_MODES:
             raise ConfigError(f"GraspTrialCfg.shake_mode must be one of {SHAKE_MODES}, got {self.shake_mode!r}")
         for name in ("shake", "control_every_step", "close_early_exit", "drop_early_exit"):

@@ -18,7 +18,7 @@ from graspkit.mesh import validate_mesh
 
 from .config import GraspTrialCfg
 from .errors import SimulationError
-from .scene import build_scene
+from .scene import MOUNT_JOINTS, build_scene
 from .trial import TrialResult, TrialRunner
 
 log = logging.getLogger(__name__)
@@ -106,6 +106,15 @@ class GraspEvaluator:
             T = as_tensor(object_pose, "object_pose", (4, 4), dtype=torch.float64)
             check_rigid(T.unsqueeze(0), "object_pose")
             self.object_pose = to_numpy(T)
+        # trials run relative to the object: the scene is built with the object near the origin
+        # (its x, y on a floor; x, y, z when free), where the floating mount reaches (+-2 m), and
+        # every pose in or out is moved by ``origin``: an object 5 m or 1 km away gets the
+        # outcomes it would get at the origin
+        self.origin = self.object_pose[:3, 3].copy()
+        if self.trial_cfg.support == "floor":
+            self.origin[2] = 0.0  # the floor stays at z = 0
+        self._local_object_pose = self.object_pose.copy()
+        self._local_object_pose[:3, 3] -= self.origin
         if hulls is None:
             from graspkit.convex import ConvexCollisionChecker
 
@@ -114,15 +123,17 @@ class GraspEvaluator:
         if not self.hulls:
             raise SimulationError("hulls is empty: the object needs at least one convex hull")
         t1 = time.perf_counter()
-        self.model, self.index = build_scene(self.gripper, self.hulls, self.object_pose, self.trial_cfg)
+        self.model, self.index = build_scene(self.gripper, self.hulls, self._local_object_pose, self.trial_cfg)
+        mount = self.model.jnt_range[[self.model.joint(n).id for n in MOUNT_JOINTS[:3]]]
+        self._reach = (mount[:, 0].copy(), mount[:, 1].copy())  # the mount's prismatic joint ranges (m)
         self.compile_time = time.perf_counter() - t1
         self.setup_time = time.perf_counter() - t0
         self._runner = TrialRunner(*self._payload())
 
     def _payload(self):
         g = self.gripper
-        return (self.model, self.index, self.trial_cfg, g.actuation.speed, tuple(g.opening_range), self.object_pose,
-                g.collision_cfg().open_check_margin)
+        return (self.model, self.index, self.trial_cfg, g.actuation.speed, tuple(g.opening_range),
+                self._local_object_pose, g.collision_cfg().open_check_margin)
 
     def check_grasps(self, poses: Any, open_lengths: Any) -> tuple[np.ndarray, np.ndarray]:
         """``(poses (N, 4, 4), open_lengths (N,))`` as float64 arrays, or :class:`InputError`:
@@ -139,7 +150,47 @@ class GraspEvaluator:
             i = int(bad[0])
             raise InputError(f"open_lengths[{i}] = {float(W[i]):g} m is outside [0, {hi:g}] m, the opening range of "
                              f"gripper {self.gripper.name!r} ({bad.numel()} of {W.numel()} out of range)")
-        return to_numpy(P), to_numpy(W)
+        P, W = to_numpy(P), to_numpy(W)
+        self._check_reach(P)
+        return P, W
+
+    def _check_reach(self, P: np.ndarray) -> None:
+        """:class:`InputError` for a grasp the floating mount cannot reach: relative to the
+        object (:attr:`origin`), its pre-grasp, grasp and lifted positions must lie within the
+        mount's joint ranges (a pose out there would end ``missed`` or ``unstable`` silently)."""
+        if not len(P):
+            return
+        cfg = self.trial_cfg
+        local = P[:, :3, 3] - self.origin
+        pre = local - cfg.pregrasp_distance * P[:, :3, 2]
+        span = cfg.lift_height + max(cfg.shake_amplitude, cfg.shake_linear_amplitude) + 0.05
+        lo, hi = self._reach
+        bad = np.nonzero(((np.minimum(local, pre) < lo).any(axis=1)) | ((np.maximum(local, pre) + [0, 0, span] > hi).any(axis=1)))[0]
+        if bad.size:
+            i = int(bad[0])
+            raise InputError(f"poses[{i}] is {np.linalg.norm(local[i]):.2f} m from the object (at "
+                             f"{np.round(self.object_pose[:3, 3], 3).tolist()}): the floating mount reaches "
+                             f"{lo.round(2).tolist()} .. {hi.round(2).tolist()} m around it ({bad.size} of {len(P)} "
+                             "poses out of reach); give grasps near the object, in the same world frame as object_pose")
+
+    def _to_local(self, P: np.ndarray) -> np.ndarray:
+        if not self.origin.any():
+            return P
+        P = P.copy()
+        P[:, :3, 3] -= self.origin
+        return P
+
+    def _to_world(self, results: list[TrialResult]) -> list[TrialResult]:
+        """Recorded trajectories back in the caller's world (what is measured is relative)."""
+        if self.origin.any():
+            for r in results:
+                t = r.trajectory
+                if t:
+                    for key in ("object", "gripper"):
+                        t[key][:, :3] += self.origin
+                    t["links"][:, :, :3] += self.origin
+                    t["contact_pos"] += self.origin
+        return results
 
     def evaluate(self, poses: Any, open_lengths: Any, workers: int = 1, record: bool = False,
                  scales: Any = None) -> list[TrialResult]:
@@ -158,11 +209,16 @@ class GraspEvaluator:
             if S.shape != (P.shape[0], 2) or not np.isfinite(S).all() or (S <= 0).any():
                 raise InputError(f"scales must be ({P.shape[0]}, 2) positive factors (friction, mass), got shape {S.shape}")
             S = [tuple(row) for row in S]
+        P = self._to_local(P)
         if workers == 1 or P.shape[0] <= 1:
-            return [run_scaled(self._runner, p, w, record, s) for p, w, s in zip(P, W, S)]
-        with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(self._payload(),)) as pool:
+            return self._to_world([run_scaled(self._runner, p, w, record, s) for p, w, s in zip(P, W, S)])
+        from .procs import forkserver_context
+
+        with ProcessPoolExecutor(max_workers=workers, mp_context=forkserver_context(), initializer=_init_worker,
+                                 initargs=(self._payload(),)) as pool:
             chunk = max(1, P.shape[0] // (4 * workers))
-            return list(pool.map(_run_in_worker, [(p, w, record, s) for p, w, s in zip(P, W, S)], chunksize=chunk))
+            return self._to_world(list(pool.map(_run_in_worker, [(p, w, record, s) for p, w, s in zip(P, W, S)],
+                                                chunksize=chunk)))
 
 
 @dataclass

@@ -379,6 +379,10 @@ class TrialRunner:
         quat = np.zeros(4)
         mujoco.mju_mat2Quat(quat, op[:3, :3].reshape(9))
         d.qpos[idx.object_qpos + 3: idx.object_qpos + 7] = quat
+        if idx.hold_eq >= 0:  # support "free": held where it starts until the fingers have closed
+            d.mocap_pos[idx.holder_mocap] = op[:3, 3]
+            d.mocap_quat[idx.holder_mocap] = quat
+            d.eq_active[idx.hold_eq] = 1
         lo, hi = self.opening_range
         opening = float(np.clip(open_length + self.margin, lo, hi))
         qf = self._finger_q(opening)
@@ -490,9 +494,12 @@ class TrialRunner:
         target_end = idx.table_q[0] + close_dir * 0.05 / idx.jaw_ratio
         n_fingers = len(idx.finger_geoms)
 
-        def close(fracs):
-            moved = qf + close_dir * rate * (fracs * cfg.close_duration)[:, None]
+        def close_at(times):
+            moved = qf + close_dir * rate * np.asarray(times)[:, None]
             return np.where(close_dir < 0, np.maximum(moved, target_end), np.minimum(moved, target_end))
+
+        def close(fracs):
+            return close_at(fracs * cfg.close_duration)
 
         stall = cfg.close_stall_speed
 
@@ -507,9 +514,25 @@ class TrialRunner:
             return len(self._touching()[0]) == n_fingers
 
         rel_start = self._relative()
-        ok, _ = advance("close", cfg.close_duration, 1, close, idx.finger_act, close_settled if cfg.close_early_exit else None)
+        ok, settled = advance("close", cfg.close_duration, 1, close, idx.finger_act, close_settled if cfg.close_early_exit else None)
+        closed_at = lo + 1e-3  # m of opening: the jaws have closed fully (on nothing, or on something thinner)
+        if ok and not settled and not close_settled() and self._opening() > closed_at:
+            # not settled yet (a wide opening still travelling): go on until the jaws settle on the
+            # object or close fully, at most their full travel time at the gripper's speed + settling
+            travel = max(0.0, opening - lo) / max(rate * float(np.max(idx.jaw_ratio)), 1e-9)
+            extra = travel + cfg.close_settle_duration - cfg.close_duration
+            if extra > 0:
+                t_close = cfg.close_duration
+
+                def close_more(fracs):
+                    return close_at(t_close + fracs * extra)
+
+                ok, _ = advance("close", extra, 1, close_more, idx.finger_act,
+                                lambda: close_settled() or self._opening() <= closed_at)
         if not ok:
             return result("unstable", steps=steps, detail="simulation diverged while closing")
+        if idx.hold_eq >= 0:
+            d.eq_active[idx.hold_eq] = 0  # free under gravity from here on: lift, hold, shake
         _, _, fingers = self._contacts()
         rel_closed = self._relative()
         mc_lin, mc_ang = self._motion(rel_start, rel_closed)

@@ -21,6 +21,7 @@ from typing import Any, Callable, Sequence
 
 from graspkit.fileio import remove_own_temp_files
 
+from ..procs import FORKSERVER_PRELOAD, forkserver_context, start_forkserver  # noqa: F401 (re-exported)
 from .store import OBJECT_FILES, prepare_object_dir
 from .task import child_main, ray_task
 
@@ -31,51 +32,11 @@ __all__ = ["BACKENDS", "FORKSERVER_PRELOAD", "run_jobs", "start_forkserver"]
 BACKENDS = ("local", "ray")
 
 
-#: what the forkserver imports once for every child it forks
-FORKSERVER_PRELOAD = ["sim_eval.batch.task", "sim_eval.pipeline", "sim_eval.evaluator", "graspkit",
-                      "graspkit.generator", "sim_eval.rerun_log", "rerun", "open3d"]
-
-#: the forkserver's environment: one OpenMP/BLAS thread, so that no thread pool exists in it
-_SINGLE_THREADED = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
-
-
-def start_forkserver() -> None:
-    """Start the forkserver (if it does not run yet) with one OpenMP thread.
-
-    A process forked from a parent that holds a GNU OpenMP thread pool inherits the pool's state
-    but not its threads: its first parallel region with more than one thread waits for them
-    forever.  Some releases of the preloaded libraries start such a pool at import (open3d
-    0.18's does), so the first large torch matmul of every child hung.  With OMP_NUM_THREADS=1
-    when the forkserver starts, no pool exists to inherit; each child then sets its own thread
-    count (``torch.set_num_threads`` in the task) and creates its pool itself.  The variables
-    are set in this process only while the forkserver is spawned, then restored."""
-    import os
-    from multiprocessing import forkserver
-
-    saved = {k: os.environ.get(k) for k in _SINGLE_THREADED}
-    os.environ.update(_SINGLE_THREADED)
-    try:
-        forkserver.ensure_running()
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-
-
 class _LocalBackend:
     """Child processes with a pipe each."""
 
     def __init__(self, workers: int):
-        import multiprocessing as mp
-
-        self.ctx = mp.get_context("forkserver")
-        try:
-            self.ctx.set_forkserver_preload(FORKSERVER_PRELOAD)
-        except (ValueError, RuntimeError):  # pragma: no cover - the forkserver runs already
-            pass
-        start_forkserver()
+        self.ctx = forkserver_context()
         self.procs: dict[Any, Any] = {}
 
     def submit(self, job: dict, obj_dir: Path, rerun: bool):

@@ -202,9 +202,19 @@ def test_evaluator_refuses_non_rigid_poses_and_bad_open_lengths(evaluator):
 
 
 def test_world_poses_far_from_the_origin_keep_millimetres(evaluator):
-    """The evaluator keeps float64: a pose 1 km away is not rounded to float32 (6 cm steps)."""
-    P, W = evaluator.check_grasps(np.array([[[1, 0, 0, 1000.0004], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]]), [0.05])
+    """The evaluator keeps float64: a pose 1 km away (with its object) is not rounded to float32
+    (6 cm steps); the same pose with the object at the origin is out of the mount's reach."""
+    from sim_eval import GraspEvaluator
+
+    pose = np.array([[[1, 0, 0, 1000.0004], [0, 1, 0, 0], [0, 0, 1, 0.06], [0, 0, 0, 1]]])
+    T = evaluator.object_pose.copy()
+    T[0, 3] += 1000.0
+    far = GraspEvaluator(evaluator.vertices, evaluator.triangles, gripper="parallel_jaw", object_pose=T,
+                         hulls=evaluator.hulls)
+    P, W = far.check_grasps(pose, [0.05])
     assert P.dtype == np.float64 and P[0, 0, 3] == 1000.0004
+    with pytest.raises(InputError, match="1000.00 m from the object"):
+        evaluator.check_grasps(pose, [0.05])
 
 
 def test_a_gripper_mujoco_cannot_simulate_is_refused_before_any_object(tmp_path, capsys, monkeypatch):

@@ -24,7 +24,7 @@ log = logging.getLogger(__name__)
 MAX_PLAUSIBLE_EXTENT = 2.0
 
 __all__ = ["load_mesh", "validate_mesh", "mesh_hash", "face_normals", "MAX_PLAUSIBLE_EXTENT", "orient_components",
-           "sample_surface", "region_faces", "largest_connected_faces"]
+           "sample_surface", "region_faces", "largest_connected_faces", "weld_vertices"]
 
 
 def load_mesh(path: str | os.PathLike, scale: float | tuple = 1.0) -> tuple[torch.Tensor, torch.Tensor]:
@@ -32,6 +32,8 @@ def load_mesh(path: str | os.PathLike, scale: float | tuple = 1.0) -> tuple[torc
 
     ``scale`` (scalar or per-axis 3-tuple) multiplies the vertices, e.g. 0.001 for millimetres.
     Returns ``(vertices (V, 3) float32, triangles (F, 3) int64)`` after :func:`validate_mesh`.
+    Vertices that the file repeats exactly (an STL is a triangle soup: three vertices of its own
+    per triangle) are welded into one (:func:`weld_vertices`), so a closed STL is read as closed.
     Warns (once, naming the file) for a mesh that is probably in millimetres or not
     watertight; the classes that take the arrays (``GraspGenerator``, ``GraspEvaluator``)
     validate them without repeating the warnings (call :func:`validate_mesh` for arrays made
@@ -53,9 +55,35 @@ def load_mesh(path: str | os.PathLike, scale: float | tuple = 1.0) -> tuple[torc
     except Exception as exc:
         raise MeshError(f"cannot read mesh file {str(path)!r}: {type(exc).__name__}: {exc}") from exc
     loaded = _as_trimesh(raw, path)
-    vertices = np.asarray(loaded.vertices, dtype=np.float64) * scale_arr
-    faces = np.asarray(loaded.faces, dtype=np.int64)
-    return validate_mesh(vertices, faces, name=str(path))
+    vertices, faces = np.asarray(loaded.vertices, dtype=np.float64), np.asarray(loaded.faces, dtype=np.int64)
+    if np.isfinite(vertices).all():  # validate_mesh names NaN/inf vertices
+        n = len(vertices)
+        vertices, faces = weld_vertices(vertices, faces)
+        if len(vertices) < n:
+            log.debug("%s: %d repeated vertices welded (%d -> %d)", path, n - len(vertices), n, len(vertices))
+    return validate_mesh(vertices * scale_arr, faces, name=str(path))
+
+
+def weld_vertices(vertices: Any, faces: Any) -> tuple[np.ndarray, np.ndarray]:
+    """``(vertices (V', 3) float64, faces (F, 3) int64)`` with vertices that are exactly equal
+    (every coordinate the same float; -0.0 equals 0.0) merged into one, kept at its first
+    occurrence, in the order of first occurrences; the faces re-indexed, their order and
+    winding kept.  Nothing else is merged (no tolerance: distinct vertices stay distinct, however
+    close), unreferenced vertices are kept, and a mesh without repeated vertices comes back
+    unchanged.  A triangle soup (STL: three vertices per triangle) gets its shared corners back,
+    so its topology (watertightness, connected pieces, volume) is that of the surface."""
+    V = np.asarray(_np(vertices), dtype=np.float64).reshape(-1, 3)
+    F = np.asarray(_np(faces), dtype=np.int64)
+    if len(V) < 2:
+        return V, F
+    rows = np.ascontiguousarray(V + 0.0).view(np.dtype((np.void, 24))).ravel()  # + 0.0: -0.0 -> 0.0; a row's bytes
+    _, first, inverse = np.unique(rows, return_index=True, return_inverse=True)
+    if len(first) == len(V):
+        return V, F
+    order = np.argsort(first, kind="stable")  # unique rows in the order they first appear
+    rank = np.empty(len(order), np.int64)
+    rank[order] = np.arange(len(order))
+    return V[first[order]], rank[inverse.reshape(-1)][F]
 
 
 def _as_trimesh(loaded: Any, path: Path):
@@ -122,7 +150,7 @@ def validate_mesh(
                 "(--scale 0.001 on the command line, load_mesh(..., scale=0.001) in Python)",
                 name, extent, MAX_PLAUSIBLE_EXTENT,
             )
-        if not _is_watertight(fn):
+        if not _is_watertight(weld_vertices(vn, fn)[1]):  # repeated vertices (a soup) are one vertex
             log.warning("%s: mesh is not watertight; contacts near holes may be missed", name)
     return v, f
 

@@ -59,6 +59,8 @@ class TrialResult:
     motion_closing_angular: float = 0.0
     motion_shaking_linear: float = 0.0
     motion_shaking_angular: float = 0.0
+    closing_measured: bool = False  # the close ran (motion_closing_* are measurements, not defaults)
+    shaking_measured: bool = False  # the shake ran with the object in the hand (motion_shaking_* measured)
     sim_time: float = 0.0
     wall_time: float = 0.0
     steps: int = 0
@@ -536,7 +538,7 @@ class TrialRunner:
         _, _, fingers = self._contacts()
         rel_closed = self._relative()
         mc_lin, mc_ang = self._motion(rel_start, rel_closed)
-        closing = dict(motion_closing_linear=mc_lin, motion_closing_angular=mc_ang)
+        closing = dict(motion_closing_linear=mc_lin, motion_closing_angular=mc_ang, closing_measured=True)
         if len(fingers) < n_fingers:
             return result("missed", steps=steps, left_contact=0 in fingers, right_contact=1 in fingers,
                           detail="not every finger touches the object after closing", **closing)
@@ -578,6 +580,7 @@ class TrialRunner:
         shaking = {}
         if ok and not stopped and cfg.shake:
             rel_shake = self._relative()
+            held = len(self._touching()[0]) == n_fingers  # an object already out of the hand is not shaken
             q_hold = q_grasp.copy()
             q_hold[2] = z_grasp + h  # where the lift ended
             if grasp_shake:
@@ -593,9 +596,9 @@ class TrialRunner:
             if ok and not stopped and cfg.shake_settle_duration > 0:  # at rest (grasp shake: its last target)
                 back = None if grasp_shake else (lambda f: np.full((len(f), 1), q_grasp[0]))
                 ok, stopped = advance("shake", cfg.shake_settle_duration, 4, back, idx.mount_act[0:1], stop)
-            if ok:
+            if ok and held:
                 ms_lin, ms_ang = self._motion(rel_shake, self._relative())
-                shaking = dict(motion_shaking_linear=ms_lin, motion_shaking_angular=ms_ang)
+                shaking = dict(motion_shaking_linear=ms_lin, motion_shaking_angular=ms_ang, shaking_measured=True)
         if not ok:
             return result("unstable", steps=steps, detail="simulation diverged while lifting", **closing)
         mujoco.mj_forward(m, d)

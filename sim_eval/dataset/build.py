@@ -15,12 +15,13 @@ from typing import Any
 import numpy as np
 
 from graspkit.config import check_int, check_positive, configclass
-from graspkit.errors import ConfigError
+from graspkit.errors import ConfigError, InputError
 
 log = logging.getLogger(__name__)
 
 __all__ = ["DatasetCfg", "fibonacci_directions", "select_covering", "perturbation_draws", "stable_object_poses",
-           "build_object_dataset", "hull_volume_error", "depth_draws", "lateral_draws", "moved_back"]
+           "build_object_dataset", "hull_volume_error", "depth_draws", "lateral_draws", "moved_back", "repeat_rows",
+           "measured_motions", "object_physics", "MOTION_KEYS"]
 
 
 @configclass
@@ -160,19 +161,43 @@ def select_covering(features: np.ndarray, groups: np.ndarray, n: int, first: np.
     return np.sort(np.concatenate(out))
 
 
-def depth_draws(pick: np.ndarray, n: int, cfg: DatasetCfg, finger_length: float) -> tuple[np.ndarray, np.ndarray]:
-    """``(rows, depth)``: the selected candidate rows ``pick``, used again in turn up to ``n``
-    when they are fewer (only with ``depth_jitter`` on: a repeat is a new grasp only at a new
-    depth), and per row how far (m) the hand is moved back along its approach: 0, or for
-    ``depth_jitter_fraction`` of the first uses and for every repeat U(0, ``depth_jitter`` x
-    ``finger_length``), seeded by ``cfg.seed``."""
+def repeat_rows(pick: np.ndarray, extra: int, groups: np.ndarray | None = None, seed: int = 0) -> np.ndarray:
+    """``(extra,)`` rows of ``pick`` used again, spread over ``groups (len(pick),)`` (the (pose,
+    direction) group of each row; None: one group) as :func:`select_covering` shares its quota:
+    round-robin, one row of every group per round, the groups in a seeded order, so every group
+    gets the same number of repeats (within 1) whatever its size; each group goes through its own
+    rows in a seeded order, again and again, so its rows are used equally (within 1) and a partial
+    round draws from its cones and ranks alike.  Seeded by ``seed``."""
+    pick = np.asarray(pick, np.int64)
+    if extra <= 0 or not len(pick):
+        return np.zeros(0, np.int64)
+    g = np.zeros(len(pick), np.int64) if groups is None else np.asarray(groups).reshape(-1)
+    if len(g) != len(pick):
+        raise InputError(f"repeat_rows: {len(g)} group labels for {len(pick)} rows")
+    rng = np.random.default_rng([seed, 0x4E9E])
+    labels = np.unique(g)
+    queues = [pick[g == lab] for lab in labels]
+    queues = [q[rng.permutation(len(q))] for q in queues]
+    order = rng.permutation(len(labels))
+    rounds = -(-extra // len(labels))
+    out = np.array([queues[k][r % len(queues[k])] for r in range(rounds) for k in order], np.int64)
+    return out[:extra]
+
+
+def depth_draws(pick: np.ndarray, n: int, cfg: DatasetCfg, finger_length: float,
+                groups: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``(rows, depth)``: the selected candidate rows ``pick``, then, when they are fewer than
+    ``n``, rows used again up to ``n`` (only with ``depth_jitter`` on: a repeat is a new grasp
+    only at a new depth), spread over ``groups`` (:func:`repeat_rows`); and per row how far (m)
+    the hand is moved back along its approach: 0, or for ``depth_jitter_fraction`` of the first
+    uses and for every repeat U(0, ``depth_jitter`` x ``finger_length``), seeded by ``cfg.seed``."""
     pick = np.asarray(pick, np.int64)
     limit = cfg.depth_jitter * finger_length
     if limit <= 0 or not len(pick):
         return pick, np.zeros(len(pick))
     rng = np.random.default_rng([cfg.seed, 0xDE97])
     extra = max(0, n - len(pick))
-    rows = np.concatenate([pick, np.resize(pick, extra)])
+    rows = np.concatenate([pick, repeat_rows(pick, extra, groups, cfg.seed)])
     moved = np.concatenate([rng.random(len(pick)) < cfg.depth_jitter_fraction, np.ones(extra, bool)])
     depth = np.where(moved, rng.uniform(0.0, limit, len(rows)), 0.0)
     return rows, depth
@@ -240,14 +265,33 @@ def stable_object_poses(vertices: np.ndarray, faces: np.ndarray, k: int) -> tupl
 def hull_volume_error(vertices: np.ndarray, faces: np.ndarray, hulls) -> float | None:
     """(hull volume - mesh volume) / mesh volume (overlaps counted twice), None for a mesh
     that encloses no volume (open or inconsistent)."""
+    mesh = _closed_mesh(vertices, faces)
+    if mesh is None:
+        return None
+    return (_hull_volume(hulls) - float(mesh.volume)) / float(mesh.volume)
+
+
+def _closed_mesh(vertices, faces):
+    """The mesh as an outward-wound trimesh when it encloses a volume (repeated vertices welded,
+    every edge shared by two faces, consistent winding, non-zero volume), else None."""
     import trimesh
 
-    mesh = trimesh.Trimesh(np.asarray(vertices, np.float64), np.asarray(faces), process=False)
-    vol = abs(float(mesh.volume)) if mesh.is_watertight else 0.0
-    if vol <= 0:
+    from graspkit.mesh import weld_vertices
+
+    mesh = trimesh.Trimesh(*weld_vertices(vertices, faces), process=False)
+    if not (mesh.is_watertight and mesh.is_winding_consistent) or not abs(float(mesh.volume)) > 0:
         return None
-    hv = sum(abs(float(trimesh.Trimesh(np.asarray(v, np.float64), np.asarray(f), process=False).volume)) for v, f in hulls)
-    return (hv - vol) / vol
+    if mesh.volume < 0:
+        mesh.invert()
+    return mesh
+
+
+def _hull_volume(hulls) -> float:
+    """Total volume (m^3) of the hulls, overlaps counted twice (as the simulated solid counts them)."""
+    import trimesh
+
+    return float(sum(abs(float(trimesh.Trimesh(np.asarray(v, np.float64), np.asarray(f), process=False).volume))
+                     for v, f in hulls))
 
 
 def _features(P: np.ndarray, scale: float) -> np.ndarray:
@@ -281,8 +325,12 @@ def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | N
         trial_cfg = GraspTrialCfg.dataset() if hasattr(GraspTrialCfg, "dataset") else GraspTrialCfg(shake=True)
     t_start = time.perf_counter()
     timings: dict[str, float] = {}
-    V = np.asarray(vertices.cpu() if hasattr(vertices, "cpu") else vertices, np.float64)
-    F = np.asarray(faces.cpu() if hasattr(faces, "cpu") else faces, np.int64)
+    from graspkit.mesh import weld_vertices
+
+    # a triangle soup (STL read without welding) gets its shared corners: its topology checks
+    # (closed or open, pieces, volume) are then the surface's; a mesh without repeats is unchanged
+    V, F = weld_vertices(np.asarray(vertices.cpu() if hasattr(vertices, "cpu") else vertices, np.float64),
+                         np.asarray(faces.cpu() if hasattr(faces, "cpu") else faces, np.int64))
     scale = float(np.linalg.norm(V.max(0) - V.min(0))) / 2 or 1.0
     if object_pose is not None:
         obj_poses, pose_prob, pose_kind = np.asarray(object_pose, np.float64)[None], np.ones(1), "given"
@@ -382,7 +430,9 @@ def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | N
     else:
         pick = np.zeros(0, int)
     n_first = len(pick)
-    pick, depth = depth_draws(pick, cfg.grasps_per_object, cfg, box.finger_length)
+    # repeats shared between the same (pose, direction) groups as the first uses
+    pick, depth = depth_draws(pick, cfg.grasps_per_object, cfg, box.finger_length,
+                              groups=cand["pose"][pick] * len(dirs) + cand["dir"][pick] if n_candidates else None)
     lateral = lateral_draws(n_first, len(pick), cfg, box.y_thickness)
     timings["selection"] = time.perf_counter() - t
     P = moved_back(cand["P"][pick], depth, lateral) if n_candidates else np.zeros((0, 4, 4))
@@ -420,8 +470,8 @@ def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | N
     ev0 = next(iter(evaluators.values()), None)
     if ev0 is None:
         ev0 = GraspEvaluator(V, F, gripper=grip, object_pose=obj_poses[0], trial_cfg=trial_cfg, hulls=hulls)
-    physics = _object_physics(V, F, ev0)
-    arrays = _label_arrays(P, W, cand, pick, results, robust, obj_poses, dirs, n_candidates)
+    physics = object_physics(V, F, ev0)
+    arrays = _label_arrays(P, W, cand, pick, results, robust, obj_poses, dirs, n_candidates, trial_cfg.shake)
     arrays["depth_offset"] = depth
     arrays["lateral_offset"] = lateral
     record["distinct_candidates"] = int(n_first)
@@ -461,9 +511,43 @@ def _object_frame(P: np.ndarray, T_obj: np.ndarray) -> np.ndarray:
     return np.linalg.inv(T_obj) @ P
 
 
-def _label_arrays(P, W, cand, pick, results, robust, obj_poses, dirs, n_candidates) -> dict[str, np.ndarray]:
+#: the motions a trial measures, by their ``arrays`` names (h5: ``object_motion_during_*``)
+MOTION_KEYS = ("motion_closing_linear", "motion_closing_angular", "motion_shaking_linear", "motion_shaking_angular")
+#: outcomes whose trial ran the close to its end (unstable: only when the trial says so)
+_CLOSED = ("success", "slipped", "dropped", "missed")
+#: outcomes whose trial ran the whole lift, hold and shake with the object in the hand: the trial
+#: stops only when the object leaves the hand (``dropped``), and both end with a finger on it
+_SHAKEN = ("success", "slipped")
+
+
+def measured_motions(result, shake: bool) -> dict[str, float]:
+    """The object's motion in the hand during the close and the shake as the trial ``result``
+    measured it (:data:`MOTION_KEYS`, m and rad), NaN where it was not measured: a trial's
+    defaults are 0, which a dataset must not pass off as "did not move".  ``shake``: the trial
+    configuration's.  Closing: measured once the close ran to its end (every outcome but
+    ``collision_at_start``, which never closed, and ``unstable``).  Shaking: measured when the
+    shake ran with the object in the hand (``success``, ``slipped``); never for ``missed``,
+    ``collision_at_start``, ``unstable`` or ``dropped`` (dropped in the lift or hold, or lying
+    on the floor through the shake).  A result that says itself (``closing_measured``,
+    ``shaking_measured``) is taken at its word."""
+    closed = getattr(result, "closing_measured", None)
+    if closed is None:
+        closed = result.outcome in _CLOSED
+    shaken = getattr(result, "shaking_measured", None)
+    if shaken is None:
+        shaken = bool(shake) and result.outcome in _SHAKEN
+    out = {}
+    for key in MOTION_KEYS:
+        ok = shaken if "shaking" in key else closed
+        out[key] = float(getattr(result, key)) if ok else math.nan
+    return out
+
+
+def _label_arrays(P, W, cand, pick, results, robust, obj_poses, dirs, n_candidates, shake) -> dict[str, np.ndarray]:
     def field(name, default=0.0, dtype=np.float64):
         return np.array([getattr(r, name, default) for r in results], dtype=dtype)
+
+    motions = [measured_motions(r, shake) for r in results]
 
     pose_idx = cand["pose"][pick].astype(np.int32) if n_candidates else np.zeros(0, np.int32)
     dir_idx = cand["dir"][pick].astype(np.int32) if n_candidates else np.zeros(0, np.int32)
@@ -479,25 +563,40 @@ def _label_arrays(P, W, cand, pick, results, robust, obj_poses, dirs, n_candidat
         "success": np.array([r.success for r in results], bool),
         "lift_height": field("lift_height"),
         "object_in_gripper": np.array([getattr(r, "object_in_gripper", r.success) for r in results], bool),
-        "motion_closing_linear": field("motion_closing_linear"),
-        "motion_closing_angular": field("motion_closing_angular"),
-        "motion_shaking_linear": field("motion_shaking_linear"),
-        "motion_shaking_angular": field("motion_shaking_angular"),
+        **{k: np.array([m[k] for m in motions], np.float64) for k in MOTION_KEYS},
         "robustness": robust,
     }
 
 
-def _object_physics(V, F, ev) -> dict:
-    """Mass, density, friction, centre of mass, inertia and volume of the object as simulated."""
-    import trimesh
+def object_physics(V, F, ev) -> dict:
+    """The object as MuJoCo simulated it, read back from the compiled model of the evaluator
+    ``ev``, in the object's mesh frame (the object body's frame: its hulls are geoms at their
+    mesh-frame coordinates): ``mass`` (kg), ``com`` (m), ``inertia`` (3 x 3, kg m^2, about the
+    centre of mass: R diag(I) R^T of the body's principal moments I and axes R), ``volume`` (m^3:
+    the hulls', overlaps counted twice: the solid the mass is spread over), ``density``
+    (kg/m^3, the density MuJoCo's mass came from: the configured one, or mass / volume when the
+    trial sets the mass) and ``friction``; and the mesh's own ``mesh_volume``, ``mesh_com``,
+    ``mesh_inertia`` (about its centre of mass, at ``density``) where the mesh is closed (None
+    where it is open: a surface has no volume).  ``mass = density x volume``."""
+    import mujoco
 
-    from ..scene import hull_mass_properties
-
-    mass, com, inertia, _ = hull_mass_properties(ev.hulls, ev.trial_cfg.object_density, ev.trial_cfg.object_mass)
-    mesh = trimesh.Trimesh(V, F, process=False)
-    volume = abs(float(mesh.volume)) if mesh.is_watertight else None
-    I = np.asarray(mesh.moment_inertia if mesh.is_watertight else np.diag(inertia)) * (
-        mass / max(volume, 1e-12) if mesh.is_watertight else 1.0)
-    return {"mass": float(mass), "density": float(mass / volume) if volume else None,
-            "friction": float(ev.trial_cfg.friction), "com": [float(c) for c in com],
-            "inertia": np.asarray(I, float).tolist(), "volume": volume}
+    model, b = ev.model, int(ev.index.object_body)
+    mass = float(model.body_mass[b])
+    com = np.array(model.body_ipos[b], np.float64)
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, np.asarray(model.body_iquat[b], np.float64))
+    R = R.reshape(3, 3)
+    inertia = R @ np.diag(np.asarray(model.body_inertia[b], np.float64)) @ R.T
+    inertia = 0.5 * (inertia + inertia.T)  # symmetric to the last bit
+    volume = _hull_volume(ev.hulls)
+    cfg = ev.trial_cfg
+    density = float(cfg.object_density) if cfg.object_mass is None else mass / volume
+    out = {"mass": mass, "density": density, "friction": float(cfg.friction), "com": com.tolist(),
+           "inertia": inertia.tolist(), "volume": volume, "mass_from": "density" if cfg.object_mass is None else "mass",
+           "mesh_volume": None, "mesh_com": None, "mesh_inertia": None}
+    mesh = _closed_mesh(V, F)
+    if mesh is not None:
+        mesh.density = density
+        out.update(mesh_volume=float(mesh.volume), mesh_com=np.asarray(mesh.center_mass, np.float64).tolist(),
+                   mesh_inertia=np.asarray(mesh.moment_inertia, np.float64).tolist())
+    return out

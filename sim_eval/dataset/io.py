@@ -3,8 +3,12 @@ GraspGen-style JSON beside it (docs/design.md, "Datasets").
 
 ACRONYM keys (their meaning kept): ``grasps/transforms (N, 4, 4)`` the gripper's root link in the
 object's mesh frame; ``grasps/qualities/flex/object_in_gripper (N,)`` and
-``object_motion_during_{closing,shaking}_{linear,angular} (N,)``; ``object/{file, scale, mass,
-density, friction, com, inertia, volume}``; ``gripper/{type, configuration}`` where
+``object_motion_during_{closing,shaking}_{linear,angular} (N,)`` (NaN where the trial did not
+reach that phase: see ``sim_eval.dataset.build.measured_motions``); ``object/{file, scale, mass,
+density, friction, com, inertia, volume}`` as MuJoCo simulated the object (``mass = density x
+volume``, the hulls' volume; ``com`` and the full ``inertia`` tensor about it in the mesh frame),
+with the mesh's own ``object/{mesh_volume, mesh_com, mesh_inertia}`` beside them (NaN for an
+open mesh); ``gripper/{type, configuration}`` where
 ``configuration`` is the open finger joint value of the file (readers take the width as
 ``2 * configuration[0]``).  graspkit's own (``graspkit/...``): the grasp (TCP) frames, outcome,
 success, robustness, object pose index and the object poses, approach direction, open length,
@@ -21,6 +25,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from .build import MOTION_KEYS
 
 __all__ = ["FRAME_NOTE", "write_object_h5", "read_object_h5", "write_graspgen_json", "ACRONYM_KEYS"]
 
@@ -76,11 +82,14 @@ def write_object_h5(path: Path, root: Path, obj: dict, record: dict, arrays: dic
             f.create_dataset("object/file", data=_relative(obj["path"], root), dtype=str_dt)
             f["object/scale"] = np.asarray(obj["scale"], np.float64)
             f["object/mass"] = phys["mass"]
-            f["object/density"] = np.nan if phys["density"] is None else phys["density"]
+            f["object/density"] = _or_nan(phys["density"], ())
             f["object/friction"] = phys["friction"]
             f["object/com"] = np.asarray(phys["com"], np.float64)
             f["object/inertia"] = np.asarray(phys["inertia"], np.float64)
-            f["object/volume"] = np.nan if phys["volume"] is None else phys["volume"]
+            f["object/volume"] = _or_nan(phys["volume"], ())
+            f["object/mesh_volume"] = _or_nan(phys.get("mesh_volume"), ())
+            f["object/mesh_com"] = _or_nan(phys.get("mesh_com"), (3,))
+            f["object/mesh_inertia"] = _or_nan(phys.get("mesh_inertia"), (3, 3))
             f.create_dataset("gripper/type", data=gripper.name, dtype=str_dt)
             half = gripper.max_opening / 2
             f["gripper/configuration"] = np.array([half, half])
@@ -112,6 +121,16 @@ def write_object_h5(path: Path, root: Path, obj: dict, record: dict, arrays: dic
         if tmp.exists():
             tmp.unlink()
     return path
+
+
+def _or_nan(value, shape: tuple) -> np.ndarray:
+    """``value`` as float64, or NaN of ``shape`` where it is None (not measured, not defined)."""
+    return np.full(shape, np.nan) if value is None else np.asarray(value, np.float64).reshape(shape)
+
+
+def _nullable(values) -> list:
+    """Floats for JSON, None (null) for NaN: JSON has no NaN."""
+    return [float(x) if np.isfinite(x) else None for x in np.asarray(values, np.float64)]
 
 
 def _json_default(o):
@@ -162,5 +181,6 @@ def write_graspgen_json(path: Path, root: Path, obj: dict, arrays: dict, gripper
                    "open_length": np.asarray(arrays["open_length"]).tolist(),
                    "depth_offset": np.asarray(arrays["depth_offset"]).tolist(),
                    "lateral_offset": np.asarray(arrays["lateral_offset"]).tolist(),
-                   "robustness": [None if not np.isfinite(x) else float(x) for x in arrays["robustness"]]},
+                   **{f"object_motion_during_{k[len('motion_'):]}": _nullable(arrays[k]) for k in MOTION_KEYS},
+                   "robustness": _nullable(arrays["robustness"])},
     })

@@ -33,7 +33,8 @@ log = logging.getLogger(__name__)
 
 __all__ = ["DATASET_VERSION", "dataset_task", "run_dataset", "DatasetResult"]
 
-DATASET_VERSION = 2  # 2: wide pair cone for objects short of candidates, depth jitter, object spin limit
+DATASET_VERSION = 3  # 2: wide pair cone for objects short of candidates, depth jitter, object spin limit;
+# 3: NaN where a motion was not measured, MuJoCo's mass properties, repeats over every group, welded STL
 
 
 def dataset_task(job: dict, obj_dir: str) -> tuple[dict, dict]:

@@ -181,7 +181,7 @@ def test_confirm_best_grasp_can_ask_for_robustness(box):
 def test_depth_draws_use_rows_again_only_at_new_depths():
     cfg = DatasetCfg(depth_jitter=0.5, depth_jitter_fraction=0.5, seed=3)
     rows, depth = depth_draws(np.array([4, 7, 9]), 10, cfg, finger_length=0.04)
-    assert rows.tolist() == [4, 7, 9, 4, 7, 9, 4, 7, 9, 4]
+    assert rows[:3].tolist() == [4, 7, 9] and sorted(np.bincount(rows[3:])[[4, 7, 9]]) == [2, 2, 3]  # used in turn
     assert np.all(depth[3:] > 0) and np.all(depth <= 0.02)  # every repeat moved, within 0.5 x 4 cm
     again = depth_draws(np.array([4, 7, 9]), 10, cfg, finger_length=0.04)
     np.testing.assert_array_equal(depth, again[1])  # seeded

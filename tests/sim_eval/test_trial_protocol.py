@@ -146,9 +146,16 @@ def test_motions_without_a_shake_are_zero_and_drift_spans_the_shake(box):
 
 
 def test_a_missed_grasp_has_its_closing_motion_and_no_object_in_the_gripper(box):
-    r = GraspEvaluator(*box, trial_cfg=GraspTrialCfg.dataset()).evaluate(grasp([0, 0.15, 0.1])[None], [0.05])[0]
+    """A miss was closed but never shaken: its dataset shaking motions are NaN (not measured),
+    its closing motion is measured (nothing touched the object)."""
+    from sim_eval.dataset.build import measured_motions
+
+    cfg = GraspTrialCfg.dataset()
+    r = GraspEvaluator(*box, trial_cfg=cfg).evaluate(grasp([0, 0.15, 0.1])[None], [0.05])[0]
     assert r.outcome == "missed" and not r.object_in_gripper
-    assert r.motion_shaking_linear == 0.0 and r.motion_closing_linear < 0.001  # nothing touched it
+    m = measured_motions(r, cfg.shake)
+    assert math.isnan(m["motion_shaking_linear"]) and math.isnan(m["motion_shaking_angular"])
+    assert m["motion_closing_linear"] == r.motion_closing_linear < 0.001  # nothing touched it
 
 
 # --- the fast preset -------------------------------------------------------------------------

@@ -65,6 +65,7 @@ logger = logging.getLogger(__name__)
 
 __all__ = [
     "GRIPPERS_DIR",
+    "FileFrame",
     "FingerJoint",
     "GripperBoxModel",
     "GripperActuation",
@@ -84,13 +85,34 @@ _PYBULLET = "pybullet_data://"
 _PKG = "pkg://"
 
 #: Top-level keys a gripper.yaml may have (any version, then per version); others are warned about.
-_COMMON_KEYS = ("version", "name", "urdf", "root_link", "tcp", "box_model")
+_COMMON_KEYS = ("version", "name", "urdf", "root_link", "tcp", "box_model", "file_frame")
 _VERSION_KEYS = {1: ("fingers", "actuation"), 2: ("axes", "drive", "pads", "kinematics", "opening_range")}
 
 #: A gripper.yaml is a few levels deep; deeper nesting (or a YAML alias that contains itself) is refused,
 #: and so is a document whose aliases expand to more values than any description needs.
 MAX_YAML_DEPTH = 32
 MAX_YAML_VALUES = 1_000_000
+
+
+@dataclass(frozen=True)
+class FileFrame:
+    """The frame grasp files store a grasp in (``transforms`` of the dataset h5 and JSON, batch
+    exports, ``label`` outputs, and of the ACRONYM/GraspGen files ``label`` reads).
+
+    ``pose`` is the root link -> file frame transform.  The shipped Franka's is the hand base
+    as ACRONYM, GraspGen and Contact-GraspNet store it (z = approach, x = closing axis,
+    fingertips at x = +-0.04, origin at the flange: pybullet's ``panda_hand`` turned 90 deg
+    about z), so its files and theirs mean the same pose.  Without a ``file_frame:`` section, a
+    gripper's files use its root link's origin with the grasp frame's axes (z = approach,
+    x = closing axis): the same convention for a hand the field has no convention for.
+    ``gripper_type`` and ``configuration`` are written as ACRONYM's ``gripper/type`` and
+    ``gripper/configuration``."""
+
+    convention: str
+    pose: np.ndarray  # (4, 4) root link -> file frame
+    gripper_type: str
+    configuration: tuple[float, ...]
+    note: str = ""
 
 
 @dataclass(frozen=True)
@@ -158,6 +180,7 @@ class GripperDescription:
     pads: tuple[str, ...] = ()  # links that touch the object ((): the driven joints' child links)
     mimics: tuple[str, ...] = ()
     coupled: bool = False  # several driven joints move together (one motor): the sim couples them
+    file_frame: FileFrame | None = None  # the frame grasp files use (None: built from the tcp, see FileFrame)
 
     def drive_coupling(self) -> list[tuple[str, str, float, float]]:
         """``(follower, leader, c0, c1)`` with ``q_follower = c0 + c1 q_leader``: each driven joint
@@ -250,6 +273,39 @@ class GripperDescription:
         T = np.array(self.tcp, dtype=np.float64)
         T[:3, 3] += T[:3, :3] @ self.tcp_offset(float(opening))
         return T
+
+    def tcps_at(self, openings: np.ndarray) -> np.ndarray:
+        """(N, 4, 4) :meth:`tcp_at` of each of ``openings (N,)`` (vectorised)."""
+        W = np.asarray(openings, dtype=np.float64).reshape(-1)
+        T = np.tile(np.asarray(self.tcp, np.float64), (len(W), 1, 1))
+        if len(W):
+            T[:, :3, 3] += self.tcp_offset(W) @ T[0, :3, :3].T
+        return T
+
+    @property
+    def files(self) -> FileFrame:
+        """The frame this gripper's grasp files use (:class:`FileFrame`)."""
+        if self.file_frame is not None:
+            if not self.file_frame.configuration:
+                from dataclasses import replace
+
+                return replace(self.file_frame, configuration=(self.max_opening / 2,))
+            return self.file_frame
+        F = np.eye(4)
+        F[:3, :3] = np.asarray(self.tcp, np.float64)[:3, :3]
+        return FileFrame("graspkit_root_link", F, self.name, (self.max_opening / 2,),
+                         "the gripper's root link origin with the grasp frame's axes (z = approach, x = closing axis)")
+
+    def file_transforms(self, grasp_frames: np.ndarray, open_lengths: np.ndarray) -> np.ndarray:
+        """(N, 4, 4) poses of the file frame (:attr:`files`) of grasps given as grasp frames
+        (pad middle, x = closing axis, z = approach) at ``open_lengths``: ``G inv(tcp_at(w)) F``."""
+        G = np.asarray(grasp_frames, np.float64).reshape(-1, 4, 4)
+        return G @ np.linalg.inv(self.tcps_at(open_lengths)) @ self.files.pose
+
+    def grasp_frames_from_file(self, transforms: np.ndarray, open_lengths: np.ndarray) -> np.ndarray:
+        """The inverse of :meth:`file_transforms`: grasp frames of poses of the file frame."""
+        T = np.asarray(transforms, np.float64).reshape(-1, 4, 4)
+        return T @ np.linalg.inv(self.files.pose) @ self.tcps_at(open_lengths)
 
     @property
     def pad_links(self) -> tuple[str, ...]:
@@ -540,7 +596,42 @@ def _from_bytes(raw: bytes, path: Path, require_urdf: bool) -> GripperDescriptio
     tcp.setflags(write=False)
     return GripperDescription(
         name=name, source=path, urdf_path=urdf, root_link=root_link, tcp=tcp, box_model=box_model,
-        digest=_digest(raw, urdf) if urdf.is_file() else "", yaml_text=text, version=int(version), **kw)
+        digest=_digest(raw, urdf) if urdf.is_file() else "", yaml_text=text, version=int(version),
+        file_frame=_file_frame(data, where, name), **kw)
+
+
+def _file_frame(data: Mapping[str, Any], where: str, name: str) -> FileFrame | None:
+    """The optional ``file_frame:`` section: ``convention`` (a name written into files), ``xyz``/
+    ``rpy`` (root link -> file frame), ``gripper_type`` and ``configuration`` (ACRONYM's
+    ``gripper/type`` and ``gripper/configuration``), ``note``."""
+    sec = data.get("file_frame")
+    if sec is None:
+        return None
+    if not isinstance(sec, Mapping):
+        raise GripperError(f"{where}: 'file_frame' must be a mapping (convention, xyz, rpy, gripper_type, configuration).")
+    unknown = sorted(set(sec) - {"convention", "xyz", "rpy", "gripper_type", "configuration", "note"})
+    if unknown:
+        raise GripperError(f"{where}: unknown key(s) {unknown} in 'file_frame' (convention, xyz, rpy, gripper_type, "
+                           "configuration, note).")
+    convention = sec.get("convention")
+    if not isinstance(convention, str) or not convention:
+        raise GripperError(f"{where}: 'file_frame.convention' must name the convention (e.g. acronym).")
+    pose = _pose(_vector3(sec.get("xyz", [0.0, 0.0, 0.0]), "file_frame.xyz", where),
+                 _vector3(sec.get("rpy", [0.0, 0.0, 0.0]), "file_frame.rpy", where))
+    pose.setflags(write=False)
+    gtype = sec.get("gripper_type", name)
+    if not isinstance(gtype, str) or not gtype:
+        raise GripperError(f"{where}: 'file_frame.gripper_type' must be a non-empty string.")
+    conf = sec.get("configuration")
+    if conf is None:
+        conf_t: tuple[float, ...] = ()
+    else:
+        if (not isinstance(conf, Sequence) or isinstance(conf, str) or not conf
+                or not all(isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c) for c in conf)):
+            raise GripperError(f"{where}: 'file_frame.configuration' must be a list of finite numbers, got {conf!r}.")
+        conf_t = tuple(float(c) for c in conf)
+    note = sec.get("note", "")
+    return FileFrame(convention, pose, gtype, conf_t, str(note))
 
 
 def _parse_v1(data: Mapping[str, Any], path: Path, box_model: GripperBoxModel) -> dict:

@@ -110,11 +110,18 @@ class GraspEvaluator:
         # (its x, y on a floor; x, y, z when free), where the floating mount reaches (+-2 m), and
         # every pose in or out is moved by ``origin``: an object 5 m or 1 km away gets the
         # outcomes it would get at the origin
-        self.origin = self.object_pose[:3, 3].copy()
+        # (the object's middle, not its frame's origin: a mesh may lie metres from its own origin,
+        # as in ShapeNet-derived sets)
+        # The object's body frame sits at that middle too (``body_in_mesh``, a translation in the
+        # mesh frame): its pose, the motions measured relative to the hand and MuJoCo's free joint
+        # are about the object, not about a frame origin metres away.
+        middle = 0.5 * (self.vertices.min(axis=0) + self.vertices.max(axis=0))
+        self.body_in_mesh = middle
+        self.origin = self.object_pose[:3, :3] @ middle + self.object_pose[:3, 3]
         if self.trial_cfg.support == "floor":
             self.origin[2] = 0.0  # the floor stays at z = 0
         self._local_object_pose = self.object_pose.copy()
-        self._local_object_pose[:3, 3] -= self.origin
+        self._local_object_pose[:3, 3] += self.object_pose[:3, :3] @ middle - self.origin  # the body frame
         if hulls is None:
             from graspkit.convex import ConvexCollisionChecker
 
@@ -123,7 +130,8 @@ class GraspEvaluator:
         if not self.hulls:
             raise SimulationError("hulls is empty: the object needs at least one convex hull")
         t1 = time.perf_counter()
-        self.model, self.index = build_scene(self.gripper, self.hulls, self._local_object_pose, self.trial_cfg)
+        body_hulls = [(hv - middle, hf) for hv, hf in self.hulls]  # in the body frame
+        self.model, self.index = build_scene(self.gripper, body_hulls, self._local_object_pose, self.trial_cfg)
         mount = self.model.jnt_range[[self.model.joint(n).id for n in MOUNT_JOINTS[:3]]]
         self._reach = (mount[:, 0].copy(), mount[:, 1].copy())  # the mount's prismatic joint ranges (m)
         self.compile_time = time.perf_counter() - t1
@@ -168,8 +176,8 @@ class GraspEvaluator:
         bad = np.nonzero(((np.minimum(local, pre) < lo).any(axis=1)) | ((np.maximum(local, pre) + [0, 0, span] > hi).any(axis=1)))[0]
         if bad.size:
             i = int(bad[0])
-            raise InputError(f"poses[{i}] is {np.linalg.norm(local[i]):.2f} m from the object (at "
-                             f"{np.round(self.object_pose[:3, 3], 3).tolist()}): the floating mount reaches "
+            raise InputError(f"poses[{i}] is {np.linalg.norm(local[i]):.2f} m from the object (its middle at "
+                             f"{np.round(self.origin, 3).tolist()}): the floating mount reaches "
                              f"{lo.round(2).tolist()} .. {hi.round(2).tolist()} m around it ({bad.size} of {len(P)} "
                              "poses out of reach); give grasps near the object, in the same world frame as object_pose")
 
@@ -181,15 +189,23 @@ class GraspEvaluator:
         return P
 
     def _to_world(self, results: list[TrialResult]) -> list[TrialResult]:
-        """Recorded trajectories back in the caller's world (what is measured is relative)."""
-        if self.origin.any():
-            for r in results:
-                t = r.trajectory
-                if t:
-                    for key in ("object", "gripper"):
-                        t[key][:, :3] += self.origin
-                    t["links"][:, :, :3] += self.origin
-                    t["contact_pos"] += self.origin
+        """Recorded trajectories back in the caller's world and the object's pose back to its
+        mesh frame (what is measured is relative)."""
+        for r in results:
+            t = r.trajectory
+            if not t:
+                continue
+            obj = t["object"]
+            if len(obj) and self.body_in_mesh.any():  # body frame -> mesh frame: p - R(q) middle
+                from scipy.spatial.transform import Rotation
+
+                R = Rotation.from_quat(obj[:, [4, 5, 6, 3]]).as_matrix()
+                obj[:, :3] -= R @ self.body_in_mesh
+            if self.origin.any():
+                for key in ("object", "gripper"):
+                    t[key][:, :3] += self.origin
+                t["links"][:, :, :3] += self.origin
+                t["contact_pos"] += self.origin
         return results
 
     def evaluate(self, poses: Any, open_lengths: Any, workers: int = 1, record: bool = False,

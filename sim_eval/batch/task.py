@@ -22,6 +22,10 @@ def object_task(job: dict, obj_dir: str, rerun: bool) -> tuple[dict, dict]:
         from ..dataset.run import dataset_task
 
         return dataset_task(job, obj_dir)
+    if job.get("task") == "label":  # graspkit label: one input file of grasps
+        from ..label import label_task
+
+        return label_task(job, obj_dir)
     if job.get("cache_dir"):  # the driver's cache (a forkserver or Ray worker may have started with another)
         os.environ["GRASPKIT_CACHE_DIR"] = job["cache_dir"]
     if job.get("torch_threads"):  # objects run side by side: do not oversubscribe the cores

@@ -582,7 +582,7 @@ def object_physics(V, F, ev) -> dict:
 
     model, b = ev.model, int(ev.index.object_body)
     mass = float(model.body_mass[b])
-    com = np.array(model.body_ipos[b], np.float64)
+    com = np.array(model.body_ipos[b], np.float64) + getattr(ev, "body_in_mesh", 0.0)  # body frame -> mesh frame
     R = np.zeros(9)
     mujoco.mju_quat2Mat(R, np.asarray(model.body_iquat[b], np.float64))
     R = R.reshape(3, 3)

@@ -121,7 +121,8 @@ def _model_body(ev):
     m, b = ev.model, ev.index.object_body
     w, x, y, z = m.body_iquat[b]
     R = Rotation.from_quat([x, y, z, w]).as_matrix()
-    return float(m.body_mass[b]), np.array(m.body_ipos[b]), R @ np.diag(m.body_inertia[b]) @ R.T
+    # the body frame sits at the mesh's middle (GraspEvaluator.body_in_mesh): its COM in the mesh frame
+    return float(m.body_mass[b]), np.array(m.body_ipos[b]) + ev.body_in_mesh, R @ np.diag(m.body_inertia[b]) @ R.T
 
 
 def test_dataset_object_physics_are_the_compiled_models(dataset):

@@ -128,7 +128,7 @@ def test_compiled_object_body_has_the_hand_computed_properties():
     model = ev.model
     assert model.body_mass[b] == pytest.approx(m, rel=REL)
     assert ev.index.object_mass == pytest.approx(m, rel=REL)
-    assert_rel(model.body_ipos[b], c)
+    assert_rel(model.body_ipos[b] + ev.body_in_mesh, c)  # the body frame sits at the mesh's middle
     assert_rel(full_inertia(model.body_inertia[b], model.body_iquat[b]), inertia, rel=1e-7)
     # a given mass replaces the density
     heavy = GraspEvaluator(v, f, gripper="parallel_jaw", hulls=hulls, trial_cfg=GraspTrialCfg(object_mass=3.0))

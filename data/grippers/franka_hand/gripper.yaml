@@ -34,6 +34,16 @@ fingers:
 tcp:
   xyz: [0.0, 0.0, 0.0891]
   rpy: [0.0, 0.0, 1.5707963267948966]
+# Grasp files (dataset h5/JSON `transforms`, exports, `graspkit label`) store the hand base the way
+# ACRONYM, GraspGen and Contact-GraspNet store a Franka grasp: z = approach, x = closing axis
+# (fingertips at x = +-0.04 at the full opening), origin at the flange, so their files and ours
+# mean the same pose. That is panda_hand turned +90 deg about z (the TCP's turn), at its origin.
+file_frame:
+  convention: acronym
+  xyz: [0.0, 0.0, 0.0]
+  rpy: [0.0, 0.0, 1.5707963267948966]
+  gripper_type: panda          # ACRONYM's gripper/type for this hand
+  configuration: [0.04]        # ACRONYM's gripper/configuration: the finger joint at the full opening
 box_model:
   max_open_length: 0.08
   finger_length: 0.0462

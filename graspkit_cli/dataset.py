@@ -41,6 +41,8 @@ def add_parser(sub) -> None:
     p.add_argument("--backend", choices=("local", "ray"), default="local", help="local processes or Ray tasks")
     p.add_argument("--resume", action="store_true", help="skip objects whose h5 in --out is complete for the same "
                    "object content, gripper and settings")
+    p.add_argument("--object-root", default=None, metavar="DIR",
+                   help="folder the files' object/file paths are relative to (default: the inputs' common folder)")
     p.add_argument("--out", default="out/dataset", help="output folder")
     add_common(p)
 
@@ -66,7 +68,8 @@ def run(args) -> int:
                      keep_collision=not args.no_collision_set, n_sample=args.n_sample, seed=args.seed,
                      depth_jitter=args.depth_jitter)
     res = run_dataset(objects, out, gripper=args.gripper, cfg=cfg, workers=args.workers, backend=args.backend,
-                      timeout=args.timeout, resume=args.resume, progress=progress_enabled(args))
+                      timeout=args.timeout, resume=args.resume, progress=progress_enabled(args),
+                      object_root=args.object_root)
     t = res["totals"]
     if not getattr(args, "quiet", False):
         ok = [r["object"] for r in res["records"] if r and r.get("status") == "ok"]

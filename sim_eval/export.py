@@ -98,20 +98,22 @@ def object_grasps(obj_dir: Path, record: dict) -> dict[str, Any]:
     tried = read_grasps(obj_dir, record)
     poses, widths, success = tried.poses, tried.open_lengths, tried.success
     outcomes, costs, object_pose = list(tried.outcomes), tried.costs, tried.object_pose
-    from .dataset.io import root_link_frames
+    from .dataset.io import file_frames, frame_note
 
     grip = _gripper_of(record)
     tcp = np.asarray(grip.tcp, np.float64)
     inv_obj = np.linalg.inv(object_pose)
     frames = inv_obj[None] @ poses
-    transforms = root_link_frames(frames, widths, grip) if len(frames) else np.zeros((0, 4, 4))
+    transforms = file_frames(frames, widths, grip)
     scale = record["scale"]
     if isinstance(scale, list) and len(set(scale)) == 1:
         scale = scale[0]
     return {"transforms": transforms, "grasp_frames": frames, "object_in_gripper": success.astype(np.float64),
             "outcomes": outcomes, "costs": costs, "open_lengths": widths, "object_pose": object_pose, "tcp": tcp,
             "mesh_file": _mesh_file(record), "scale": scale, "gripper": grip.name, "width": float(grip.max_opening),
-            "gripper_yaml": grip.yaml_text, "gripper_sha256": record.get("gripper_sha256") or grip.digest}
+            "gripper_yaml": grip.yaml_text, "gripper_sha256": record.get("gripper_sha256") or grip.digest,
+            "gripper_type": grip.files.gripper_type, "configuration": grip.files.configuration,
+            "frames": frame_note(grip), "file_frame": grip.files.convention}
 
 
 def _write_acronym(path: Path, g: dict) -> None:
@@ -129,14 +131,15 @@ def _write_acronym(path: Path, g: dict) -> None:
             f["object/file"] = g["mesh_file"]
             f["object/scale"] = np.asarray(g["scale"], np.float64)
             f["object/pose"] = g["object_pose"]
-            f["gripper/type"] = g["gripper"]
+            f["gripper/type"] = g["gripper_type"]
+            f["gripper/name"] = g["gripper"]
             f["gripper/width"] = g["width"]
-            f["gripper/configuration"] = np.array([g["width"] / 2, g["width"] / 2])
+            f["gripper/configuration"] = np.asarray(g["configuration"], np.float64)
             f["grasps/open_lengths"] = g["open_lengths"]
             f["gripper/tcp"] = g["tcp"]
             f["gripper/description"] = g["gripper_yaml"]  # the gripper.yaml the trials used
             f["gripper/sha256"] = g["gripper_sha256"]
-            f.attrs["frames"] = "transforms: gripper root link in the object mesh frame (ACRONYM convention)"
+            f.attrs["frames"] = g["frames"]
             f.attrs["source"] = "graspkit evaluate (MuJoCo close-and-lift trials)"
         os.replace(tmp, path)
     finally:
@@ -146,10 +149,11 @@ def _write_acronym(path: Path, g: dict) -> None:
 
 def _write_graspgen(path: Path, g: dict) -> None:
     atomic_write_json(path, {
+        "frame_convention": g["frames"], "file_frame": g["file_frame"],
         "object": {"file": g["mesh_file"], "scale": g["scale"]},
         "gripper": {"name": g["gripper"], "width": g["width"], "description": g["gripper_yaml"],
                     "sha256": g["gripper_sha256"]},
-        "grasps": {"transforms": g["transforms"].tolist(),
+        "grasps": {"transforms": g["transforms"].tolist(), "grasp_frames": np.asarray(g["grasp_frames"]).tolist(),
                    "object_in_gripper": [bool(x) for x in g["object_in_gripper"]],
                    "open_lengths": g["open_lengths"].tolist(), "outcomes": g["outcomes"]},
     })

@@ -1,21 +1,23 @@
 """Dataset files: ``DIR/<object>.h5`` in ACRONYM's layout plus graspkit's own groups, and a
 GraspGen-style JSON beside it (docs/design.md, "Datasets").
 
-ACRONYM keys (their meaning kept): ``grasps/transforms (N, 4, 4)`` the gripper's root link in the
-object's mesh frame; ``grasps/qualities/flex/object_in_gripper (N,)`` and
+ACRONYM keys (their meaning kept): ``grasps/transforms (N, 4, 4)`` the gripper's file frame in the
+object's mesh frame (``GripperDescription.files``: for the Franka, the hand base as ACRONYM,
+GraspGen and Contact-GraspNet store it); ``grasps/qualities/flex/object_in_gripper (N,)`` and
 ``object_motion_during_{closing,shaking}_{linear,angular} (N,)`` (NaN where the trial did not
 reach that phase: see ``sim_eval.dataset.build.measured_motions``); ``object/{file, scale, mass,
 density, friction, com, inertia, volume}`` as MuJoCo simulated the object (``mass = density x
 volume``, the hulls' volume; ``com`` and the full ``inertia`` tensor about it in the mesh frame),
 with the mesh's own ``object/{mesh_volume, mesh_com, mesh_inertia}`` beside them (NaN for an
-open mesh); ``gripper/{type, configuration}`` where
-``configuration`` is the open finger joint value of the file (readers take the width as
-``2 * configuration[0]``).  graspkit's own (``graspkit/...``): the grasp (TCP) frames, outcome,
+open mesh); ``gripper/{type, configuration}`` as the gripper's file frame names them (the
+Franka: ``panda``, ``[0.04]``, the open finger joint as ACRONYM writes it).  graspkit's own (``graspkit/...``): the grasp (TCP) frames, outcome,
 success, robustness, object pose index and the object poses, approach direction, open length,
 cost, lift, depth and lateral offsets (how far the hand was moved back along the approach and
 slid along the pads' width) and the sampler cone of each grasp, the collision-rejected set, the
 gripper description (yaml + sha256) and the record.
-Paths are stored relative to the dataset root where they lie under it.
+``object/file`` (and the JSON's ``object.file``) is relative to the dataset's object root
+(``dataset.json``'s ``object_root``: the folder the inputs have in common, or the one the user
+gives), so the dataset folder can move and a reader joins the path to its own object root.
 """
 from __future__ import annotations
 
@@ -28,11 +30,17 @@ import numpy as np
 
 from .build import MOTION_KEYS
 
-__all__ = ["FRAME_NOTE", "write_object_h5", "read_object_h5", "write_graspgen_json", "ACRONYM_KEYS"]
+__all__ = ["FRAME_NOTE", "frame_note", "file_frames", "write_object_h5", "read_object_h5", "write_graspgen_json", "ACRONYM_KEYS"]
 
-FRAME_NOTE = ("grasps/transforms: the gripper's root link in the object's mesh frame (ACRONYM convention); "
-              "graspkit/grasp_frames: the grasp frame (x closing axis, z approach, origin between the pads) in the "
-              "same frame; world = object_poses[pose_index] @ transform")
+def frame_note(gripper) -> str:
+    """What ``transforms`` means in a file of ``gripper``'s grasps (written into every file)."""
+    f = gripper.files
+    return (f"grasps/transforms: the gripper's file frame ({f.convention}: {f.note or 'see its gripper.yaml'}) in the "
+            "object's mesh frame; graspkit/grasp_frames: the grasp frame (x closing axis, z approach, origin between "
+            "the pads) in the same frame; world = object_poses[pose_index] @ transform")
+
+
+FRAME_NOTE = frame_note.__doc__  # kept for readers of the old name; each file holds its gripper's note
 
 ACRONYM_KEYS = (
     "grasps/transforms", "grasps/qualities/flex/object_in_gripper",
@@ -54,12 +62,12 @@ def _relative(path: str, root: Path) -> str:
         return str(Path(path).resolve())
 
 
-def root_link_frames(grasp_frames: np.ndarray, open_lengths: np.ndarray, gripper) -> np.ndarray:
-    """The gripper's root link for each grasp frame: ``G @ inv(tcp_at(open_length))``."""
-    G = np.asarray(grasp_frames, np.float64)
-    T = np.tile(np.asarray(gripper.tcp, np.float64), (len(G), 1, 1))  # tcp_at, one per grasp
-    T[:, :3, 3] += gripper.tcp_offset(np.clip(open_lengths, *gripper.opening_range)) @ T[0, :3, :3].T
-    return G @ np.linalg.inv(T)
+def file_frames(grasp_frames: np.ndarray, open_lengths: np.ndarray, gripper) -> np.ndarray:
+    """The gripper's file frame (``gripper.files``) for each grasp frame at its open length."""
+    G = np.asarray(grasp_frames, np.float64).reshape(-1, 4, 4)
+    if not len(G):
+        return np.zeros((0, 4, 4))
+    return gripper.file_transforms(G, np.clip(open_lengths, *gripper.opening_range))
 
 
 def write_object_h5(path: Path, root: Path, obj: dict, record: dict, arrays: dict, gripper) -> Path:
@@ -72,7 +80,7 @@ def write_object_h5(path: Path, root: Path, obj: dict, record: dict, arrays: dic
     G = arrays["transforms"]
     try:
         with h5py.File(tmp, "w") as f:
-            f["grasps/transforms"] = root_link_frames(G, arrays["open_length"], gripper) if len(G) else np.zeros((0, 4, 4))
+            f["grasps/transforms"] = file_frames(G, arrays["open_length"], gripper)
             q = "grasps/qualities/flex/"
             f[q + "object_in_gripper"] = arrays["object_in_gripper"].astype(np.int8)
             f[q + "object_motion_during_closing_linear"] = arrays["motion_closing_linear"]
@@ -90,9 +98,9 @@ def write_object_h5(path: Path, root: Path, obj: dict, record: dict, arrays: dic
             f["object/mesh_volume"] = _or_nan(phys.get("mesh_volume"), ())
             f["object/mesh_com"] = _or_nan(phys.get("mesh_com"), (3,))
             f["object/mesh_inertia"] = _or_nan(phys.get("mesh_inertia"), (3, 3))
-            f.create_dataset("gripper/type", data=gripper.name, dtype=str_dt)
-            half = gripper.max_opening / 2
-            f["gripper/configuration"] = np.array([half, half])
+            f.create_dataset("gripper/type", data=gripper.files.gripper_type, dtype=str_dt)
+            f["gripper/configuration"] = np.asarray(gripper.files.configuration, np.float64)
+            f.create_dataset("gripper/name", data=gripper.name, dtype=str_dt)
             g = "graspkit/"
             f[g + "grasp_frames"] = G
             f.create_dataset(g + "outcome", data=np.array(arrays["outcome"], dtype=object), dtype=str_dt)
@@ -112,7 +120,8 @@ def write_object_h5(path: Path, root: Path, obj: dict, record: dict, arrays: dic
             f.create_dataset(g + "gripper_yaml", data=gripper.yaml_text, dtype=str_dt)
             f.create_dataset(g + "gripper_sha256", data=gripper.digest, dtype=str_dt)
             f.create_dataset(g + "record", data=json.dumps(record, default=_json_default), dtype=str_dt)
-            f.attrs["frames"] = FRAME_NOTE
+            f.attrs["frames"] = frame_note(gripper)
+            f.attrs["file_frame"] = gripper.files.convention
             f.attrs["object_pose_kind"] = record["object_pose_kind"]
             f.attrs["key"] = record.get("key", "")
             f.attrs["source"] = "graspkit dataset (MuJoCo close, lift, hold, shake trials)"
@@ -167,14 +176,15 @@ def write_graspgen_json(path: Path, root: Path, obj: dict, arrays: dict, gripper
 
     G = arrays["transforms"]
     return atomic_write_json(path, {
-        "frame_convention": "transforms: 4x4 grasp frames in the object's mesh frame, x = closing axis, "
-                            "z = approach (palm to object), origin midway between the pads; "
-                            "root_link_transforms: the gripper's root link (ACRONYM convention)",
+        "frame_convention": (f"transforms: 4x4 poses of the gripper's file frame ({gripper.files.convention}) in the "
+                             "object's mesh frame; grasp_frames: the grasp frame, x = closing axis, z = approach "
+                             "(palm to object), origin midway between the pads, at open_length"),
+        "file_frame": gripper.files.convention,
         "object": {"file": _relative(obj["path"], root), "scale": obj["scale"]},
         "gripper": {"name": gripper.name, "width": gripper.max_opening, "description": gripper.yaml_text,
                     "sha256": gripper.digest},
-        "grasps": {"transforms": np.asarray(G).tolist(),
-                   "root_link_transforms": (root_link_frames(G, arrays["open_length"], gripper).tolist() if len(G) else []),
+        "grasps": {"transforms": file_frames(G, arrays["open_length"], gripper).tolist(),
+                   "grasp_frames": np.asarray(G).tolist(),
                    "object_in_gripper": [bool(x) for x in arrays["object_in_gripper"]],
                    "success": [bool(x) for x in arrays["success"]],
                    "outcome": [str(x) for x in arrays["outcome"]],

@@ -70,7 +70,8 @@ def _key(job: dict) -> str:
 
     payload = {"version": DATASET_VERSION, "graspkit": __version__, "object": job["object_sha256"],
                "scale": job["scale"] if np.isscalar(job["scale"]) else list(job["scale"]),
-               "gripper": job["gripper_sha256"], "dataset": job["dataset_cfg"], "trial": job["trial_cfg"]}
+               "gripper": job["gripper_sha256"], "dataset": job["dataset_cfg"], "trial": job["trial_cfg"],
+               "object_file": os.path.relpath(Path(job["mesh"]).resolve(), job["object_root"])}  # written into the files
     return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()
 
 
@@ -126,7 +127,7 @@ def _complete(out: Path, name: str, key: str) -> dict | None:
 
 def run_dataset(objects: Sequence, out: str | os.PathLike, *, gripper: str = "franka_hand", cfg=None, trial_cfg=None,
                 workers: int = 1, backend: str = "local", timeout: float | None = None, resume: bool = False,
-                progress: bool | None = None) -> DatasetResult:
+                progress: bool | None = None, object_root: str | os.PathLike | None = None) -> DatasetResult:
     """Build the dataset of ``objects`` (:class:`sim_eval.batch.inputs.BatchObject`) into ``out``.
     Never raises for one bad object: it is recorded with its error and left out of the files."""
     from graspkit.gripper import load_gripper
@@ -152,12 +153,17 @@ def run_dataset(objects: Sequence, out: str | os.PathLike, *, gripper: str = "fr
     out = check_out_dir(out)
     grip = load_gripper(gripper)
     check_gripper(grip)
+    # object/file of every file is relative to this folder (the inputs' common folder unless given),
+    # never to the output folder: the dataset can move, a reader joins it to its own object root
+    if object_root is None:
+        object_root = Path(os.path.commonpath([str(Path(o.path).resolve().parent) for o in objects]))
+    object_root = Path(object_root).resolve()
     out.mkdir(parents=True, exist_ok=True)
     with out_lock(out, "graspkit dataset"):  # one run at a time in --out
         t0 = time.perf_counter()
         procs = min(workers, len(objects))
         settings = {"task": "dataset", "gripper": str(grip.source), "gripper_name": grip.name, "gripper_sha256": grip.digest,
-                    "dataset_cfg": cfg.to_dict(), "trial_cfg": trial_cfg.to_dict(),
+                    "dataset_cfg": cfg.to_dict(), "trial_cfg": trial_cfg.to_dict(), "object_root": str(object_root),
                     "trial_workers": max(1, workers // procs), "torch_threads": max(1, (os.cpu_count() or 1) // procs),
                     "cache_dir": os.environ.get("GRASPKIT_CACHE_DIR"), "log_level": logging.getLogger().getEffectiveLevel(),
                     # the batch task's fields, unused by the dataset task
@@ -195,8 +201,8 @@ def run_dataset(objects: Sequence, out: str | os.PathLike, *, gripper: str = "fr
             if outcome[0] == "ok":
                 _, rec, arrays = outcome
                 info = {"path": obj.path, "scale": rec["scale"]}
-                write_object_h5(out / f"{obj.name}.h5", out, info, rec, arrays, grip)
-                write_graspgen_json(out / f"{obj.name}.json", out, info, arrays, grip)
+                write_object_h5(out / f"{obj.name}.h5", object_root, info, rec, arrays, grip)
+                write_graspgen_json(out / f"{obj.name}.json", object_root, info, arrays, grip)
                 records[idx] = rec
                 stats["trials"] += rec["trials"]
             else:
@@ -231,6 +237,7 @@ def run_dataset(objects: Sequence, out: str | os.PathLike, *, gripper: str = "fr
                   "wall_s": round(wall, 2)}
         atomic_write_json(out / "dataset.json", {
             "version": DATASET_VERSION, "gripper": grip.name, "gripper_file": str(grip.source),
+            "object_root": str(object_root), "file_frame": grip.files.convention,
             "gripper_sha256": grip.digest, "dataset_cfg": cfg.to_dict(), "trial_cfg": trial_cfg.to_dict(),
             "objects": [{"name": o.name, "path": o.path, "scale": o.scale if np.isscalar(o.scale) else list(o.scale),
                          "status": (r or {}).get("status"), "error": (r or {}).get("error"),

@@ -126,7 +126,7 @@ def test_dataset_of_a_box_and_of_an_ungraspable_ball(tmp_path, capsys):
         assert key in d, key
     rec = d["record"]
     n = rec["grasps"]
-    assert n == 60 and len(d["grasps/transforms"]) == n and d["object/file"] == "../objs/slab.obj"
+    assert n == 60 and len(d["grasps/transforms"]) == n and d["object/file"] == "slab.obj"  # relative to the object root
     success = d["graspkit/success"]
     np.testing.assert_array_equal(success, d["graspkit/outcome"] == "success")
     assert rec["positives"] == int(success.sum()) > 0 and rec["negatives"] == n - rec["positives"]
@@ -135,7 +135,11 @@ def test_dataset_of_a_box_and_of_an_ungraspable_ball(tmp_path, capsys):
     from graspkit.gripper import load_gripper
 
     g = load_gripper("franka_hand")
-    np.testing.assert_allclose(d["grasps/transforms"] @ g.tcp, d["graspkit/grasp_frames"], atol=1e-9)
+    # ACRONYM's Franka hand base (panda_hand turned +90 deg about z, written from the convention)
+    base = np.array([[0.0, -1.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
+    np.testing.assert_allclose(d["grasps/transforms"] @ np.linalg.inv(base) @ g.tcp, d["graspkit/grasp_frames"], atol=1e-9)
+    assert d["gripper/type"] == "panda" and d["attrs"]["file_frame"] == "acronym"
+    assert json.loads((out / "dataset.json").read_text())["object_root"] == str(objs.resolve())
     closing = d["graspkit/grasp_frames"][:, :3, 0]
     narrow = np.abs(closing[:, 0]) > np.cos(np.radians(25))
     wide = np.abs(closing[:, 1]) > np.cos(np.radians(25))

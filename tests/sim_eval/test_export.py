@@ -30,12 +30,19 @@ def batch(tmp_path_factory):
     return out
 
 
+# ACRONYM's Franka hand base (z = approach, x = closing axis, at the flange), written from its
+# published convention: pybullet's panda_hand (fingers along its y) turned +90 deg about z
+ACRONYM_BASE_IN_PANDA_HAND = np.array([[0.0, -1.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0],
+                                       [0.0, 0.0, 0.0, 1.0]])
+
+
 def expected(batch: Path, name: str):
     rec = json.loads((batch / "objects" / name / "results.json").read_text())
+    assert rec["gripper"] == "franka_hand"
     tcp = np.asarray(load_gripper(rec["gripper"]).tcp)
     obj = np.asarray(rec["object_pose"])
     poses = np.array([t["pose"] for t in rec["trials"]])
-    transforms = np.linalg.inv(obj)[None] @ poses @ np.linalg.inv(tcp)[None]
+    transforms = np.linalg.inv(obj)[None] @ poses @ np.linalg.inv(tcp)[None] @ ACRONYM_BASE_IN_PANDA_HAND[None]
     success = np.array([t["outcome"] == "success" for t in rec["trials"]])
     return rec, transforms, success, tcp
 
@@ -56,17 +63,17 @@ def test_acronym_hdf5(batch, tmp_path, capsys):
             assert f["grasps/qualities/flex/object_in_gripper"].shape == (n,)
             np.testing.assert_allclose(f["grasps/transforms"][()], T, atol=1e-6)
             np.testing.assert_array_equal(f["grasps/qualities/flex/object_in_gripper"][()], success.astype(float))
-            # ACRONYM's meaning: the open finger joint values of the file (width = 2 x configuration[0]);
-            # each grasp's own open length is kept beside it
-            np.testing.assert_allclose(f["gripper/configuration"][()] * 2, [load_gripper(rec["gripper"]).max_opening] * 2)
+            # ACRONYM's meaning for its panda: the open finger joint, (1,); each grasp's open length beside it
+            np.testing.assert_allclose(f["gripper/configuration"][()], [0.04])
             np.testing.assert_allclose(f["grasps/open_lengths"][()], [t["open_length"] for t in rec["trials"]], atol=1e-6)
             assert [o.decode() for o in f["grasps/outcomes"][()]] == [t["outcome"] for t in rec["trials"]]
-            assert f["gripper/type"][()].decode() == rec["gripper"]
+            assert f["gripper/type"][()].decode() == "panda" and f["gripper/name"][()].decode() == rec["gripper"]
             assert f["gripper/width"][()] == pytest.approx(load_gripper(rec["gripper"]).max_opening)
             mesh_file = f["object/file"][()].decode()
             np.testing.assert_allclose(f["object/scale"][()], rec["scale"])
             # back to our world-frame grasp frames
-            world = np.asarray(f["object/pose"][()])[None] @ f["grasps/transforms"][()] @ f["gripper/tcp"][()][None]
+            world = (np.asarray(f["object/pose"][()])[None] @ f["grasps/transforms"][()]
+                     @ np.linalg.inv(ACRONYM_BASE_IN_PANDA_HAND)[None] @ f["gripper/tcp"][()][None])
             np.testing.assert_allclose(world, [t["pose"] for t in rec["trials"]], atol=1e-6)
         if name == "box":
             assert mesh_file == str(OBJ / "box.obj")

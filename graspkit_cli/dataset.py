@@ -41,6 +41,9 @@ def add_parser(sub) -> None:
     p.add_argument("--backend", choices=("local", "ray"), default="local", help="local processes or Ray tasks")
     p.add_argument("--resume", action="store_true", help="skip objects whose h5 in --out is complete for the same "
                    "object content, gripper and settings")
+    p.add_argument("--support", choices=("floor", "free"), default="floor",
+                   help="floor: objects rest on a floor (directions from below left out, a table-top pick); free: "
+                        "held in place until the fingers close, then free (every direction, as ACRONYM-style sets)")
     p.add_argument("--object-root", default=None, metavar="DIR",
                    help="folder the files' object/file paths are relative to (default: the inputs' common folder)")
     p.add_argument("--out", default="out/dataset", help="output folder")
@@ -67,7 +70,10 @@ def run(args) -> int:
                      stable_poses=args.stable_poses, robustness=args.robustness,
                      keep_collision=not args.no_collision_set, n_sample=args.n_sample, seed=args.seed,
                      depth_jitter=args.depth_jitter)
-    res = run_dataset(objects, out, gripper=args.gripper, cfg=cfg, workers=args.workers, backend=args.backend,
+    from sim_eval import GraspTrialCfg
+
+    res = run_dataset(objects, out, gripper=args.gripper, cfg=cfg, trial_cfg=GraspTrialCfg.dataset(support=args.support),
+                      workers=args.workers, backend=args.backend,
                       timeout=args.timeout, resume=args.resume, progress=progress_enabled(args),
                       object_root=args.object_root)
     t = res["totals"]

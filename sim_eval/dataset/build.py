@@ -340,12 +340,13 @@ def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | N
     else:
         obj_poses, pose_prob, pose_kind = resting_pose(V)[None], np.ones(1), "given"
     dirs = fibonacci_directions(cfg.n_directions)
-    usable = dirs[:, 2] <= cfg.max_upward
+    free = getattr(trial_cfg, "support", "floor") == "free"  # no support plane: the whole sphere, no ground check
+    usable = np.ones(len(dirs), bool) if free else dirs[:, 2] <= cfg.max_upward
     box = grip.collision_cfg()  # the gripper's box model (collision check, finger size for the offsets)
 
     def gen_cfg(angle: float, seed: int, rays: int):
         return GraspGeneratorCfg(antipodal_sampler_cfg=AntipodalSamplerCfg(
-            n_sample=rays, max_length=grip.max_opening, max_angle=angle, seed=seed))
+            n_sample=rays, max_length=grip.max_opening, max_angle=angle, seed=seed), is_filter_ground_collision=not free)
 
     def candidates(hull_count: int | None, coacd_params: dict | None):
         """Candidates of the pair cone, and of the wide one where they are fewer than N."""
@@ -486,7 +487,8 @@ def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | N
     succ = arrays["success"]
     dir_pos = np.unique(arrays["direction_index"][succ]) if len(succ) else np.zeros(0, int)
     record.update({
-        "physics": physics, "trials": int(trials_run), "grasps": int(len(P)), "positives": int(succ.sum()),
+        "physics": physics, "support": getattr(trial_cfg, "support", "floor"), "trials": int(trials_run),
+        "grasps": int(len(P)), "positives": int(succ.sum()),
         "negatives": int(len(P) - succ.sum()), "object_in_gripper": int(arrays["object_in_gripper"].sum()),
         "directions_with_candidates": int(len(np.unique(cand["dir"]))) if n_candidates else 0,
         "directions_with_positives": int(len(dir_pos)),

@@ -120,3 +120,22 @@ def test_a_wide_opening_closes_until_the_jaws_settle(box, hulls):
     assert r.outcome == "missed"
     travel = (g.max_opening + g.collision_cfg().open_check_margin) / 0.1
     assert missed._runner.last_steps["close"] * 0.002 <= travel + 0.2 + 0.03  # bounded by travel + settling
+
+
+def test_a_free_floating_dataset_covers_the_whole_sphere(tmp_path):
+    """dataset --support free: directions from below get candidates and labels too (on a floor
+    they are left out), and the files say which support labelled them."""
+    import shutil
+
+    from graspkit_cli.main import main
+    from sim_eval.dataset import read_object_h5
+
+    shutil.copy(BOX, tmp_path / "box.obj")
+    common = ["--grasps-per-object", "40", "--directions", "16", "--n-sample", "3000", "--gripper", "parallel_jaw", "-q"]
+    assert main(["dataset", str(tmp_path / "box.obj"), *common, "--support", "free", "--out", str(tmp_path / "free")]) == 0
+    assert main(["dataset", str(tmp_path / "box.obj"), *common, "--out", str(tmp_path / "floor")]) == 0
+    free, floor = read_object_h5(tmp_path / "free" / "box.h5"), read_object_h5(tmp_path / "floor" / "box.h5")
+    assert free["record"]["support"] == "free" and floor["record"]["support"] == "floor"
+    up_free = free["graspkit/approach"][:, 2] > 0.7  # approach pointing up: the palm below the object
+    assert up_free.any() and free["graspkit/success"][up_free].any()
+    assert not (floor["graspkit/approach"][:, 2] > 0.7).any()

@@ -57,8 +57,10 @@ def label_task(job: dict, obj_dir: str) -> tuple[dict, dict]:
 
     from .config import GraspTrialCfg
     from .dataset.build import DatasetCfg, perturbation_draws, perturbed_poses
+    from .dataset.build import marginal_labels
     from .evaluator import GraspEvaluator, resting_pose
     from .grasp_files import read_grasp_file
+    from .trial import label_margins
 
     if job.get("cache_dir"):
         os.environ["GRASPKIT_CACHE_DIR"] = job["cache_dir"]
@@ -96,11 +98,12 @@ def label_task(job: dict, obj_dir: str) -> tuple[dict, dict]:
     held = np.array([bool(r.object_in_gripper) for r in results], bool) if n else np.zeros(0, bool)
     arrays = {"transforms": T, "grasp_frames": G, "open_length": W, "outcome": outcome, "success": success,
               "object_in_gripper": held, "lift_height": field("lift_height"), "robustness": robust,
-              "input_label": gs.input_label}
+              "input_label": gs.input_label, "margin": label_margins(results, cfg)}
     wall = time.perf_counter() - t1
     record = {"version": LABEL_VERSION, "object": job["name"], "input": str(gs.source), "format": gs.fmt,
               "mesh": str(gs.mesh), "mesh_ref": gs.mesh_ref, "scale": gs.scale, "grasps": n,
               "positives": int(held.sum()), "success": int(success.sum()),
+              "marginal": int(marginal_labels(arrays["margin"], robust).sum()),
               "outcomes": {o: int(c) for o, c in zip(*np.unique(outcome, return_counts=True))} if n else {},
               "label_name": gs.label_name, "support": cfg.support, "robustness_trials": K,
               "object_mass": float(ev.index.object_mass), "confusion": confusion(gs.input_label, held),
@@ -139,7 +142,7 @@ def _write_h5(path: Path, record: dict, arrays: dict, grip) -> None:
             g = "graspkit/"
             f[g + "grasp_frames"] = np.asarray(arrays["grasp_frames"], np.float64).reshape(-1, 4, 4)
             f.create_dataset(g + "outcome", data=np.array(arrays["outcome"], dtype=object), dtype=str_dt)
-            for key in ("open_length", "success", "robustness", "lift_height", "input_label"):
+            for key in ("open_length", "success", "robustness", "margin", "lift_height", "input_label"):
                 f[g + key] = arrays[key]
             f.create_dataset(g + "gripper_yaml", data=grip.yaml_text, dtype=str_dt)
             f.create_dataset(g + "record", data=json.dumps(record, default=_json_default), dtype=str_dt)
@@ -190,7 +193,8 @@ def _complete(path: Path, key: str) -> dict | None:
 def _summary(records: list[dict], totals: dict) -> str:
     lines = ["# graspkit label", "",
              f"{totals['files']} file(s), {totals['grasps']} grasps: {totals['positives']} with the object in the "
-             f"gripper after the trial ({totals['failed']} file(s) failed).", ""]
+             f"gripper after the trial ({totals['failed']} file(s) failed); {totals['marginal']} labels are marginal "
+             "(graspkit/margin within 0.25 of the thresholds, or a robustness between 0 and 1).", ""]
     c = totals.get("confusion")
     if c:
         lines += [f"Agreement with the inputs' own labels: **{c['agreement'] * 100:.1f} %** of {c['n']} labelled grasps.",
@@ -313,7 +317,7 @@ def label_grasps(inputs: Sequence[str | os.PathLike], out: str | os.PathLike, *,
             conf["n"] = sum(c["n"] for c in both)
             conf["agreement"] = (conf["input_1_ours_1"] + conf["input_0_ours_0"]) / conf["n"]
         totals = {"files": len(sets), "failed": len(sets) - len(done), "grasps": sum(r["grasps"] for r in done),
-                  "positives": sum(r["positives"] for r in done),
+                  "positives": sum(r["positives"] for r in done), "marginal": sum(r.get("marginal", 0) for r in done),
                   "outcomes": {o: sum(r["outcomes"].get(o, 0) for r in done)
                                for o in sorted({o for r in done for o in r["outcomes"]})},
                   "confusion": conf, "wall_s": round(time.perf_counter() - t0, 2)}

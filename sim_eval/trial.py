@@ -28,7 +28,7 @@ from .config import GraspTrialCfg
 from .replay import hand_bodies
 from .scene import SceneIndex, apply_couplings
 
-__all__ = ["TrialResult", "TrialRunner", "mount_joint_values", "mount_joint_path", "PHASES", "TRAJECTORY_KEYS"]
+__all__ = ["MARGINAL", "label_margins", "TrialResult", "TrialRunner", "mount_joint_values", "mount_joint_path", "PHASES", "TRAJECTORY_KEYS"]
 
 CHUNK = 10  # GraspTrialCfg.chunk_steps's default: physics steps between checks (20 ms at 2 ms)
 #: phases of a recorded frame (``trajectory["phase"]`` holds the index)
@@ -71,6 +71,29 @@ class TrialResult:
         d = asdict(self)
         d.pop("trajectory", None)
         return d
+
+
+#: |margin| below this (or a robustness strictly between 0 and 1) marks a label as marginal
+MARGINAL = 0.25
+
+
+def label_margins(results, cfg) -> np.ndarray:
+    """How far each trial's measurements were from the thresholds that decided it, in [-1, 1]
+    (NaN where no threshold decided it: ``missed``, ``collision_at_start``, ``unstable``):
+    ``1 - max(drift / max_drift_position, angle / max_drift_angle, lift shortfall / allowed
+    shortfall)``, > 0 for a success (1: the object did not move in the hand), < 0 for a slip,
+    -1 for a drop.  A success at 0.1 is one a slightly different physics may call a slip: a
+    label a user can filter on (``|margin| < MARGINAL``)."""
+    out = np.full(len(results), np.nan)
+    allowed = cfg.lift_height * (1.0 - cfg.lift_fraction)
+    for i, r in enumerate(results):
+        if r.outcome == "dropped":
+            out[i] = -1.0
+        elif r.outcome in ("success", "slipped"):
+            short = max(0.0, cfg.lift_height - r.lift_height) / allowed if allowed > 0 else 0.0
+            worst = max(r.drift_position / cfg.max_drift_position, r.drift_angle / cfg.max_drift_angle, short)
+            out[i] = float(np.clip(1.0 - worst, -1.0, 1.0))
+    return out
 
 
 def mount_joint_values(pose: np.ndarray) -> np.ndarray:

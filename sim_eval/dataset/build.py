@@ -472,7 +472,7 @@ def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | N
     if ev0 is None:
         ev0 = GraspEvaluator(V, F, gripper=grip, object_pose=obj_poses[0], trial_cfg=trial_cfg, hulls=hulls)
     physics = object_physics(V, F, ev0)
-    arrays = _label_arrays(P, W, cand, pick, results, robust, obj_poses, dirs, n_candidates, trial_cfg.shake)
+    arrays = _label_arrays(P, W, cand, pick, results, robust, obj_poses, dirs, n_candidates, trial_cfg.shake, trial_cfg)
     arrays["depth_offset"] = depth
     arrays["lateral_offset"] = lateral
     record["distinct_candidates"] = int(n_first)
@@ -490,6 +490,7 @@ def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | N
         "physics": physics, "support": getattr(trial_cfg, "support", "floor"), "trials": int(trials_run),
         "grasps": int(len(P)), "positives": int(succ.sum()),
         "negatives": int(len(P) - succ.sum()), "object_in_gripper": int(arrays["object_in_gripper"].sum()),
+        "marginal": int(marginal_labels(arrays["margin"], arrays["robustness"]).sum()),
         "directions_with_candidates": int(len(np.unique(cand["dir"]))) if n_candidates else 0,
         "directions_with_positives": int(len(dir_pos)),
         "outcomes": {o: int(c) for o, c in zip(*np.unique(arrays["outcome"], return_counts=True))} if len(P) else {},
@@ -545,7 +546,19 @@ def measured_motions(result, shake: bool) -> dict[str, float]:
     return out
 
 
-def _label_arrays(P, W, cand, pick, results, robust, obj_poses, dirs, n_candidates, shake) -> dict[str, np.ndarray]:
+def marginal_labels(margin: np.ndarray, robustness: np.ndarray) -> np.ndarray:
+    """(N,) True where a label is marginal: its margin within ``MARGINAL`` of the thresholds, or
+    some but not all of its perturbed re-runs held."""
+    from ..trial import MARGINAL
+
+    m, r = np.asarray(margin, np.float64), np.asarray(robustness, np.float64)
+    return (np.isfinite(m) & (np.abs(m) < MARGINAL)) | (np.isfinite(r) & (r > 0) & (r < 1))
+
+
+def _label_arrays(P, W, cand, pick, results, robust, obj_poses, dirs, n_candidates, shake,
+                  trial_cfg=None) -> dict[str, np.ndarray]:
+    from ..trial import label_margins
+
     def field(name, default=0.0, dtype=np.float64):
         return np.array([getattr(r, name, default) for r in results], dtype=dtype)
 
@@ -567,6 +580,7 @@ def _label_arrays(P, W, cand, pick, results, robust, obj_poses, dirs, n_candidat
         "object_in_gripper": np.array([getattr(r, "object_in_gripper", r.success) for r in results], bool),
         **{k: np.array([m[k] for m in motions], np.float64) for k in MOTION_KEYS},
         "robustness": robust,
+        "margin": label_margins(results, trial_cfg) if trial_cfg is not None else np.full(len(results), np.nan),
     }
 
 

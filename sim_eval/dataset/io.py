@@ -104,7 +104,7 @@ def write_object_h5(path: Path, root: Path, obj: dict, record: dict, arrays: dic
             g = "graspkit/"
             f[g + "grasp_frames"] = G
             f.create_dataset(g + "outcome", data=np.array(arrays["outcome"], dtype=object), dtype=str_dt)
-            for key in ("success", "robustness", "open_length", "cost", "lift_height", "pose_index",
+            for key in ("success", "robustness", "margin", "open_length", "cost", "lift_height", "pose_index",
                         "direction_index", "approach", "depth_offset", "lateral_offset", "pair_cone"):
                 f[g + key] = arrays[key]
             f[g + "object_poses"] = np.asarray(record["object_poses"], np.float64)
@@ -192,5 +192,5 @@ def write_graspgen_json(path: Path, root: Path, obj: dict, arrays: dict, gripper
                    "depth_offset": np.asarray(arrays["depth_offset"]).tolist(),
                    "lateral_offset": np.asarray(arrays["lateral_offset"]).tolist(),
                    **{f"object_motion_during_{k[len('motion_'):]}": _nullable(arrays[k]) for k in MOTION_KEYS},
-                   "robustness": _nullable(arrays["robustness"])},
+                   "robustness": _nullable(arrays["robustness"]), "margin": _nullable(arrays["margin"])},
     })

@@ -232,6 +232,7 @@ def run_dataset(objects: Sequence, out: str | os.PathLike, *, gripper: str = "fr
         totals = {"objects": len(objects), "ok": len(ok), "failed": len(objects) - len(ok),
                   "grasps": sum(r["grasps"] for r in ok), "positives": sum(r["positives"] for r in ok),
                   "negatives": sum(r["negatives"] for r in ok), "trials": sum(r["trials"] for r in ok),
+                  "marginal": sum(r.get("marginal", 0) for r in ok),
                   "objects_with_positives": sum(1 for r in ok if r["positives"] > 0),
                   "objects_without_candidates": [r["object"] for r in ok if r["n_candidates"] == 0],
                   "wall_s": round(wall, 2)}

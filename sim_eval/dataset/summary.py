@@ -30,7 +30,9 @@ def summary_markdown(records: Sequence[dict], totals: dict) -> str:
              f"{totals['objects']} objects: {totals['ok']} built, {totals['failed']} failed; "
              f"{totals['objects_with_positives']} with a confirmed grasp; {totals['grasps']} labelled grasps "
              f"({totals['positives']} positives, {totals['negatives']} negatives), {totals['trials']} trials in "
-             f"{totals['wall_s']:.0f} s.", "",
+             f"{totals['wall_s']:.0f} s; {totals.get('marginal', 0)} labels are marginal (`graspkit/margin` within "
+             "0.25 of the thresholds that decided them, or a robustness between 0 and 1: filter on them where a "
+             "second physics engine may disagree).", "",
              "| object | poses | directions with candidates / positives | candidates | grasps | positives | negatives "
              "| robustness (mean) | hulls | hull error | trials/s | time [s] |",
              "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]

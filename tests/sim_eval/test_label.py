@@ -185,3 +185,13 @@ def test_bad_grasp_files_are_refused_naming_the_file(tree, tmp_path, capsys, cas
     rc, _, err = run(capsys, "label", path, "--mesh-root", tree, "--out", out)
     assert rc == 2 and message in err and str(path) in err and "Traceback" not in err, err
     assert not out.exists()  # refused before anything is written
+
+
+def test_labels_carry_a_margin_and_the_summary_counts_the_marginal_ones(labelled):
+    d = read_object_h5(labelled / "Box_b1_1.0.h5")
+    m = d["graspkit/margin"]
+    held = d["graspkit/outcome"] == "success"
+    assert (m[held] > 0).all() and (m[held] <= 1).all() and np.isnan(m[~held]).all()  # the misses: no threshold
+    rec = d["record"]
+    assert rec["marginal"] == int((np.abs(m[held]) < 0.25).sum())
+    assert f"{rec['marginal']} labels are marginal" in (labelled / "label_summary.md").read_text()

@@ -139,3 +139,21 @@ def test_a_free_floating_dataset_covers_the_whole_sphere(tmp_path):
     up_free = free["graspkit/approach"][:, 2] > 0.7  # approach pointing up: the palm below the object
     assert up_free.any() and free["graspkit/success"][up_free].any()
     assert not (floor["graspkit/approach"][:, 2] > 0.7).any()
+
+
+def test_label_margins_say_how_close_a_trial_came_to_its_thresholds():
+    from sim_eval.dataset.build import marginal_labels
+    from sim_eval.trial import TrialResult, label_margins
+
+    cfg = GraspTrialCfg()  # 2 cm, 20 deg, 80 % of the 10 cm lift
+    rs = [TrialResult("success", True, lift_height=0.1, drift_position=0.0, drift_angle=0.0),
+          TrialResult("success", True, lift_height=0.1, drift_position=0.015, drift_angle=0.0),
+          TrialResult("slipped", False, lift_height=0.1, drift_position=0.03, drift_angle=0.0),
+          TrialResult("success", True, lift_height=0.09, drift_position=0.0, drift_angle=np.radians(10)),
+          TrialResult("dropped", False), TrialResult("missed", False), TrialResult("collision_at_start", False)]
+    m = label_margins(rs, cfg)
+    np.testing.assert_allclose(m[:5], [1.0, 0.25, -0.5, 0.5, -1.0], atol=1e-12)  # 4th: 1 cm short of 2 allowed
+    assert np.isnan(m[5:]).all()
+    robust = np.array([1.0, np.nan, 0.5, np.nan, 0.0, np.nan, np.nan])
+    np.testing.assert_array_equal(marginal_labels(m, robust), [False, False, True, False, False, False, False])
+    np.testing.assert_array_equal(marginal_labels(np.array([0.2, -0.1]), np.array([np.nan, 1.0])), [True, True])

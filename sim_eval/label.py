@@ -127,6 +127,8 @@ def confusion(input_label: np.ndarray, ours: np.ndarray) -> dict | None:
 def _write_h5(path: Path, record: dict, arrays: dict, grip) -> None:
     import h5py
 
+    from .dataset.io import json_default
+
     str_dt = h5py.string_dtype()
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     files = grip.files
@@ -145,7 +147,7 @@ def _write_h5(path: Path, record: dict, arrays: dict, grip) -> None:
             for key in ("open_length", "success", "robustness", "margin", "lift_height", "input_label"):
                 f[g + key] = arrays[key]
             f.create_dataset(g + "gripper_yaml", data=grip.yaml_text, dtype=str_dt)
-            f.create_dataset(g + "record", data=json.dumps(record, default=_json_default), dtype=str_dt)
+            f.create_dataset(g + "record", data=json.dumps(record, default=json_default), dtype=str_dt)
             f.attrs["frames"] = (f"grasps/transforms: the gripper's file frame ({files.convention}: {files.note or 'see its gripper.yaml'}) "
                                  "in the object's mesh frame; graspkit/grasp_frames: the grasp frame (pad middle, "
                                  "x = closing axis, z = approach) at graspkit/open_length")
@@ -155,14 +157,6 @@ def _write_h5(path: Path, record: dict, arrays: dict, grip) -> None:
     finally:
         if tmp.exists():
             tmp.unlink()
-
-
-def _json_default(o):
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(type(o).__name__)
 
 
 def _complete(path: Path, key: str) -> dict | None:

@@ -119,7 +119,7 @@ def write_object_h5(path: Path, root: Path, obj: dict, record: dict, arrays: dic
                                                                           dtype=object), dtype=str_dt)
             f.create_dataset(g + "gripper_yaml", data=gripper.yaml_text, dtype=str_dt)
             f.create_dataset(g + "gripper_sha256", data=gripper.digest, dtype=str_dt)
-            f.create_dataset(g + "record", data=json.dumps(record, default=_json_default), dtype=str_dt)
+            f.create_dataset(g + "record", data=json.dumps(record, default=json_default), dtype=str_dt)
             f.attrs["frames"] = frame_note(gripper)
             f.attrs["file_frame"] = gripper.files.convention
             f.attrs["object_pose_kind"] = record["object_pose_kind"]
@@ -142,7 +142,7 @@ def _nullable(values) -> list:
     return [float(x) if np.isfinite(x) else None for x in np.asarray(values, np.float64)]
 
 
-def _json_default(o):
+def json_default(o):
     if isinstance(o, np.generic):
         return o.item()
     if isinstance(o, np.ndarray):

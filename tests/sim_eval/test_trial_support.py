@@ -12,15 +12,10 @@ from graspkit import InputError, load_mesh
 from graspkit.gripper import load_gripper
 from sim_eval import GraspEvaluator, GraspTrialCfg
 
+from test_trial import grasp  # a grasp frame at a centre, closing along x, approaching along z
+
 ROOT = Path(__file__).resolve().parents[2]
 BOX = ROOT / "data" / "objects" / "box.obj"  # 5 x 8 x 12 cm (x, y, z), standing on its 5 x 8 cm face
-
-
-def grasp(centre, x=(1, 0, 0), z=(0, 0, -1)):
-    x, z = np.asarray(x, float), np.asarray(z, float)
-    T = np.eye(4)
-    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, np.cross(z, x), z, centre
-    return T
 
 
 @pytest.fixture(scope="module")

@@ -64,17 +64,14 @@ def rigid_problem(T: np.ndarray, atol: float = 1e-3) -> str | None:
         return f"shape {T.shape} is not (N, 4, 4)"
     if T.dtype.kind not in "fiu":
         return f"dtype {T.dtype} is not numeric"
+    from .outputs import rigid_defects
+
     T = T.astype(np.float64)
-    bad = ~np.isfinite(T).all(axis=(1, 2))
+    finite, rigid, err, det = rigid_defects(T, ortho_atol=atol, det_atol=atol, bottom_atol=atol)
+    bad = ~finite
     if bad.any():
         return f"transform {int(np.argmax(bad))} holds NaN or infinite values ({int(bad.sum())} of {len(T)})"
-    if not len(T):
-        return None
-    R = T[:, :3, :3]
-    err = np.abs(R @ np.swapaxes(R, 1, 2) - np.eye(3)).max(axis=(1, 2))
-    det = np.linalg.det(R)
-    row = np.abs(T[:, 3] - [0.0, 0.0, 0.0, 1.0]).max(axis=1)
-    bad = (err > atol) | (np.abs(det - 1) > atol) | (row > atol)
+    bad = ~rigid
     if bad.any():
         i = int(np.argmax(bad))
         return (f"transform {i} is not rigid (rotation off orthonormal by {err[i]:.2g}, det {det[i]:.3f}, "

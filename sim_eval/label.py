@@ -85,8 +85,7 @@ def label_task(job: dict, obj_dir: str) -> tuple[dict, dict]:
     K = int(job["robustness"])
     if K and n:
         d = perturbation_draws(n, K, DatasetCfg(), int(job["seed"]))
-        PP = np.concatenate([perturbed_poses(np.repeat(world[i: i + 1], K, 0), d["offset"][i], d["rotvec"][i])
-                             for i in range(n)])
+        PP = perturbed_poses(np.repeat(world, K, 0), d["offset"].reshape(-1, 3), d["rotvec"].reshape(-1, 3))
         rr = ev.evaluate(PP, np.repeat(W, K), workers=workers, scales=d["scales"].reshape(-1, 2))
         robust = np.array([r.success for r in rr], float).reshape(n, K).mean(axis=1)
 
@@ -290,18 +289,10 @@ def label_grasps(inputs: Sequence[str | os.PathLike], out: str | os.PathLike, *,
                 records[idx] = {"object": job["name"], "input": job["input"], "status": "error",
                                 "error": {"type": kind, "message": message}}
                 detail = f"failed: {kind}: {message}"
-            try:
-                Path(obj_dir).rmdir()
-            except OSError:
-                pass
             say(f"[{sum(r is not None for r in records)}/{len(sets)}] {job['name']}: {detail}")
 
         if pending:
-            run_jobs(pending, backend, procs, timeout, False, on_start, on_done)
-        try:
-            (out / "objects").rmdir()
-        except OSError:
-            pass
+            run_jobs(pending, backend, procs, timeout, False, on_start, on_done, scratch=True)
         done = [r for r in records if r and r.get("status") != "error"]
         both = [r["confusion"] for r in done if r.get("confusion")]
         conf = None

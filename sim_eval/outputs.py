@@ -38,7 +38,7 @@ from graspkit.errors import InputError
 
 from .config import OUTCOMES
 
-__all__ = ["OutputFileError", "TriedGrasps", "ObjectOutputs", "RIGID_ATOL", "read_batch_index", "read_record",
+__all__ = ["OutputFileError", "TriedGrasps", "ObjectOutputs", "RIGID_ATOL", "rigid_defects", "read_batch_index", "read_record",
            "record_problem", "read_grasps", "read_object"]
 
 RIGID_ATOL = 1e-3  # |R R^T - I| allowed (as graspkit.arrays.check_rigid)
@@ -106,20 +106,34 @@ def _type_name(v: Any) -> str:
         type(v), "a number" if isinstance(v, (int, float)) else type(v).__name__)
 
 
+def rigid_defects(T: np.ndarray, ortho_atol: float = RIGID_ATOL, det_atol: float | None = None,
+                  bottom_atol: float = 1e-6) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The one check of stored poses, per matrix of float64 ``T (N, 4, 4)``: ``(finite, rigid,
+    ortho, det)``.  ``finite``: no NaN or infinity; ``rigid``: finite, rotation orthonormal within
+    ``ortho_atol`` (max of ``|R R^T - I|``), determinant within ``det_atol`` of +1 (None: not
+    negative), last row 0 0 0 1 within ``bottom_atol``; ``ortho`` and ``det`` themselves.  Each
+    reader words its own message (and its own tolerances: float32 files, our float64 ones)."""
+    T = np.asarray(T, np.float64).reshape(-1, 4, 4)
+    finite = np.isfinite(T).reshape(len(T), -1).all(axis=1)
+    R = np.where(finite[:, None, None], T[:, :3, :3], 0.0)
+    ortho = np.abs(R @ np.swapaxes(R, 1, 2) - np.eye(3)).max(axis=(1, 2)) if len(T) else np.zeros(0)
+    det = np.linalg.det(R) if len(T) else np.zeros(0)
+    bottom = np.abs(np.where(finite[:, None], T[:, 3], 0.0) - [0.0, 0.0, 0.0, 1.0]).max(axis=1) if len(T) else np.zeros(0)
+    det_ok = det >= 0 if det_atol is None else np.abs(det - 1.0) <= det_atol
+    rigid = finite & (ortho <= ortho_atol) & det_ok & (bottom <= bottom_atol)
+    return finite, rigid, ortho, det
+
+
 def _rigid_problem(T: np.ndarray, what: str, indexed: bool = False) -> str | None:
     """Why (N, 4, 4) float64 ``T`` are not finite rigid transforms (None: they are); ``what``
     names them (``indexed``: followed by the index of the first bad one)."""
     def name(i: int) -> str:
         return f"{what} {i}" if indexed else what
 
-    if not np.isfinite(T).all():
-        i = int(np.flatnonzero(~np.isfinite(T).reshape(len(T), -1).all(1))[0])
-        return f"{name(i)} is not finite (NaN or infinity)"
-    R = T[:, :3, :3]
-    ortho = np.abs(R @ np.swapaxes(R, 1, 2) - np.eye(3)).max(axis=(1, 2))
-    det = np.linalg.det(R)
-    bottom = np.abs(T[:, 3] - np.array([0.0, 0.0, 0.0, 1.0])).max(axis=1)
-    bad = np.flatnonzero((ortho > RIGID_ATOL) | (det < 0) | (bottom > 1e-6))
+    finite, rigid, ortho, det = rigid_defects(T)
+    if not finite.all():
+        return f"{name(int(np.flatnonzero(~finite)[0]))} is not finite (NaN or infinity)"
+    bad = np.flatnonzero(~rigid)
     if bad.size:
         i = int(bad[0])
         return (f"{name(i)} is not a rigid transform (|R R^T - I| {ortho[i]:.2g}, det {det[i]:.3g}, "

@@ -120,8 +120,11 @@ class _RayBackend:
 
 def run_jobs(pending: Sequence[tuple[int, dict, Path]], backend: str, workers: int, timeout: float | None,
              rerun: bool, on_start: Callable[[int, dict], None],
-             on_done: Callable[[int, dict, Path, tuple], None]) -> None:
-    """Run ``pending`` ``(index, job, object folder)`` with at most ``workers`` in flight."""
+             on_done: Callable[[int, dict, Path, tuple], None], scratch: bool = False) -> None:
+    """Run ``pending`` ``(index, job, object folder)`` with at most ``workers`` in flight.
+    ``scratch``: the object folders are only a task's scratch (``dataset``, ``label`` write their
+    files elsewhere): each is removed once its object is done and empty, and so is ``objects/``
+    at the end (folders still holding something are left)."""
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     be = _LocalBackend(workers) if backend == "local" else _RayBackend(workers)
@@ -152,5 +155,16 @@ def run_jobs(pending: Sequence[tuple[int, dict, Path]], backend: str, workers: i
                 del running[handle]
                 be.finish(handle, obj_dir)
                 on_done(idx, job, obj_dir, outcome)
+                if scratch:
+                    _remove_empty(obj_dir)
     finally:  # Ctrl-C or an error in the driver: no object process outlives it
         be.shutdown()
+    if scratch and pending:
+        _remove_empty(Path(pending[0][2]).parent)
+
+
+def _remove_empty(folder: Path) -> None:
+    try:
+        Path(folder).rmdir()  # only when empty
+    except OSError:
+        pass

@@ -80,11 +80,11 @@ def _transforms_ok(T: np.ndarray, n: int) -> bool:
     T = np.asarray(T, dtype=np.float64)
     if n == 0:
         return T.size == 0  # (0, 4, 4) in an h5, [] in a JSON
-    if T.shape != (n, 4, 4) or not np.isfinite(T).all():
+    if T.shape != (n, 4, 4):
         return False
-    R = T[:, :3, :3]
-    return bool(np.allclose(R @ np.swapaxes(R, 1, 2), np.eye(3), atol=1e-4) and np.allclose(np.linalg.det(R), 1.0, atol=1e-4)
-                and np.allclose(T[:, 3], [0.0, 0.0, 0.0, 1.0]))
+    from ..outputs import rigid_defects
+
+    return bool(rigid_defects(T, ortho_atol=1e-4, det_atol=1e-4, bottom_atol=1e-8)[1].all())  # our float64 writes
 
 
 def _complete(out: Path, name: str, key: str) -> dict | None:
@@ -209,10 +209,6 @@ def run_dataset(objects: Sequence, out: str | os.PathLike, *, gripper: str = "fr
                 _, kind, message, tb = outcome
                 records[idx] = {"object": obj.name, "mesh": obj.path, "status": "error",
                                 "error": {"type": kind, "message": message}}
-            try:
-                Path(obj_dir).rmdir()  # the scratch folder, empty once the object is done
-            except OSError:
-                pass
             stats["done"] += 1
             dt = time.perf_counter() - stats["t"]
             r = records[idx]
@@ -222,11 +218,7 @@ def run_dataset(objects: Sequence, out: str | os.PathLike, *, gripper: str = "fr
                 f"{stats['trials'] / max(dt, 1e-9):.1f} trials/s overall")
 
         if pending:
-            run_jobs(pending, backend, procs, timeout, False, on_start, on_done)
-        try:
-            (out / "objects").rmdir()
-        except OSError:
-            pass
+            run_jobs(pending, backend, procs, timeout, False, on_start, on_done, scratch=True)
         wall = time.perf_counter() - t0
         ok = [r for r in records if r and r.get("status") == "ok"]
         totals = {"objects": len(objects), "ok": len(ok), "failed": len(objects) - len(ok),

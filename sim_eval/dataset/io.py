@@ -30,7 +30,7 @@ import numpy as np
 
 from .build import MOTION_KEYS
 
-__all__ = ["FRAME_NOTE", "frame_note", "file_frames", "write_object_h5", "read_object_h5", "write_graspgen_json", "ACRONYM_KEYS"]
+__all__ = ["frame_note", "file_frames", "write_object_h5", "read_object_h5", "write_graspgen_json", "ACRONYM_KEYS"]
 
 def frame_note(gripper) -> str:
     """What ``transforms`` means in a file of ``gripper``'s grasps (written into every file)."""
@@ -39,8 +39,6 @@ def frame_note(gripper) -> str:
             "object's mesh frame; graspkit/grasp_frames: the grasp frame (x closing axis, z approach, origin between "
             "the pads) in the same frame; world = object_poses[pose_index] @ transform")
 
-
-FRAME_NOTE = frame_note.__doc__  # kept for readers of the old name; each file holds its gripper's note
 
 ACRONYM_KEYS = (
     "grasps/transforms", "grasps/qualities/flex/object_in_gripper",
@@ -54,8 +52,8 @@ ACRONYM_KEYS = (
 
 
 def _relative(path: str, root: Path) -> str:
-    """``path`` relative to the dataset root (``..`` where it lies outside: the dataset and its
-    objects move together), absolute only where no relative path exists (another drive)."""
+    """``path`` relative to the dataset's object root ``root`` (``..`` where it lies outside),
+    absolute only where no relative path exists (another drive)."""
     try:
         return Path(os.path.relpath(Path(path).resolve(), root.resolve())).as_posix()
     except ValueError:

@@ -24,8 +24,12 @@ The protocol, as :class:`sim_eval.trial.TrialRunner` runs it with ``shake_mode="
    ``penetration_tolerance`` is ``collision_at_start`` (``p.getClosestPoints``);
 2. close: both finger targets ramp closed at the gripper's speed from ``open_length +
    open_check_margin`` (clipped to the range), position control limited to the finger force
-   (70 N per finger), the fingers coupled 1:1 (a gear constraint, as the URDF's ``<mimic>``);
-   ``missed`` unless both fingers touch the object afterwards;
+   (70 N per finger), the fingers coupled 1:1 (a gear constraint, as the URDF's ``<mimic>``),
+   for ``close_duration`` and on until settled (both fingers touch, jaws and object slower than
+   ``close_stall_speed``) or shut, at most the travel time plus ``close_settle_duration``;
+   ``missed`` unless both fingers touch the object afterwards.  With ``support="free"`` there
+   is no floor and the object floats weightless (its weight carried at its centre of mass by an
+   external force) until the close ends, free to be pushed by the fingers;
 3. lift ``lift_height`` along world +z (raised cosine over ``lift_duration``), hold;
 4. the grasp-frame shake: along the approach (grasp z) and about the closing axis (grasp x,
    through the grasp point) at once, each a sine under a raised-cosine envelope, then a settle;
@@ -128,13 +132,14 @@ def hand_urdf_text(hand_mass: float = 0.73, finger_mass: float = 0.015) -> str:
 """
 
 
-def protocol_from_project() -> dict:
+def protocol_from_project(support: str = "floor") -> dict:
     """The dataset trial protocol's numbers (``GraspTrialCfg.dataset(fast=False)``: full phases,
-    no early exits; the labels of ``DATASET_FAST`` agree with it on 99.7 %)."""
+    no early exits; the labels of ``DATASET_FAST`` agree with it on 99.7 %), with ``support``
+    ``"floor"`` or ``"free"`` (no floor; the object held in place until the fingers have closed)."""
     from sim_eval.config import GraspTrialCfg
 
-    c = GraspTrialCfg.dataset(fast=False)
-    keys = ("friction", "torsional_friction", "floor_friction", "finger_force", "pregrasp_distance", "approach_checks",
+    c = GraspTrialCfg.dataset(fast=False, support=support)
+    keys = ("support", "close_settle_duration", "close_stall_speed", "friction", "torsional_friction", "floor_friction", "finger_force", "pregrasp_distance", "approach_checks",
             "close_duration", "lift_height", "lift_duration", "hold_duration", "shake_linear_amplitude",
             "shake_linear_frequency", "shake_linear_duration", "shake_angular_amplitude", "shake_angular_frequency",
             "shake_angular_duration", "shake_angular_delay", "shake_settle_duration", "penetration_tolerance",
@@ -204,6 +209,8 @@ class RefResult:
     drift_angle: float = 0.0
     start_penetration: float = 0.0
     fingers_after_close: int = 0
+    fingers_at_end: int = 0
+    """Fingers touching the object when the trial ends (ACRONYM's ``object_in_gripper``: 2)."""
     steps: int = 0
     wall_time: float = 0.0
     detail: str = ""
@@ -389,6 +396,7 @@ class PyBulletReference:
         self.force = float(self.proto["finger_force"] or gripper.actuation.force)
         self.speed = float(gripper.actuation.speed)
         self.margin = float(gripper.collision_cfg().open_check_margin)
+        self.floor = self.proto.get("support", "floor") == "floor"
         self.obj = None
 
     def close(self) -> None:
@@ -422,7 +430,7 @@ class PyBulletReference:
         pose = np.array(pose, np.float64)
         # the hulls' lowest point at the floor when they reach below the mesh's (no start penetration)
         lowest = min(float((np.asarray(v) @ pose[:3, :3].T + pose[:3, 3])[:, 2].min()) for v, _ in hulls["hulls"])
-        lift = max(0.0, -lowest)
+        lift = max(0.0, -lowest) if self.floor else 0.0
         pose[2, 3] += lift
         self.obj = dict(file=hulls["file"], mass=float(mass), com=np.asarray(com, np.float64), inertia_axes=V,
                         inertia_diag=np.maximum(w, 1e-9), friction=float(friction), pose=pose)
@@ -439,11 +447,13 @@ class PyBulletReference:
         p.setPhysicsEngineParameter(fixedTimeStep=s.timestep, numSolverIterations=s.solver_iterations, numSubSteps=0,
                                     deterministicOverlappingPairs=1, enableSAT=int(s.sat), physicsClientId=cid)
         sat = p.URDF_INITIALIZE_SAT_FEATURES if s.sat else 0
-        plane = p.loadURDF(str(_pybullet_data() / "plane.urdf"), physicsClientId=cid)
-        # Bullet multiplies the two bodies' sliding frictions: the floor's 1 x the object's;
-        # torsional: the object's spinning friction x the other's sliding friction (1)
-        p.changeDynamics(plane, -1, lateralFriction=float(self.proto["floor_friction"]) / o["friction"],
-                         spinningFriction=0.0, rollingFriction=0.0, physicsClientId=cid)
+        plane = None
+        if self.floor:
+            plane = p.loadURDF(str(_pybullet_data() / "plane.urdf"), physicsClientId=cid)
+            # Bullet multiplies the two bodies' sliding frictions: the floor's 1 x the object's;
+            # torsional: the object's spinning friction x the other's sliding friction (1)
+            p.changeDynamics(plane, -1, lateralFriction=float(self.proto["floor_friction"]) / o["friction"],
+                             spinningFriction=0.0, rollingFriction=0.0, physicsClientId=cid)
         shape = p.createCollisionShape(p.GEOM_MESH, fileName=o["file"], flags=sat, physicsClientId=cid)
         R = o["pose"][:3, :3]
         obj = p.createMultiBody(baseMass=o["mass"], baseCollisionShapeIndex=shape, basePosition=o["pose"][:3, 3].tolist(),
@@ -524,7 +534,7 @@ class PyBulletReference:
             H[:3, 3] -= dist * G[:3, 2]
             p.resetBasePositionAndOrientation(hand, H[:3, 3].tolist(), _quat_xyzw(H[:3, :3]), physicsClientId=cid)
             p.performCollisionDetection(physicsClientId=cid)
-            for other in (obj, plane):
+            for other in (obj, plane) if plane is not None else (obj,):
                 d = self._distances(hand, other, None, 0.0)
                 if d < 0:
                     worst = max(worst, -d)
@@ -572,6 +582,10 @@ class PyBulletReference:
                     H = hand_at(t)
                     p.changeConstraint(con, H[:3, 3].tolist(), jointChildFrameOrientation=_quat_xyzw(H[:3, :3]),
                                        maxForce=s.hand_max_force, erp=s.hand_erp, physicsClientId=cid)
+                if weightless[0]:  # its weight carried at its centre of mass (gravity compensation)
+                    com = p.getBasePositionAndOrientation(obj, physicsClientId=cid)[0]
+                    p.applyExternalForce(obj, -1, [0.0, 0.0, self.obj["mass"] * s.gravity], com, p.WORLD_FRAME,
+                                         physicsClientId=cid)
                 p.stepSimulation(physicsClientId=cid)
                 steps[0] += 1
                 if (k + 1) % check == 0 or k == n - 1:
@@ -595,9 +609,34 @@ class PyBulletReference:
         def extra():
             return {"trace": trace} if trace is not None else {}
 
-        # 2. close: targets ramp at the finger speed to 5 cm of opening past closed, force-limited
+        weightless = [not self.floor]  # "free": the object floats, weightless, until the fingers have closed
+
+        # 2. close: targets ramp at the finger speed to 5 cm past closed per finger, force-limited,
+        # for close_duration; a close that has not settled by then goes on (in check_every steps)
+        # until both fingers touch and jaws and object have stopped, or the fingers are shut, at
+        # most the fingers' travel time at their speed plus close_settle_duration
         q_end = -0.05
-        ok, _ = advance(P["close_duration"], finger_at=lambda t: max(q_open - self.speed * t, q_end))
+
+        def ramp(t):
+            return max(q_open - self.speed * t, q_end)
+
+        ok, _ = advance(P["close_duration"], finger_at=ramp)
+        elapsed = float(P["close_duration"])
+        cap = max(elapsed, q_open / self.speed + float(P["close_settle_duration"]))
+        stall = float(P["close_stall_speed"])
+
+        def settled() -> bool:
+            qs = p.getJointStates(hand, [0, 1], physicsClientId=cid)
+            if max(st[0] for st in qs) < 1e-4:
+                return True  # shut
+            v, w = p.getBaseVelocity(obj, physicsClientId=cid)
+            slow = max(abs(st[1]) for st in qs) < stall and np.linalg.norm(v) < stall and 0.05 * np.linalg.norm(w) < stall
+            return slow and self._fingers_touching() == 2
+
+        while ok and elapsed < cap - 1e-9 and not settled():
+            ok, _ = advance(min(s.check_every, cap - elapsed), finger_at=lambda t, t0=elapsed: ramp(t0 + t))
+            elapsed += s.check_every
+        weightless[0] = False
         if not ok:
             if timed_out[0]:
                 return result("timeout", steps=steps[0], detail=f"more than {s.max_wall:.0f} s of wall time", extra=extra())
@@ -664,11 +703,11 @@ class PyBulletReference:
         lift_h = float(self._object_pose()[2, 3]) - z0
         drift_p = float(np.linalg.norm(T1[:3, 3] - T0[:3, 3]))
         drift_a = _angle(T0[:3, :3].T @ T1[:3, :3])
+        touching = self._fingers_touching()
         kw = dict(lift_height=lift_h, drift_position=drift_p, drift_angle=drift_a, fingers_after_close=n_touch,
-                  steps=steps[0], extra=extra())
+                  fingers_at_end=touching, steps=steps[0], extra=extra())
         if left:
             return result("dropped", detail=f"object left the hand at t = {left['t']:.2f} s", **kw)
-        touching = self._fingers_touching()
         if lift_h < P["lift_fraction"] * h:
             return result("slipped" if touching else "dropped", detail=f"object rose {lift_h * 100:.1f} cm", **kw)
         if drift_p > P["max_drift_position"] or drift_a > P["max_drift_angle"]:

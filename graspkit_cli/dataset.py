@@ -43,7 +43,7 @@ def add_parser(sub) -> None:
                    "object content, gripper and settings")
     p.add_argument("--support", choices=("floor", "free"), default="floor",
                    help="floor: objects rest on a floor (directions from below left out, a table-top pick); free: "
-                        "held in place until the fingers close, then free (every direction, as ACRONYM-style sets)")
+                        "floating weightless until the fingers close, then under gravity (every direction, as ACRONYM-style sets)")
     p.add_argument("--object-root", default=None, metavar="DIR",
                    help="folder the files' object/file paths are relative to (default: the inputs' common folder)")
     p.add_argument("--out", default="out/dataset", help="output folder")

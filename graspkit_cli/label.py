@@ -1,6 +1,7 @@
 """``graspkit label GRASPS...``: simulation labels for grasps from any source."""
 from __future__ import annotations
 
+import argparse
 import sys
 
 from .common import (EXIT_CODES_HELP, Formatter, add_common, bounded_int, check_out, positive_float, progress_enabled,
@@ -26,10 +27,13 @@ def add_parser(sub) -> None:
     p.add_argument("--scale", type=positive_float, default=None, help="object scale (default: the file's object/scale)")
     p.add_argument("--gripper", default="franka_hand", help="shipped gripper name or a gripper.yaml path")
     p.add_argument("--support", choices=("floor", "free"), default="free",
-                   help="free: the object held in place until the fingers close, then free (grasps from every "
+                   help="free: the object floating weightless until the fingers close, then under gravity (grasps from every "
                         "direction, as ACRONYM-style simulators); floor: resting on a floor (a table-top pick)")
     p.add_argument("--robustness", type=bounded_int(0, 1000, "re-runs per grasp"), default=0, metavar="K",
                    help="perturbed re-runs per grasp (pose noise 3 mm / 3 deg, friction and mass x0.7..1.3)")
+    p.add_argument("--file-physics", action=argparse.BooleanOptionalAction, default=True,
+                   help="use the object mass and friction a file states (ACRONYM's object/mass, object/friction; "
+                        "default) or always the trial's density and friction (--no-file-physics)")
     p.add_argument("--seed", type=seed_arg, default=0, help="seed of the perturbations")
     p.add_argument("--workers", type=workers_arg, default=1, help="processes")
     p.add_argument("--timeout", type=positive_float, default=None, metavar="S", help="seconds one file may take")
@@ -47,7 +51,7 @@ def run(args) -> int:
     res = label_grasps(args.grasps, out, mesh_root=args.mesh_root, mesh=args.mesh, scale=args.scale,
                        gripper=args.gripper, support=args.support, robustness=args.robustness, seed=args.seed,
                        workers=args.workers, backend=args.backend, timeout=args.timeout, resume=args.resume,
-                       progress=progress_enabled(args))
+                       progress=progress_enabled(args), file_physics=args.file_physics)
     t = res["totals"]
     if not getattr(args, "quiet", False):
         conf = t.get("confusion")

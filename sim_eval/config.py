@@ -90,10 +90,14 @@ class GraspTrialCfg:
     """s past the jaws' full travel time (opening / speed) that a close may take to settle."""
     support: str = "floor"
     """``"floor"``: the object rests on a floor at z = 0 (``evaluate``'s default: a table-top
-    pick, where grasps from below are infeasible).  ``"free"``: no floor; the object is held in
-    place (a weld to the world) until the fingers have closed, then free under gravity for the
-    lift, hold and shake, the way ACRONYM-style simulators judge grasps from every direction
-    (``label``'s and ``dataset --support free``'s)."""
+    pick, where grasps from below are infeasible).  ``"free"``: no floor; the object floats where
+    its pose puts it, weightless (its weight carried at its centre of mass: MuJoCo's gravity
+    compensation) but free to be pushed by the fingers, until they have closed, then under
+    gravity for the lift, hold and shake: the way ACRONYM-style simulators judge grasps from
+    every direction (``label``'s and ``dataset --support free``'s).  A weld would hold it as
+    firmly as the contacts, so a light object yields and a heavy one does not: a coupled pair
+    of jaws that touches an off-centre object with one jaw first closes on a light one and
+    stops on a heavy one."""
     lift_height: float = 0.10
     lift_duration: float = 0.5
     """Smooth (cosine) lift of ``lift_height`` along world +z."""

@@ -8,6 +8,9 @@ Formats (told apart by their content, not only the suffix):
   a mesh root) and ``object/scale``.  Grasps are given at the gripper's full opening.
 * GraspGen JSON: ``object.file``, ``object.scale``, ``grasps.transforms`` (the same frame) and
   ``grasps.object_in_gripper``.
+* The object's ``mass`` and ``friction`` where a file states them (ACRONYM's ``object/mass`` and
+  ``object/friction``; ``object.mass``/``object.friction`` in JSON): the simulator that wrote the
+  labels used them, so ``graspkit label`` does too unless told not to.
 * graspkit's own dataset h5 / JSON (they hold ACRONYM's/GraspGen's keys, plus each grasp's
   grasp frame and open length: those are used) and a batch's ``grasps.npz`` (grasp frames in
   the world, beside its ``results.json``: mesh, scale and the object's pose).
@@ -40,7 +43,9 @@ class GraspSet:
     ``transforms (N, 4, 4)``: poses of the gripper's file frame (None when the file holds grasp
     frames only); ``grasp_frames (N, 4, 4)``: grasp frames (pad middle, x = closing axis, z =
     approach) when the file has them; ``open_lengths (N,)`` when it has them (else the gripper's
-    full opening is used); ``input_label (N,)`` 1/0 (NaN: none) with ``label_name``."""
+    full opening is used); ``input_label (N,)`` 1/0 (NaN: none) with ``label_name``;
+    ``mass`` (kg) and ``friction`` the file states for its object (ACRONYM's ``object/mass``,
+    ``object/friction``; None: not stated)."""
 
     source: Path
     fmt: str
@@ -52,6 +57,8 @@ class GraspSet:
     open_lengths: np.ndarray | None
     input_label: np.ndarray
     label_name: str
+    mass: float | None = None
+    friction: float | None = None
 
     def __len__(self) -> int:
         return len(self.input_label)
@@ -118,6 +125,25 @@ def _scale(path: Path, value: Any) -> Any:
     return float(s[0]) if s.size == 1 else tuple(float(x) for x in s)
 
 
+def _physical(path: Path, value: Any, key: str) -> float | None:
+    """A stated positive number (mass, friction); None where the file leaves it out or holds
+    NaN (our own files write NaN for what they did not measure)."""
+    if value is None:
+        return None
+    try:
+        a = np.asarray(value, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise _fail(path, f"{key} {value!r} is not a number") from None
+    if a.size != 1:
+        raise _fail(path, f"{key} holds {a.size} values, not one number")
+    x = float(a[0])
+    if np.isnan(x):
+        return None
+    if not np.isfinite(x) or x <= 0:
+        raise _fail(path, f"{key} is {x!r}; it must be a positive number")
+    return x
+
+
 def _find_mesh(path: Path, ref: str, mesh_root: str | os.PathLike | None) -> Path:
     from graspkit.paths import path_problem
 
@@ -166,10 +192,12 @@ def _read_h5(path: Path, mesh_root, mesh) -> GraspSet:
         labels = _labels(path, get(label_key), n, label_key)
         ref = get("object/file")
         scale = _scale(path, get("object/scale") if "object/scale" in f else 1.0)
+        mass = _physical(path, get("object/mass"), "object/mass")
+        friction = _physical(path, get("object/friction"), "object/friction")
     ref = ref if isinstance(ref, str) else None
     mesh_path = Path(mesh) if mesh is not None else _find_mesh(path, ref, mesh_root)
     return GraspSet(path, "graspkit_h5" if own else "acronym", mesh_path, ref or str(mesh), scale, T, G, W, labels,
-                    "object_in_gripper")
+                    "object_in_gripper", mass, friction)
 
 
 def _read_json(path: Path, mesh_root, mesh) -> GraspSet:
@@ -191,9 +219,11 @@ def _read_json(path: Path, mesh_root, mesh) -> GraspSet:
     labels = _labels(path, grasps.get("object_in_gripper"), n, "grasps.object_in_gripper")
     ref = obj.get("file")
     scale = _scale(path, obj.get("scale", 1.0))
+    mass = _physical(path, obj.get("mass"), "object.mass")
+    friction = _physical(path, obj.get("friction"), "object.friction")
     mesh_path = Path(mesh) if mesh is not None else _find_mesh(path, ref, mesh_root)
     return GraspSet(path, "graspkit_json" if G is not None else "graspgen", mesh_path, ref or str(mesh), scale, T,
-                    G, W, labels, "object_in_gripper")
+                    G, W, labels, "object_in_gripper", mass, friction)
 
 
 def _read_npz(path: Path, mesh_root, mesh) -> GraspSet:

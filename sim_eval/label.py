@@ -3,8 +3,8 @@
 Each input file (ACRONYM h5, GraspGen JSON, graspkit's own h5/JSON/npz: :mod:`.grasp_files`) is
 one task of the batch scheduler (local processes or Ray, failure-isolated, ``--resume``): its
 object is loaded at the file's scale, every grasp is run through the dataset trial
-(:meth:`GraspTrialCfg.dataset`, ``support`` ``"free"`` by default: the object held in place until
-the fingers have closed, as ACRONYM-style simulators judge grasps from every direction) at the
+(:meth:`GraspTrialCfg.dataset`, ``support`` ``"free"`` by default: the object floating weightless
+until the fingers have closed, as ACRONYM-style simulators judge grasps from every direction) at the
 opening the file gives (the gripper's full opening where it gives none), and optionally ``K``
 perturbed re-runs give each grasp a robustness fraction.
 
@@ -46,7 +46,7 @@ LABEL_VERSION = 1
 def _file_key(job: dict) -> str:
     payload = {"version": LABEL_VERSION, "input": job["input_sha256"], "mesh": job["object_sha256"],
                "scale": job["scale"], "gripper": job["gripper_sha256"], "trial": job["trial_cfg"],
-               "robustness": job["robustness"], "seed": job["seed"]}
+               "robustness": job["robustness"], "seed": job["seed"], "file_physics": job.get("file_physics", True)}
     return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()
 
 
@@ -68,6 +68,13 @@ def label_task(job: dict, obj_dir: str) -> tuple[dict, dict]:
     gs = read_grasp_file(job["input"], mesh=job["mesh"], scale=job["scale"])
     grip = load_gripper(job["gripper"])
     cfg = GraspTrialCfg(**job["trial_cfg"])
+    physics = {}
+    if job.get("file_physics", True):  # what the file's own simulator used for its object
+        if gs.mass is not None:
+            physics["object_mass"] = gs.mass
+        if gs.friction is not None:
+            physics["friction"] = gs.friction
+        cfg = cfg.replace(**physics) if physics else cfg
     v, f = load_mesh(gs.mesh, gs.scale)
     v = v.double().numpy()
     pose = np.eye(4) if cfg.support == "free" else resting_pose(v)
@@ -105,7 +112,8 @@ def label_task(job: dict, obj_dir: str) -> tuple[dict, dict]:
               "marginal": int(marginal_labels(arrays["margin"], robust).sum()),
               "outcomes": {o: int(c) for o, c in zip(*np.unique(outcome, return_counts=True))} if n else {},
               "label_name": gs.label_name, "support": cfg.support, "robustness_trials": K,
-              "object_mass": float(ev.index.object_mass), "confusion": confusion(gs.input_label, held),
+              "object_mass": float(ev.index.object_mass), "friction": float(cfg.friction),
+              "physics_from_file": sorted(physics), "confusion": confusion(gs.input_label, held),
               "trials_per_s": (n * (1 + K)) / wall if wall > 0 and n else None,
               "timings": {"setup": round(t1 - t0, 3), "trials": round(wall, 3)}, "key": job["key"]}
     return record, arrays
@@ -209,11 +217,15 @@ def _summary(records: list[dict], totals: dict) -> str:
 def label_grasps(inputs: Sequence[str | os.PathLike], out: str | os.PathLike, *, mesh_root=None, mesh=None,
                  scale=None, gripper: str = "franka_hand", support: str = "free", robustness: int = 0,
                  seed: int = 0, workers: int = 1, backend: str = "local", timeout: float | None = None,
-                 resume: bool = False, progress: bool | None = None, trial_cfg=None) -> dict:
+                 resume: bool = False, progress: bool | None = None, trial_cfg=None,
+                 file_physics: bool = True) -> dict:
     """Label every grasp of ``inputs`` (files, see :mod:`.grasp_files`) into ``out``; returns
     ``{"records": [...], "totals": {...}, "failed": [...]}``.  Every file is read and checked
     before any trial (a bad file is an :class:`InputError`); a file that fails in simulation is
-    recorded with its error and the rest go on."""
+    recorded with its error and the rest go on.  ``file_physics``: where a file states its
+    object's mass or friction (ACRONYM's ``object/mass``, ``object/friction``), the trials use
+    them instead of the trial configuration's density and friction (the labels being compared
+    were simulated with them); the record names which were taken (``physics_from_file``)."""
     from graspkit.gripper import load_gripper
 
     from .batch.inputs import safe_name
@@ -250,6 +262,7 @@ def label_grasps(inputs: Sequence[str | os.PathLike], out: str | os.PathLike, *,
         procs = min(workers, len(sets))
         settings = {"task": "label", "gripper": str(grip.source), "gripper_sha256": grip.digest,
                     "trial_cfg": cfg.to_dict(), "robustness": int(robustness), "seed": int(seed),
+                    "file_physics": bool(file_physics),
                     "trial_workers": max(1, workers // procs), "cache_dir": os.environ.get("GRASPKIT_CACHE_DIR"),
                     "log_level": logging.getLogger().getEffectiveLevel(),
                     "approach": [0.0, 0.0, -1.0], "top_k": 0, "n_sample": 0}  # the batch task's fields, unused
@@ -310,7 +323,7 @@ def label_grasps(inputs: Sequence[str | os.PathLike], out: str | os.PathLike, *,
         atomic_write_json(out / "label.json", {
             "version": LABEL_VERSION, "gripper": grip.name, "gripper_file": str(grip.source),
             "gripper_sha256": grip.digest, "file_frame": grip.files.convention, "support": cfg.support,
-            "trial_cfg": cfg.to_dict(), "robustness": int(robustness),
+            "trial_cfg": cfg.to_dict(), "robustness": int(robustness), "file_physics": bool(file_physics),
             "inputs": [{"name": n, "input": str(gs.source), "format": gs.fmt, "mesh": str(gs.mesh),
                         "status": "error" if r.get("status") == "error" else "ok", "error": r.get("error"),
                         "file": f"{n}.h5" if r.get("status") != "error" else None}

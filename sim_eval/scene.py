@@ -60,8 +60,7 @@ class SceneIndex:
     floor_geom: int = -1
     flange_body: int = -1
     object_mass: float = 0.0
-    hold_eq: int = -1  # support "free": the weld holding the object to its holder until the fingers have closed
-    holder_mocap: int = -1  # the holder's mocap index (placed at the object's start pose each trial)
+    weightless: bool = False  # support "free": the object's gravity compensated until the fingers have closed
     couplings: np.ndarray = None  # (K, 4) follower qpos, leader qpos, c0, c1: q_f = c0 + c1 q_l (URDF <mimic>)
 
 
@@ -327,15 +326,8 @@ def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg) -> tuple[mujoco.M
     obj.ipos = com
     obj.inertia = inertia
     obj.iquat = iquat
-    if cfg.support == "free":  # held in place by a weld to a mocap holder until the fingers have closed
-        spec.worldbody.add_body(name="object_holder", mocap=True, pos=T[:3, 3], quat=_quat_wxyz(T[:3, :3]))
-        hold = spec.add_equality(type=mujoco.mjtEq.mjEQ_WELD, name1="object", name2="object_holder",
-                                 objtype=mujoco.mjtObj.mjOBJ_BODY)
-        hold.name = "object_hold"
-        data = np.zeros(len(hold.data))
-        data[6], data[10] = 1.0, 1.0  # relative pose: identity (the object's frame on the holder's); torquescale 1
-        hold.data = data
-        hold.solref = [max(cfg.contact_timeconst, 2 * cfg.timestep), 1.0]
+    if cfg.support == "free":  # weightless (its weight carried at its centre of mass) until the fingers have closed
+        obj.gravcomp = 1.0
     for i, (v, f) in enumerate(hulls):
         spec.add_mesh(name=f"object_hull_{i}", uservert=np.asarray(v, np.float64).ravel(), userface=np.asarray(f, np.int32).ravel())
         g = obj.add_geom(name=f"object_hull_{i}", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"object_hull_{i}")
@@ -431,8 +423,7 @@ def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg) -> tuple[mujoco.M
         floor_geom=model.geom("floor").id,
         flange_body=model.body("flange").id,
         object_mass=mass,
-        hold_eq=model.equality("object_hold").id if cfg.support == "free" else -1,
-        holder_mocap=int(model.body_mocapid[model.body("object_holder").id]) if cfg.support == "free" else -1,
+        weightless=cfg.support == "free",
     )
     if any(len(g) == 0 for g in idx.finger_geoms):
         raise SimulationError(f"gripper {gripper.name!r}: a finger body has no collision geometry")

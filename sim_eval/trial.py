@@ -404,11 +404,11 @@ class TrialRunner:
         quat = np.zeros(4)
         mujoco.mju_mat2Quat(quat, op[:3, :3].reshape(9))
         d.qpos[idx.object_qpos + 3: idx.object_qpos + 7] = quat
-        if idx.hold_eq >= 0:  # support "free": held where it starts until the fingers have closed
-            d.mocap_pos[idx.holder_mocap] = op[:3, 3]
-            d.mocap_quat[idx.holder_mocap] = quat
-            d.eq_active[idx.hold_eq] = 1
+        if idx.weightless:  # support "free": floats, weightless, where it starts until the fingers have closed
+            self.model.body_gravcomp[idx.object_body] = 1.0
         lo, hi = self.opening_range
+        # the jaws open the margin wider than the contacts, clipped to the gripper's range (the box
+        # model's w); GraspEvaluator.check_grasps refused open lengths outside [0, hi]
         opening = float(np.clip(open_length + self.margin, lo, hi))
         qf = self._finger_q(opening)
         d.qpos[idx.finger_qpos] = qf
@@ -556,8 +556,8 @@ class TrialRunner:
                                 lambda: close_settled() or self._opening() <= closed_at)
         if not ok:
             return result("unstable", steps=steps, detail="simulation diverged while closing")
-        if idx.hold_eq >= 0:
-            d.eq_active[idx.hold_eq] = 0  # free under gravity from here on: lift, hold, shake
+        if idx.weightless:
+            self.model.body_gravcomp[idx.object_body] = 0.0  # under gravity from here on: lift, hold, shake
         _, _, fingers = self._contacts()
         rel_closed = self._relative()
         mc_lin, mc_ang = self._motion(rel_start, rel_closed)

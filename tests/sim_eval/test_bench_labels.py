@@ -82,3 +82,36 @@ def test_stratified_sample_is_seeded_and_capped():
             assert class_name("franka_hand", obj["success"][gi], obj["depth"][gi], obj["approach"][gi, 2]) == cls
     assert class_name("franka_hand", True, 0.0, -0.71) == "franka_hand/positive/depth0/above"
     assert class_name("franka_hand", False, 0.002, -0.5) == "franka_hand/negative/back/side"
+
+
+def test_reference_free_floating_judges_from_below_and_pushes_an_off_centre_box(tmp_path, monkeypatch):
+    """The reference with ``support="free"`` (what ``bench_foreign_labels.py`` labels with): no
+    floor, so a grasp from below holds; the object floats weightless until the fingers have
+    closed, so an 8 cm close centred 1 cm off the box's middle pushes the box 1 cm and holds it
+    (a fixed box would stop the coupled fingers with one of them in the air: ``missed``); and
+    the reference's close runs until the jaws have settled, past the protocol's 0.4 s."""
+    import trimesh
+
+    from benchmarks.pybullet_reference import protocol_from_project
+    from graspkit.gripper import load_gripper
+
+    monkeypatch.setenv("GRASPKIT_BENCH_CACHE", str(tmp_path / "bench-cache"))
+    grip = load_gripper("franka_hand")
+    below = top_grasp(0.0, 0.0, 0.02)
+    below[:3, 1:] *= -1  # approach up (+z), closing along x still
+    poses = [below, top_grasp(-0.01, 0.0, 0.10)]
+    mesh = trimesh.load(BOX, process=False, force="mesh")
+    mesh.density = 400.0
+    with PyBulletReference(grip, RefSettings(), protocol_from_project("free")) as ref:
+        ref.set_object(BOX, 1.0, mesh.mass, mesh.center_mass, mesh.moment_inertia, 0.8, np.eye(4))
+        r_below = ref.run(poses[0], 0.05)
+        r_wide = ref.run(poses[1], 0.08, record=True)
+    with PyBulletReference(grip, RefSettings()) as ref:  # on the floor the hand is in it
+        ref.set_object(BOX, 1.0, mesh.mass, mesh.center_mass, mesh.moment_inertia, 0.8, np.eye(4))
+        r_floor = ref.run(poses[0], 0.05)
+    assert r_below.outcome == "success" and r_below.lift_height > 0.095, r_below
+    assert r_floor.outcome == "collision_at_start", r_floor
+    assert r_wide.outcome == "success" and r_wide.fingers_at_end == 2, r_wide
+    tr = r_wide.extra["trace"]
+    x_closed = [T[0, 3] + T[:3, :3][0] @ [0.0, 0.0, 0.06] for T, t in zip(tr["object"], tr["t"]) if abs(t - 0.6) < 1e-6]
+    assert x_closed and x_closed[0] == pytest.approx(-0.01, abs=1.5e-3)  # centred between the fingers

@@ -44,8 +44,10 @@ LABELS = np.array([1, 1, 1, 0, 1], np.int8)  # the "other simulator" got the las
 FREE = ["success", "success", "success", "missed", "missed"]
 
 
-def write_acronym(path: Path, mesh_ref: str, T=GRASPS, labels=LABELS, scale=1.0) -> Path:
+def write_acronym(path: Path, mesh_ref: str, T=GRASPS, labels=LABELS, scale=1.0, **physics) -> Path:
     with h5py.File(path, "w") as f:
+        for k, v in physics.items():  # object/mass, object/friction as ACRONYM writes them
+            f[f"object/{k}"] = v
         f["grasps/transforms"] = T
         f["grasps/qualities/flex/object_in_gripper"] = labels
         f["object/file"] = mesh_ref
@@ -159,6 +161,8 @@ def test_resume_keeps_a_complete_output_and_redoes_a_damaged_one(tree, tmp_path,
     ("label count", "holds 4 labels for 5 grasps"),
     ("labels not 0/1", "values other than 0/1"),
     ("no transforms", "has no grasps/transforms"),
+    ("negative mass", "object/mass is -1.0; it must be a positive number"),
+    ("friction not a number", "object/friction 'rubber' is not a number"),
     ("suffix", "give ACRONYM .h5, GraspGen .json or graspkit .npz files"),
 ])
 def test_bad_grasp_files_are_refused_naming_the_file(tree, tmp_path, capsys, case, message):
@@ -175,6 +179,10 @@ def test_bad_grasp_files_are_refused_naming_the_file(tree, tmp_path, capsys, cas
         write_acronym(path, "meshes/Box/b1.obj", labels=LABELS[:4])
     elif case == "labels not 0/1":
         write_acronym(path, "meshes/Box/b1.obj", labels=np.array([0, 1, 2, 0, 1], np.int8))
+    elif case == "negative mass":
+        write_acronym(path, "meshes/Box/b1.obj", mass=-1.0)
+    elif case == "friction not a number":
+        write_acronym(path, "meshes/Box/b1.obj", friction="rubber")
     elif case == "no transforms":
         with h5py.File(path, "w") as f:
             f["object/file"] = "meshes/Box/b1.obj"
@@ -195,3 +203,24 @@ def test_labels_carry_a_margin_and_the_summary_counts_the_marginal_ones(labelled
     rec = d["record"]
     assert rec["marginal"] == int((np.abs(m[held]) < 0.25).sum())
     assert f"{rec['marginal']} labels are marginal" in (labelled / "label_summary.md").read_text()
+
+
+def test_the_mass_and_friction_a_file_states_are_what_its_grasps_are_judged_with(tree, tmp_path):
+    """ACRONYM's files state the object's mass and friction their simulator used: a 5 kg box at
+    friction 0.15 cannot be held by the Franka's 2 x 70 N (2 x 0.15 x 70 = 21 N < 49 N), while the
+    same grasps at the trial's own density (0.48 kg) and friction 0.8 hold; --no-file-physics
+    goes back to those."""
+    path = write_acronym(tmp_path / "heavy.h5", "meshes/Box/b1.obj", T=GRASPS[:2], labels=LABELS[:2],
+                         mass=5.0, friction=0.15)
+    out = tmp_path / "out"
+    assert main(["label", str(path), "--mesh-root", str(tree), "--out", str(out), "-q"]) == 0
+    d = read_object_h5(out / "heavy.h5")
+    rec = d["record"]
+    assert rec["physics_from_file"] == ["friction", "object_mass"]
+    assert rec["object_mass"] == pytest.approx(5.0, rel=1e-9) and rec["friction"] == pytest.approx(0.15)
+    assert not d["graspkit/success"].any(), list(d["graspkit/outcome"])
+    out2 = tmp_path / "own"
+    assert main(["label", str(path), "--mesh-root", str(tree), "--out", str(out2), "--no-file-physics", "-q"]) == 0
+    d2 = read_object_h5(out2 / "heavy.h5")
+    assert d2["record"]["physics_from_file"] == [] and d2["record"]["object_mass"] == pytest.approx(400 * 0.05 * 0.08 * 0.12, rel=0.02)
+    assert list(d2["graspkit/outcome"]) == ["success", "success"]

@@ -152,3 +152,37 @@ def test_label_margins_say_how_close_a_trial_came_to_its_thresholds():
     robust = np.array([1.0, np.nan, 0.5, np.nan, 0.0, np.nan, np.nan])
     np.testing.assert_array_equal(marginal_labels(m, robust), [False, False, True, False, False, False, False])
     np.testing.assert_array_equal(marginal_labels(np.array([0.2, -0.1]), np.array([np.nan, 1.0])), [True, True])
+
+
+@pytest.mark.parametrize("mass", [0.2, 3.0])
+def test_a_free_object_floats_weightless_and_the_first_finger_pushes_it(box, hulls, mass):
+    """``support="free"``: the object is weightless until the fingers have closed, not welded in
+    place. The Franka's fingers (coupled, 8 cm open) centred 1 cm off the box's middle along the
+    closing axis: the +x finger meets the box after 0.5 cm, the -x one after 2.5 cm, so the box
+    is pushed 1 cm along -x until both touch; it neither sinks nor rises meanwhile, whatever it
+    weighs (a weld would hold a heavy box where it is and let a light one go).  Untouched, it
+    does not move at all."""
+    g = load_gripper("franka_hand")
+    ev = GraspEvaluator(*box, gripper=g, hulls=hulls, trial_cfg=GraspTrialCfg(support="free", object_mass=mass))
+    r = ev.evaluate(grasp([-0.01, 0.0, 0.1])[None], [g.max_opening], record=True)[0]
+    assert r.outcome == "success", r.detail
+    t = r.trajectory
+    closing = np.nonzero(np.asarray(t["phase"]) == 1)[0]
+
+    def middle(k):  # the box's middle (mesh frame: 0, 0, 6 cm) in the world
+        pose = np.asarray(t["object"])[k]
+        w, x, y, z = pose[3:7]
+        R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                      [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+        return pose[:3] + R @ [0.0, 0.0, 0.06]
+
+    start, end = middle(closing[0]), middle(closing[-1])
+    assert start == pytest.approx([0.0, 0.0, 0.06], abs=1e-4)
+    beside = ev.evaluate(grasp([0.0, 0.3, 0.1])[None], [g.max_opening], record=True)[0]  # touches nothing
+    assert beside.outcome == "missed"
+    assert np.abs(np.asarray(beside.trajectory["object"])[:, :3]).max() < 1e-6  # ... and the box stays put
+    assert end[0] == pytest.approx(-0.010, abs=1e-3)  # centred between the fingers (a weld: 0.4 mm for 3 kg)
+    # weightless: falling, it would have dropped ~0.3 m in the 0.25 s before both fingers held it;
+    # the finger meshes' slanted faces, pushing the box near its top, move it a few mm (measured: 1 mm across, 3-6 mm down)
+    assert abs(end[1]) < 3e-3 and abs(end[2] - 0.06) < 8e-3

@@ -1,7 +1,8 @@
 """Assembly specs: a YAML file listing components and sensors, loaded into dataclasses.
 
 Format (paths are relative to the spec file; ``pybullet_data://REL`` names a file of the
-installed pybullet package)::
+installed pybullet package, ``pkg://PACKAGE/REL`` one of an installed Python package, as in a
+gripper.yaml)::
 
     robot_name: floating_franka          # optional, default "assembly_robot"
     output: robot.urdf                   # optional file name in the output folder

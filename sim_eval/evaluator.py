@@ -146,7 +146,11 @@ class GraspEvaluator:
     def check_grasps(self, poses: Any, open_lengths: Any) -> tuple[np.ndarray, np.ndarray]:
         """``(poses (N, 4, 4), open_lengths (N,))`` as float64 arrays, or :class:`InputError`:
         poses must be finite rigid transforms (orthonormal rotation, det +1, last row 0 0 0 1)
-        and open lengths finite and within the gripper's opening range (nothing is clipped)."""
+        and open lengths (the distance between the contacts) finite and in [0, the gripper's
+        largest opening]; nothing here is clipped.  The trial then opens the jaws to
+        ``open_length + open_check_margin`` clipped to the gripper's ``opening_range``, as the
+        box model's ``w = min(open_length + margin, max_open_length)``: a contact distance below
+        the smallest opening (a part thinner than the closed jaws) is a valid grasp."""
         import torch
 
         P = as_tensor(poses, "poses", (None, 4, 4), dtype=torch.float64)
@@ -156,7 +160,7 @@ class GraspEvaluator:
         bad = torch.nonzero((W < -1e-9) | (W > hi + 1e-6)).flatten()
         if bad.numel():
             i = int(bad[0])
-            raise InputError(f"open_lengths[{i}] = {float(W[i]):g} m is outside [0, {hi:g}] m, the opening range of "
+            raise InputError(f"open_lengths[{i}] = {float(W[i]):g} m is outside [0, {hi:g}] m, 0 to the largest opening of "
                              f"gripper {self.gripper.name!r} ({bad.numel()} of {W.numel()} out of range)")
         P, W = to_numpy(P), to_numpy(W)
         self._check_reach(P)
@@ -271,13 +275,15 @@ def confirm_best_grasp(generator, evaluator: GraspEvaluator, object_pose: Any, a
     """Try ``generator``'s ranked grasps in order in ``evaluator`` and return the first success,
     or a result that says none held (never raises for "no grasp").  With ``min_robustness`` a
     success counts only when at least that fraction of ``robustness_trials`` perturbed re-runs
-    (:func:`grasp_robustness`: pose noise 3 mm / 3 deg, friction and mass x0.7..1.3) also hold."""
+    (:func:`grasp_robustness`: pose noise 3 mm / 3 deg, friction and mass x0.7..1.3) also hold.
+    A ``max_trials`` or ``robustness_trials`` that is no integer >= 1, or a ``min_robustness``
+    outside [0, 1], is an :class:`~graspkit.errors.InputError` (a ``ValueError``)."""
     if isinstance(max_trials, bool) or not isinstance(max_trials, int) or max_trials < 1:
-        raise ValueError(f"max_trials must be an integer >= 1, got {max_trials!r}")
+        raise InputError(f"max_trials must be an integer >= 1, got {max_trials!r}")
     if min_robustness is not None and not (0.0 <= min_robustness <= 1.0):
-        raise ValueError(f"min_robustness must be in [0, 1], got {min_robustness!r}")
+        raise InputError(f"min_robustness must be in [0, 1], got {min_robustness!r}")
     if isinstance(robustness_trials, bool) or not isinstance(robustness_trials, int) or robustness_trials < 1:
-        raise ValueError(f"robustness_trials must be an integer >= 1, got {robustness_trials!r}")
+        raise InputError(f"robustness_trials must be an integer >= 1, got {robustness_trials!r}")
     if generator.antipodal_pairs is None:
         generator.generate()
     ok, poses, widths, costs = generator.get_valid_grasp_poses(object_pose, approach_direction)

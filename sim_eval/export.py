@@ -25,9 +25,10 @@ they are copied.
   {``name``, ``width``}, ``grasps`` {``transforms``, ``object_in_gripper``, ``open_lengths``,
   ``outcomes``}.
 
-Frames: as in ACRONYM and GraspGen, a transform is the gripper's root link (the hand base, as
-``gripper.yaml`` names it) in the object's mesh frame: ``inv(object_pose) @ pose @ inv(tcp)``,
-where ``pose`` is our world-frame grasp frame (docs/design.md) and ``tcp`` the gripper's root link →
+Frames: as in ACRONYM and GraspGen, a transform is the gripper's file frame (its root link, with
+the axes of ``gripper.yaml``'s ``file_frame``, e.g. ACRONYM's Franka hand base, or the grasp
+frame's) in the object's mesh frame: ``inv(object_pose) @ pose @ inv(tcp) @ files.pose``, where
+``pose`` is our world-frame grasp frame (docs/design.md) and ``tcp`` the gripper's root link →
 grasp frame transform at that grasp's open length (``GripperDescription.tcp_at``: a linkage's pads
 move along the approach as they close).
 """

@@ -127,18 +127,31 @@ def _kinematics_checks(g) -> list[Check]:
     from .gripper_init import GripperInitError, box_model_coverage, fk_openings
 
     try:
-        fk, _ = fk_openings(g)
+        fk, mids = fk_openings(g)
         cov = box_model_coverage(g)
     except GripperInitError as exc:
         return [Check("kinematics", False, f"{g.source}: {exc}")]
     err = np.abs(fk - g.table_opening)
     k = int(np.argmax(err))
-    ok = bool(err.max() <= KINEMATICS_TOL)
-    out = [Check("kinematics", ok, (f"the opening table matches forward kinematics of {g.urdf_path} within "
-                                    f"{err.max() * 1000:.2f} mm over {len(fk)} rows") if ok else
-                 (f"{g.source}: the opening table says {g.table_opening[k] * 1000:.1f} mm at "
-                  f"{dict(zip(g.drive_joints, np.round(g.table_q[k], 5).tolist()))}, forward kinematics of the URDF "
-                  f"gives {fk[k] * 1000:.1f} mm (re-run `graspkit gripper init`)"))]
+    problems = []
+    if err.max() > KINEMATICS_TOL:
+        problems.append(f"the opening table says {g.table_opening[k] * 1000:.1f} mm at "
+                        f"{dict(zip(g.drive_joints, np.round(g.table_q[k], 5).tolist()))}, forward kinematics of the "
+                        f"URDF gives {fk[k] * 1000:.1f} mm")
+    # version 2's table also holds the pad middle per row (what tcp_at and the trial's hand placement
+    # use); version 1 has no such column (its TCP is given, and the table's pads do not move along it)
+    mid_err = np.linalg.norm(mids - g.table_tcp, axis=1) if g.version >= 2 else np.zeros(len(fk))
+    j = int(np.argmax(mid_err))
+    if mid_err.max() > KINEMATICS_TOL:
+        problems.append(f"the table's pad middle (kinematics.tcp) is {np.round(g.table_tcp[j] * 1000, 1).tolist()} mm "
+                        f"at {dict(zip(g.drive_joints, np.round(g.table_q[j], 5).tolist()))}, forward kinematics of "
+                        f"the URDF gives {np.round(mids[j] * 1000, 1).tolist()} mm ({mid_err[j] * 1000:.1f} mm apart)")
+    middles = (f" and its pad middles within {mid_err.max() * 1000:.2f} mm" if g.version >= 2 else
+               " (version 1: no pad-middle column; the TCP is the yaml's)")
+    out = [Check("kinematics", not problems,
+                 (f"the opening table matches forward kinematics of {g.urdf_path} within {err.max() * 1000:.2f} mm"
+                  f"{middles} over {len(fk)} rows") if not problems else
+                 f"{g.source}: {'; '.join(problems)} (re-run `graspkit gripper init`)")]
     ok = cov["fraction"] >= MIN_COVERAGE
     msg = (f"the box model covers {cov['fraction'] * 100:.1f} % of the collision hulls (points 4 mm apart) over {cov['rows']} table rows "
            f"(worst: link {cov['worst_link']!r}, {cov['worst_outside'] * 1000:.1f} mm outside)")

@@ -43,6 +43,8 @@ from pathlib import Path
 
 import numpy as np
 
+from graspkit.errors import GripperError
+
 log = logging.getLogger(__name__)
 
 __all__ = ["GripperInitError", "MeasuredGripper", "measure_gripper", "description_yaml", "write_description",
@@ -60,8 +62,9 @@ ROOT_LINK_HINT = 30  # links: a URDF this big without root_link gets a warning t
 Progress = Callable[[str], None]
 
 
-class GripperInitError(ValueError):
-    """The URDF cannot be described automatically (the message says why and what to do)."""
+class GripperInitError(GripperError):
+    """The URDF cannot be described automatically (the message says why and what to do): a
+    :class:`~graspkit.errors.GripperError`, so also a ``GraspkitError`` and a ``ValueError``."""
 
 
 @dataclass

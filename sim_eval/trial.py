@@ -513,7 +513,9 @@ class TrialRunner:
             return ok, stopped
 
         # close: each driven joint's target ramps towards closing (the table's direction) at the
-        # gripper's speed (joint units per s), to 5 cm of opening past fully closed; force-limited servo
+        # gripper's speed (joint units per s), to 5 cm / jaw_ratio past its fully closed value: each
+        # joint's own share, so the targets together aim D x 5 cm of opening past closed (10 cm for
+        # the Franka's two fingers, 5 cm for a one-joint linkage); force-limited servo
         close_dir = idx.closing_sign
         rate = self.finger_speed
         target_end = idx.table_q[0] + close_dir * 0.05 / idx.jaw_ratio

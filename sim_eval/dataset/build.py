@@ -39,7 +39,9 @@ class DatasetCfg:
     the support plane: left out (the generator's ground check drops the rest)."""
     stable_poses: int = 0
     """0: the object rests on the floor in its given orientation; k > 0: in each of its k most
-    likely stable poses (trimesh), the grasps shared out between them."""
+    likely stable poses (trimesh), the grasps shared evenly between the (pose, direction) groups
+    (:func:`select_covering`), not in proportion to a pose's probability (recorded as
+    ``object_pose_probability``)."""
     robustness: int = 0
     """Perturbed re-runs per grasp (0: none); the fraction that held is stored."""
     pose_noise_position: float = 0.003
@@ -423,7 +425,7 @@ def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | N
         "depth_jitter_m": cfg.depth_jitter * box.finger_length,
         "sampling": sampling, "pieces": _pieces(V, F),
     }
-    # select, per object pose in proportion to its probability, covering directions and surface
+    # select, the quota shared evenly between (pose, direction) groups, covering directions and surface
     t = time.perf_counter()
     if n_candidates:
         groups = cand["pose"] * len(dirs) + cand["dir"]

@@ -124,3 +124,36 @@ def test_mujoco_copy_rejects_unreadable_collision_mesh(tmp_path):
     with pytest.raises(AssemblyError, match="MuJoCo cannot read"):
         write_mujoco_urdf(urdf)
     assert not (tmp_path / "d.mujoco.urdf").exists()
+
+
+ROBOTIQ_PKG = "pkg://airo_models/grippers/robotiq_2f_85/urdf/robotiq_2f_85.urdf"
+
+
+def test_a_spec_names_a_package_file_as_a_gripper_yaml_does(tmp_path, capsys):
+    """``pkg://PACKAGE/REL`` in a spec is the file a gripper.yaml's ``urdf:`` means by it (the
+    shipped Robotiq's): the spec assembles to the same URDF as one naming the file by its path;
+    a package that is not installed is a bad input naming it."""
+    from assembly.paths import resolve_input_path
+    from graspkit.gripper import load_gripper, resolve_asset_uri
+
+    robotiq = load_gripper("robotiq_2f_85")
+    assert resolve_input_path(ROBOTIQ_PKG) == resolve_asset_uri(ROBOTIQ_PKG, tmp_path) == robotiq.urdf_path
+    pb = "pybullet_data://franka_panda/panda.urdf"
+    assert resolve_input_path(pb) == resolve_asset_uri(pb, tmp_path)
+
+    def spec(name: str, urdf: str) -> Path:
+        path = tmp_path / f"{name}.yaml"
+        path.write_text(yaml.safe_dump({"robot_name": "floating_robotiq", "output": "robot.urdf", "components": [
+            {"type": "arm", "urdf": str(MOUNT), "params": {"attach_link": "flange"}},
+            {"type": "hand", "urdf": urdf, "params": {"root_link": "base_link"}}]}))
+        return path
+
+    assert assemble(spec("by_package", ROBOTIQ_PKG), "--out", tmp_path / "a", "-q") == 0
+    assert assemble(spec("by_path", str(robotiq.urdf_path)), "--out", tmp_path / "b", "-q") == 0
+    assert (tmp_path / "a" / "robot.urdf").read_bytes() == (tmp_path / "b" / "robot.urdf").read_bytes()
+    assert "right_inner_finger_pad" in load_checked(tmp_path / "a" / "robot.urdf").link_map
+    capsys.readouterr()
+    assert assemble(spec("missing", "pkg://no_such_package_xyz/hand.urdf"), "--out", tmp_path / "c") == 2
+    err = capsys.readouterr().err
+    assert "'no_such_package_xyz', which is not installed" in err and "pip install no-such-package-xyz" in err
+    assert not (tmp_path / "c").exists()

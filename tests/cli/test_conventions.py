@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 
@@ -21,26 +22,70 @@ def test_help_imports_no_heavy_package(argv):
     assert rc == 0 and loaded == [], (loaded, proc.stderr)
 
 
-def _options(sub) -> dict[str, list[str]]:
+def _options(sub: str) -> dict[str, list[str]]:
+    """``--flag -> action`` of a subcommand (``"gripper check"``: the action's own parser)."""
     parser = build_parser()
     action = next(a for a in parser._actions if a.dest == "command")
-    p = action.choices[sub]
-    nested = [a for a in p._actions if a.dest == "gripper_command"]
-    if nested:  # `graspkit gripper check|init`: the actions' own parsers (init's flags checked here)
-        p = nested[0].choices["init"]
+    command, *nested = sub.split()
+    p = action.choices[command]
+    if nested:
+        p = next(a for a in p._actions if a.dest == "gripper_command").choices[nested[0]]
     return {opt: a for a in p._actions for opt in a.option_strings}
 
 
-WRITES_NOTHING = {"doctor"}  # reads versions only; (`gripper check` only reads too, but `gripper init` is the one checked)
+#: every command line the tests check: `gripper` as its two actions
+COMMANDS = [c for c in SUBCOMMANDS if c != "gripper"] + ["gripper check", "gripper init"]
+
+#: the subcommands that write nothing (so take no --out): argv of a run of each, checked by
+#: test_what_writes_nothing_writes_nothing_but_caches; caches go under $GRASPKIT_CACHE_DIR only
+WRITES_NOTHING = {
+    "doctor": ["doctor", "--lock", "{lock}"],  # reads versions only
+    "gripper check": ["gripper", "check", "parallel_jaw", "--trials", "2"],  # compiles the robot and runs a self-test
+}
+#: what each leaves in the cache folder (top-level entries)
+CACHES = {"doctor": [], "gripper check": ["hulls", "robots"]}
 
 
-@pytest.mark.parametrize("sub", SUBCOMMANDS)
+def test_the_cli_is_the_commands_checked_here():
+    assert "gripper" in SUBCOMMANDS
+    opts = _options("gripper")
+    assert set(opts) == {"-h", "--help"}  # `gripper` alone is its two actions, checked one by one
+    assert set(WRITES_NOTHING) <= set(COMMANDS)
+
+
+@pytest.mark.parametrize("sub", COMMANDS)
 def test_every_subcommand_has_the_common_flags_and_hyphens(sub):
     opts = _options(sub)
     for flag in ("-v", "--verbose", "-q", "--quiet", "--help") + (() if sub in WRITES_NOTHING else ("--out",)):
         assert flag in opts, (sub, flag)
+    if sub in WRITES_NOTHING:
+        assert "--out" not in opts, sub  # nothing to put there
     visible = [o for o, a in opts.items() if o.startswith("--") and a.help != "==SUPPRESS=="]
     assert not [o for o in visible if "_" in o and o not in _aliases(opts, o)], (sub, visible)
+
+
+@pytest.mark.parametrize("sub", sorted(WRITES_NOTHING))
+def test_what_writes_nothing_writes_nothing_but_caches(sub, tmp_path):
+    """Run in a fresh process from an empty working folder with an empty HOME (and no XDG_*
+    folders elsewhere): afterwards both are still empty, and only the cache folder
+    ($GRASPKIT_CACHE_DIR) holds what the run cached."""
+    from graspkit.versions import installed_versions
+
+    cwd, home, cache = tmp_path / "cwd", tmp_path / "home", tmp_path / "cache"
+    cwd.mkdir()
+    home.mkdir()
+    lock = tmp_path / "lock.txt"  # the installed versions: doctor finds no difference
+    lock.write_text("".join(f"{name}=={v}\n" for name, v in installed_versions().items() if v))
+    env = {k: v for k, v in os.environ.items() if not k.startswith("XDG_") and k not in ("MPLCONFIGDIR",)}
+    env.update(HOME=str(home), GRASPKIT_CACHE_DIR=str(cache), MUJOCO_GL="egl")
+    argv = [a.replace("{lock}", str(lock)) for a in WRITES_NOTHING[sub]]
+    proc = subprocess.run([sys.executable, "-m", "graspkit_cli.main", *argv], cwd=cwd, env=env, capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert sorted(p.relative_to(tmp_path).as_posix() for p in cwd.rglob("*")) == []
+    assert sorted(p.relative_to(tmp_path).as_posix() for p in home.rglob("*")) == []
+    cached = sorted(p.name for p in cache.iterdir()) if cache.exists() else []
+    assert cached == CACHES[sub]
 
 
 def _aliases(opts, flag):

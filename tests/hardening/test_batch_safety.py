@@ -180,7 +180,8 @@ def _grasp():
 
 def test_evaluator_refuses_non_rigid_poses_and_bad_open_lengths(evaluator):
     good = _grasp()
-    assert evaluator.evaluate(good[None], [0.06])[0].outcome in ("success", "slipped", "dropped", "missed")
+    r = evaluator.evaluate(good[None], [0.06])[0]  # from above across the box's 5 cm side, 6 cm apart
+    assert r.outcome == "success" and r.lift_height == pytest.approx(0.1, abs=0.001)
     scaled, sheared, zero = good.copy(), good.copy(), good.copy()
     scaled[:3, :3] *= 2
     sheared[0, 1] = 0.3
@@ -201,9 +202,12 @@ def test_evaluator_refuses_non_rigid_poses_and_bad_open_lengths(evaluator):
         evaluator.evaluate(good[None], [0.06], workers=0)
 
 
-def test_world_poses_far_from_the_origin_keep_millimetres(evaluator):
-    """The evaluator keeps float64: a pose 1 km away (with its object) is not rounded to float32
-    (6 cm steps); the same pose with the object at the origin is out of the mount's reach."""
+def test_check_grasps_keeps_poses_in_float64_to_a_fraction_of_a_millimetre(evaluator):
+    """The evaluator's input check keeps float64: a pose 1000.0004 m out (with its object) keeps its
+    0.4 mm exactly (float32 holds it only to its 61 um steps there); the same pose with the object at the
+    origin is out of the mount's reach.  That such an object gets the outcomes it gets at the
+    origin is tests/sim_eval/test_trial_support.py's
+    test_an_object_far_from_the_origin_gets_the_outcomes_it_gets_at_the_origin."""
     from sim_eval import GraspEvaluator
 
     pose = np.array([[[1, 0, 0, 1000.0004], [0, 1, 0, 0], [0, 0, 1, 0.06], [0, 0, 0, 1]]])

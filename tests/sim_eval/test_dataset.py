@@ -3,6 +3,7 @@ on real MuJoCo, CoACD (convex inputs: kept as they are) and h5py."""
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -14,9 +15,14 @@ from sim_eval import GraspEvaluator, GraspTrialCfg
 from sim_eval.dataset import ACRONYM_KEYS, DatasetCfg, fibonacci_directions, read_object_h5, select_covering
 from sim_eval.dataset.build import (build_object_dataset, depth_draws, lateral_draws, moved_back, perturbation_draws, perturbed_poses,
                                    stable_object_poses)
+from mujoco_reference import assert_same_frames, root_link_in_mesh_frame
 from test_trial import grasp
 
 ROOT = Path(__file__).resolve().parents[2]
+# ACRONYM's Franka hand base (z = approach, x = closing axis, at the flange), written from its
+# published convention: pybullet's panda_hand turned +90 deg about z
+ACRONYM_BASE_IN_PANDA_HAND = np.array([[0.0, -1.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0],
+                                       [0.0, 0.0, 0.0, 1.0]])
 
 
 def test_fibonacci_directions_cover_the_sphere():
@@ -79,6 +85,67 @@ def test_a_perturbed_rerun_with_zero_noise_equals_the_nominal_trial(box):
     assert {k: v for k, v in ev.evaluate(P[:1], [0.05])[0].to_dict().items() if k != "wall_time"} == strip[0]
 
 
+def test_a_scaled_rerun_is_the_trial_of_an_object_built_with_that_friction_and_mass(box):
+    """Robustness scales (friction of pads and object, object mass and inertia) change the compiled
+    model in place; each scaled trial gets the outcome and measurements of a scene built from the
+    start with ``friction x f`` and ``object_mass x m``, to a micrometre, and the first one's
+    (x0.2, x2) drops the box the nominal trial holds."""
+    cfg = GraspTrialCfg(shake=True, object_mass=1.0)
+    ev = GraspEvaluator(*box, trial_cfg=cfg)
+    P = np.stack([grasp([0, 0, 0.1]), grasp([0, 0.03, 0.1])])
+    scales = np.array([[0.2, 2.0], [1.2, 0.8]])
+    nominal = ev.evaluate(P, [0.05, 0.05])
+    scaled = ev.evaluate(P, [0.05, 0.05], scales=scales)
+    assert [r.outcome for r in nominal] == ["success", "success"]
+    assert [r.outcome for r in scaled] == ["dropped", "success"]
+    for i, (f, m) in enumerate(scales):
+        built = GraspEvaluator(*box, trial_cfg=cfg.replace(friction=0.8 * f, object_mass=1.0 * m), hulls=ev.hulls)
+        ref = built.evaluate(P[i:i + 1], [0.05])[0]
+        assert scaled[i].outcome == ref.outcome and scaled[i].steps == ref.steps, i
+        for key in ("lift_height", "drift_position", "drift_angle", "motion_closing_linear", "motion_shaking_linear",
+                    "motion_shaking_angular"):
+            assert getattr(scaled[i], key) == pytest.approx(getattr(ref, key), abs=1e-6), (i, key)
+
+
+@pytest.mark.parametrize("cfg", [DatasetCfg(), DatasetCfg(pose_noise_position=0.005, pose_noise_angle=math.radians(7.0),
+                                                 friction_range=(0.4, 0.9), mass_range=(1.1, 1.6))])
+def test_robustness_perturbations_have_the_configured_statistics(cfg):
+    """40,000 perturbed poses of a tilted grasp, measured back in the grasp's own frame (not read
+    off the draws): offsets with mean 0 and the configured std along each grasp axis, rotations
+    about uniformly spread axes with angles of RMS ``pose_noise_angle`` (a normal angle about a
+    random axis: mean |angle| = sigma sqrt(2/pi)), friction and mass factors uniform over their
+    ranges; the same seed gives the same draws, another seed others."""
+    n, k = 400, 100
+    d = perturbation_draws(n, k, cfg, seed=7)
+    P = grasp([0.3, -0.2, 0.1], x=(0, 1, 0), z=(np.sin(0.4), 0, -np.cos(0.4)))
+    PP = perturbed_poses(np.repeat(P[None], n * k, 0), d["offset"].reshape(-1, 3), d["rotvec"].reshape(-1, 3))
+    local = np.linalg.inv(P)[None] @ PP  # each perturbation in the grasp frame
+    offset = local[:, :3, 3]
+    N = len(offset)
+    sigma = cfg.pose_noise_position
+    assert np.all(np.abs(offset.mean(axis=0)) < 5 * sigma / np.sqrt(N))
+    np.testing.assert_allclose(offset.std(axis=0), sigma, rtol=0.03)
+    cos = np.clip((np.trace(local[:, :3, :3], axis1=1, axis2=2) - 1) / 2, -1, 1)
+    angle = np.arccos(cos)
+    np.testing.assert_allclose(np.sqrt(np.mean(angle ** 2)), cfg.pose_noise_angle, rtol=0.03)
+    np.testing.assert_allclose(angle.mean(), cfg.pose_noise_angle * np.sqrt(2 / np.pi), rtol=0.03)
+    R = local[:, :3, :3]
+    axis = np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], axis=1)
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    assert np.all(np.abs(axis.mean(axis=0)) < 0.03)  # no preferred axis
+    np.testing.assert_allclose(np.mean(axis ** 2, axis=0), 1 / 3, atol=0.01)
+    for j, (lo, hi) in enumerate((cfg.friction_range, cfg.mass_range)):
+        x = d["scales"][..., j].ravel()
+        assert lo <= x.min() < lo + 0.01 * (hi - lo) and hi - 0.01 * (hi - lo) < x.max() <= hi
+        assert x.mean() == pytest.approx((lo + hi) / 2, abs=5 * (hi - lo) / np.sqrt(12 * N))
+        assert x.std() == pytest.approx((hi - lo) / np.sqrt(12), rel=0.03)
+    again = perturbation_draws(n, k, cfg, seed=7)
+    other = perturbation_draws(n, k, cfg, seed=8)
+    for key in ("offset", "rotvec", "scales"):
+        np.testing.assert_array_equal(d[key], again[key])
+        assert not np.any(d[key] == other[key])
+
+
 def test_a_centred_box_grasp_is_more_robust_than_one_at_its_edge(box):
     """Pose noise 3 mm / 3 deg, friction and mass x0.7..1.3, 12 re-runs each: a grasp with the pads
     on the middle of the 1 kg box holds more often than one whose pads catch only its top 3 mm."""
@@ -131,13 +198,19 @@ def test_dataset_of_a_box_and_of_an_ungraspable_ball(tmp_path, capsys):
     np.testing.assert_array_equal(success, d["graspkit/outcome"] == "success")
     assert rec["positives"] == int(success.sum()) > 0 and rec["negatives"] == n - rec["positives"]
     np.testing.assert_array_equal(d["grasps/qualities/flex/object_in_gripper"].astype(bool) >= success, True)
-    # frames: world = object pose @ grasp frame; the ACRONYM transform is the gripper's root link
+    # frames: the ACRONYM transform is the Franka's hand base where MuJoCo puts panda_hand when the
+    # hand stands at the grasp (world = object_poses[pose_index] @ grasp frame), for every 6th grasp
     from graspkit.gripper import load_gripper
 
     g = load_gripper("franka_hand")
-    # ACRONYM's Franka hand base (panda_hand turned +90 deg about z, written from the convention)
-    base = np.array([[0.0, -1.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
-    np.testing.assert_allclose(d["grasps/transforms"] @ np.linalg.inv(base) @ g.tcp, d["graspkit/grasp_frames"], atol=1e-9)
+    some = np.arange(0, n, 6)
+    world = d["graspkit/object_poses"][d["graspkit/pose_index"][some]] @ d["graspkit/grasp_frames"][some]
+    ev = GraspEvaluator(*load_mesh(objs / "slab.obj"), gripper=g, object_pose=d["graspkit/object_poses"][0],
+                        trial_cfg=GraspTrialCfg.dataset())
+    panda_hand = root_link_in_mesh_frame(ev, world, d["graspkit/open_length"][some])
+    assert_same_frames(d["grasps/transforms"][some], panda_hand @ ACRONYM_BASE_IN_PANDA_HAND)
+    assert_same_frames(np.asarray(json.loads((out / "slab.json").read_text())["grasps"]["transforms"])[some],
+                       panda_hand @ ACRONYM_BASE_IN_PANDA_HAND)
     assert d["gripper/type"] == "panda" and d["attrs"]["file_frame"] == "acronym"
     assert json.loads((out / "dataset.json").read_text())["object_root"] == str(objs.resolve())
     closing = d["graspkit/grasp_frames"][:, :3, 0]
@@ -165,6 +238,125 @@ def test_dataset_of_a_box_and_of_an_ungraspable_ball(tmp_path, capsys):
     assert {p.name: p.stat().st_mtime_ns for p in out.glob("*.h5")} == stamp
 
 
+def test_a_linkage_dataset_holds_the_root_link_where_mujoco_puts_it(tmp_path):
+    """The Robotiq 2F-85's pads move 14 mm along the approach as it closes, so a grasp's root-link
+    frame depends on its opening.  The h5, the JSON and the exported copy hold, per grasp, the
+    root link (with the grasp frame's axes: the file frame of a gripper without one of its own)
+    where MuJoCo has the hand's base_link when the hand stands at that grasp, within 1 mm and
+    1e-3 rad; the widest opening's TCP would put it more than 2 mm off for every grasp."""
+    from graspkit.gripper import load_gripper
+    from graspkit_cli.main import main
+
+    objs = tmp_path / "objs"
+    objs.mkdir()
+    _box_obj(objs / "slab.obj", (0.04, 0.076, 0.10))
+    out = tmp_path / "ds"
+    assert main(["dataset", str(objs), "--gripper", "robotiq_2f_85", "--grasps-per-object", "10", "--directions", "8",
+                 "--n-sample", "3000", "--out", str(out), "-q"]) == 0
+    d = read_object_h5(out / "slab.h5")
+    g = load_gripper("robotiq_2f_85")
+    n = d["record"]["grasps"]
+    assert n == 10 and d["attrs"]["file_frame"] == "graspkit_root_link" and d["gripper/name"] == "robotiq_2f_85"
+    poses = d["graspkit/object_poses"][d["graspkit/pose_index"]]
+    world, W = poses @ d["graspkit/grasp_frames"], d["graspkit/open_length"]
+    ev = GraspEvaluator(*load_mesh(objs / "slab.obj"), gripper=g, object_pose=d["graspkit/object_poses"][0],
+                        trial_cfg=GraspTrialCfg.dataset())
+    base_link = root_link_in_mesh_frame(ev, world, W)
+    axes = np.eye(4)
+    axes[:3, :3] = g.tcp[:3, :3]  # the root link's origin, the grasp frame's axes
+    assert_same_frames(d["grasps/transforms"], base_link @ axes)
+    assert_same_frames(np.asarray(json.loads((out / "slab.json").read_text())["grasps"]["transforms"]), base_link @ axes)
+    widest = np.linalg.inv(poses) @ world @ np.linalg.inv(g.tcp)
+    assert np.linalg.norm(widest[:, :3, 3] - base_link[:, :3, 3], axis=1).min() > 0.002
+    exported = tmp_path / "exported"
+    assert main(["export", str(out), "--format", "acronym", "--out", str(exported), "-q"]) == 0
+    assert_same_frames(read_object_h5(exported / "slab.h5")["grasps/transforms"], base_link @ axes)
+
+
+def test_a_dataset_in_stable_poses_rests_the_box_on_its_faces(tmp_path):
+    """``--stable-poses 3`` on a 4 x 6 x 10 cm box (graspable by the Franka in each: lying flat,
+    across its 6 cm side): the h5's object poses are trimesh's three most likely stable poses,
+    each resting a face on the floor (on its 6 x 10 cm faces, then on a 4 x 10 cm one: 4, 4, 6 cm
+    high); every pose gets grasps, each grasp's approach (in the world, through its pose) within
+    the generator's 15 deg of its direction, and the files' root-link frames are in the mesh frame
+    of the turned box, as MuJoCo has them."""
+    from graspkit.gripper import load_gripper
+    from graspkit_cli.main import main
+
+    objs = tmp_path / "objs"
+    objs.mkdir()
+    _box_obj(objs / "box.obj", (0.04, 0.06, 0.10))
+    out = tmp_path / "ds"
+    assert main(["dataset", str(objs), "--stable-poses", "3", "--grasps-per-object", "24", "--directions", "8",
+                 "--n-sample", "3000", "--no-collision-set", "--out", str(out), "-q"]) == 0
+    d = read_object_h5(out / "box.h5")
+    T = d["graspkit/object_poses"]
+    assert d["attrs"]["object_pose_kind"] == "stable" and T.shape == (3, 4, 4)
+    v, f = load_mesh(objs / "box.obj")
+    v = v.double().numpy()
+    mesh = trimesh.Trimesh(v, f.numpy(), process=False)
+    ref, prob = trimesh.poses.compute_stable_poses(mesh, n_samples=1, threshold=0.0)
+    np.testing.assert_allclose(d["graspkit/object_pose_probability"], prob[:3], atol=1e-12)
+    heights = []
+    for Ti, Ri in zip(T, ref[:3]):
+        np.testing.assert_allclose(Ti[:3, :3], Ri[:3, :3], atol=1e-12)  # trimesh's orientation
+        np.testing.assert_allclose(np.abs(Ti[:3, :3]).round(9).sum(axis=0), 1.0)  # a box face down: axes to axes
+        w = v @ Ti[:3, :3].T + Ti[:3, 3]
+        assert w[:, 2].min() == pytest.approx(0.0, abs=1e-9)  # on the floor
+        heights.append(round(float(np.ptp(w[:, 2])), 4))
+    assert heights == [0.04, 0.04, 0.06]
+    idx = d["graspkit/pose_index"]
+    assert d["record"]["grasps"] == 24 and set(idx.tolist()) == {0, 1, 2}
+    approach = np.einsum("nij,nj->ni", T[idx][:, :3, :3], d["graspkit/grasp_frames"][:, :3, 2])
+    cos = np.einsum("ni,ni->n", approach, d["graspkit/approach"])
+    assert np.degrees(np.arccos(np.clip(cos, -1, 1))).max() <= 15.0 + 1e-6
+    g = load_gripper("franka_hand")
+    for k in range(3):
+        some = np.nonzero(idx == k)[0][:2]
+        ev = GraspEvaluator(*load_mesh(objs / "box.obj"), gripper=g, object_pose=T[k], trial_cfg=GraspTrialCfg.dataset())
+        hand = root_link_in_mesh_frame(ev, T[k] @ d["graspkit/grasp_frames"][some], d["graspkit/open_length"][some])
+        assert_same_frames(d["grasps/transforms"][some], hand @ ACRONYM_BASE_IN_PANDA_HAND)
+
+
+def test_resume_runs_an_object_again_when_a_setting_changed(tmp_path, capsys):
+    """``--resume`` skips an object made with the same settings, and makes it again when a
+    dataset setting (the seed), a trial setting (the support) or the object's scale changed;
+    the new file holds the new settings and is then skipped in turn."""
+    from graspkit_cli.main import main
+
+    objs = tmp_path / "objs"
+    objs.mkdir()
+    _box_obj(objs / "slab.obj", (0.04, 0.06, 0.08))
+    out = tmp_path / "ds"
+    base = ["dataset", str(objs), "--grasps-per-object", "4", "--directions", "4", "--n-sample", "2000",
+            "--no-collision-set", "--out", str(out)]  # not -q: the run says what it skipped
+
+    def run(*extra) -> tuple[bool, dict, dict]:
+        """(whether the object was skipped, its h5, dataset.json)"""
+        def stamp():
+            st = (out / "slab.h5").stat()
+            return st.st_ino, st.st_mtime_ns  # a rewrite renames a new file into place
+
+        before = stamp() if (out / "slab.h5").exists() else None
+        capsys.readouterr()
+        assert main(base + ["--resume", *extra]) == 0
+        skipped = "resume: 1 object(s) already complete, skipped" in capsys.readouterr().err
+        assert skipped == (stamp() == before)  # skipped: the file untouched
+        return skipped, read_object_h5(out / "slab.h5"), json.loads((out / "dataset.json").read_text())
+
+    skipped, first, _ = run()
+    assert not skipped  # nothing to resume from
+    assert run()[0]  # same settings
+    for extra, check in ((["--seed", "1"], lambda h5, index: index["dataset_cfg"]["seed"] == 1),
+                         (["--support", "free"], lambda h5, index: h5["record"]["support"] == "free"
+                          and index["trial_cfg"]["support"] == "free"),
+                         (["--scale", "0.9"], lambda h5, index: h5["object/scale"] == pytest.approx(0.9))):
+        skipped, h5, index = run(*extra)
+        assert not skipped, extra
+        assert h5["attrs"]["key"] != first["attrs"]["key"] and check(h5, index), extra
+        assert run(*extra)[0], extra  # and now that file is complete for these settings
+
+
 def test_confirm_best_grasp_can_ask_for_robustness(box):
     from graspkit import GraspGenerator
     from graspkit.gripper import load_gripper
@@ -177,9 +369,28 @@ def test_confirm_best_grasp_can_ask_for_robustness(box):
     assert c.robustness == grasp_robustness(ev, c.pose, c.open_length, 4, seed=c.rank)  # seeded: the same again
     strict = confirm_best_grasp(gen, ev, ev.object_pose, [0, 0, -1], max_trials=2, min_robustness=1.0,
                                 robustness_trials=4)
-    assert (not strict.success and "with robustness >= 1" in strict.reason) or strict.robustness == 1.0
-    with pytest.raises(ValueError, match="min_robustness"):
-        confirm_best_grasp(gen, ev, ev.object_pose, [0, 0, -1], min_robustness=1.5)
+    assert strict.success and strict.rank == 0 and strict.robustness == 1.0  # the box's best grasp holds every re-run
+    # a 1 kg box squeezed with 11 N per pad: the top two grasps hold, but not under friction and mass x0.7..1.3
+    weak = GraspEvaluator(*box, trial_cfg=GraspTrialCfg(object_mass=1.0, finger_force=11.0), hulls=ev.hulls)
+    refused = confirm_best_grasp(gen, weak, weak.object_pose, [0, 0, -1], max_trials=2, min_robustness=1.0,
+                                 robustness_trials=8)
+    assert not refused.success and refused.pose is None and refused.robustness is None
+    assert refused.reason == "none of the top 2 held with robustness >= 1 (success, success)"
+
+
+@pytest.mark.parametrize("bad", [dict(min_robustness=1.5), dict(min_robustness=-0.1), dict(max_trials=0),
+                                 dict(max_trials=True), dict(robustness_trials=0), dict(robustness_trials=2.0)])
+def test_confirm_best_grasp_refuses_bad_settings_with_a_typed_error(box, bad):
+    from graspkit import GraspGenerator
+    from graspkit.errors import GraspkitError, InputError
+    from graspkit.gripper import load_gripper
+    from sim_eval import confirm_best_grasp
+
+    gen = GraspGenerator(*box, gripper_collision_cfg=load_gripper("franka_hand").collision_cfg())
+    with pytest.raises(InputError, match=next(iter(bad))) as info:
+        confirm_best_grasp(gen, None, np.eye(4), [0, 0, -1], **bad)
+    assert isinstance(info.value, GraspkitError) and isinstance(info.value, ValueError)
+    assert gen.antipodal_pairs is None  # refused before any work
 
 
 def test_depth_draws_use_rows_again_only_at_new_depths():

@@ -12,6 +12,7 @@ from graspkit.gripper import load_gripper
 from graspkit_cli.main import main as cli_main
 
 import h5py
+from mujoco_reference import assert_same_frames, root_link_in_mesh_frame
 
 ROOT = Path(__file__).resolve().parents[2]
 OBJ = ROOT / "data" / "objects"
@@ -36,13 +37,25 @@ ACRONYM_BASE_IN_PANDA_HAND = np.array([[0.0, -1.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.
                                        [0.0, 0.0, 0.0, 1.0]])
 
 
+def mujoco_root_links(rec: dict) -> np.ndarray:
+    """(N, 4, 4) the gripper's root link in the object's mesh frame where MuJoCo has it when the
+    hand stands at each of the record's trials (the batch's object, pose and gripper)."""
+    from sim_eval import GraspEvaluator
+    from sim_eval.pipeline import load_object
+
+    v, f, _ = load_object(rec["mesh"], rec["scale"])
+    ev = GraspEvaluator(v, f, gripper=load_gripper(rec["gripper"]), object_pose=np.asarray(rec["object_pose"]))
+    return root_link_in_mesh_frame(ev, np.array([t["pose"] for t in rec["trials"]]),
+                                   np.array([t["open_length"] for t in rec["trials"]]))
+
+
 def expected(batch: Path, name: str):
+    """(record, the ACRONYM transforms: the Franka's hand base where MuJoCo puts panda_hand,
+    success, tcp)."""
     rec = json.loads((batch / "objects" / name / "results.json").read_text())
     assert rec["gripper"] == "franka_hand"
     tcp = np.asarray(load_gripper(rec["gripper"]).tcp)
-    obj = np.asarray(rec["object_pose"])
-    poses = np.array([t["pose"] for t in rec["trials"]])
-    transforms = np.linalg.inv(obj)[None] @ poses @ np.linalg.inv(tcp)[None] @ ACRONYM_BASE_IN_PANDA_HAND[None]
+    transforms = mujoco_root_links(rec) @ ACRONYM_BASE_IN_PANDA_HAND[None]
     success = np.array([t["outcome"] == "success" for t in rec["trials"]])
     return rec, transforms, success, tcp
 
@@ -61,7 +74,7 @@ def test_acronym_hdf5(batch, tmp_path, capsys):
                 assert key in f, key
             assert f["grasps/transforms"].shape == (n, 4, 4)
             assert f["grasps/qualities/flex/object_in_gripper"].shape == (n,)
-            np.testing.assert_allclose(f["grasps/transforms"][()], T, atol=1e-6)
+            assert_same_frames(f["grasps/transforms"][()], T)  # within 1 mm, 1e-3 rad
             np.testing.assert_array_equal(f["grasps/qualities/flex/object_in_gripper"][()], success.astype(float))
             # ACRONYM's meaning for its panda: the open finger joint, (1,); each grasp's open length beside it
             np.testing.assert_allclose(f["gripper/configuration"][()], [0.04])
@@ -90,7 +103,7 @@ def test_graspgen_json(batch, tmp_path):
         data = json.loads((out / f"{name}.json").read_text())
         assert {"transforms", "object_in_gripper"} <= set(data["grasps"])
         assert np.asarray(data["grasps"]["transforms"]).shape == (len(rec["trials"]), 4, 4)
-        np.testing.assert_allclose(data["grasps"]["transforms"], T, atol=1e-6)
+        assert_same_frames(np.asarray(data["grasps"]["transforms"]), T)
         assert data["grasps"]["object_in_gripper"] == success.tolist()
         np.testing.assert_allclose(np.broadcast_to(data["object"]["scale"], np.shape(rec["scale"])), rec["scale"])
         assert data["gripper"]["name"] == rec["gripper"]
@@ -134,3 +147,29 @@ def test_results_and_exports_carry_the_gripper_they_were_made_with(tmp_path):
         assert f["gripper/description"][()].decode() == original
         assert f["gripper/sha256"][()].decode() == grip.digest
         np.testing.assert_allclose(f["gripper/tcp"][()], grip.tcp, atol=0)
+
+
+def test_a_linkage_batch_exports_the_root_link_where_mujoco_puts_it(tmp_path):
+    """The Robotiq 2F-85 (its pads 14 mm further along the approach when closed than open): both
+    formats export, per trial, the root link with the grasp frame's axes (its file frame) where
+    MuJoCo had the hand's base_link at that grasp, within 1 mm and 1e-3 rad, and read back to the
+    trials' grasp frames; the widest opening's TCP would be more than 2 mm off."""
+    out = tmp_path / "batch"
+    assert cli_main(["evaluate", str(OBJ / "box.obj"), "--gripper", "robotiq_2f_85", "--top-k", "3", "--n-sample", "3000",
+                     "--out", str(out), "--quiet"]) == 0
+    rec = json.loads((out / "objects" / "box" / "results.json").read_text())
+    g = load_gripper("robotiq_2f_85")
+    assert rec["gripper"] == "robotiq_2f_85" and len(rec["trials"]) == 3
+    axes = np.eye(4)
+    axes[:3, :3] = g.tcp[:3, :3]
+    want = mujoco_root_links(rec) @ axes
+    poses = np.array([t["pose"] for t in rec["trials"]])
+    widest = np.linalg.inv(np.asarray(rec["object_pose"]))[None] @ poses @ np.linalg.inv(g.tcp)[None] @ axes
+    assert np.linalg.norm(widest[:, :3, 3] - want[:, :3, 3], axis=1).min() > 0.002
+    assert cli_main(["export", str(out), "--format", "acronym", "--out", str(tmp_path / "a"), "--quiet"]) == 0
+    with h5py.File(tmp_path / "a" / "box.h5", "r") as f:
+        assert_same_frames(f["grasps/transforms"][()], want)
+        assert_same_frames(np.asarray(f["object/pose"][()])[None] @ f["grasps/grasp_frames"][()], poses)
+    assert cli_main(["export", str(out), "--format", "graspgen", "--out", str(tmp_path / "g"), "--quiet"]) == 0
+    data = json.loads((tmp_path / "g" / "box.json").read_text())
+    assert_same_frames(np.asarray(data["grasps"]["transforms"]), want)

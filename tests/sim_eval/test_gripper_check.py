@@ -125,6 +125,14 @@ def _off_by_5mm(rows):
     return rows
 
 
+def _pad_middle_3mm_forward(rows):
+    """The pad middle of the middle row 3 mm further along the approach than the URDF puts it
+    (the openings stay right: only the pad-middle column can tell)."""
+    rows = [list(r) for r in rows]
+    rows[10][2] += 0.003
+    return rows
+
+
 def _bare_schunk(d):
     import airo_models
 
@@ -135,29 +143,44 @@ def _bare_schunk(d):
     d["kinematics"]["q"] = [[-0.05 * k / 20, 0.05 * k / 20] for k in range(21)]
 
 
+#: case -> (edit, failing check, message, what the message names besides: "FILE" the yaml's path,
+#: else that link or joint)
 V2_CASES = {
-    "table not monotonic": (_set("kinematics", "opening", _swap_rows), "description", "monotonically"),
+    "table not monotonic": (_set("kinematics", "opening", _swap_rows), "description", "monotonically", "FILE"),
     "range beyond the table": (lambda d: (_set("opening_range", [0.0015, 0.09])(d), _set("box_model", "max_open_length", 0.09)(d)),
-                               "description", "not covered by the kinematics table"),
-    "axes off the tcp": (_set("axes", "approach", [1.0, 0.0, 0.0]), "description", "axes.approach"),
-    "table off the URDF": (_set("kinematics", "opening", _off_by_5mm), "kinematics", "forward kinematics of the URDF gives"),
+                               "description", "not covered by the kinematics table", "FILE"),
+    "axes off the tcp": (_set("axes", "approach", [1.0, 0.0, 0.0]), "description", "axes.approach", "FILE"),
+    "table off the URDF": (_set("kinematics", "opening", _off_by_5mm), "kinematics", "forward kinematics of the URDF gives",
+                           "FILE"),
+    "pad middle off the URDF": (_set("kinematics", "tcp", _pad_middle_3mm_forward), "kinematics",
+                                "the table's pad middle (kinematics.tcp) is", "FILE"),
     "box model too small": (lambda d: (_set("box_model", "root_x_width", 0.02)(d), _set("box_model", "x_thickness", 0.002)(d)),
-                            "box_model", "below 90 %"),
+                            "box_model", "below 90 %", "FILE"),
     "pad without geometry": (_set("pads", ["base_link", "right_inner_finger_pad"]), "pads",
-                             "'base_link' has no collision geometry"),
-    "mimic that is not one": (_set("drive", "mimics", ["finger_joint"]), "finger_joints", "'finger_joint' is not a <mimic>"),
+                             "'base_link' has no collision geometry", "'base_link'"),
+    "mimic that is not one": (_set("drive", "mimics", ["finger_joint"]), "finger_joints", "'finger_joint' is not a <mimic>",
+                              "'finger_joint'"),
     "driving a mimic joint": (_set("drive", "joints", ["right_outer_knuckle_joint"]), "finger_joints",
-                              "'right_outer_knuckle_joint' mimics 'finger_joint'"),
-    "body without fingertips": (_bare_schunk, "pads", "sold without fingertips"),
+                              "'right_outer_knuckle_joint' mimics 'finger_joint'", "'right_outer_knuckle_joint'"),
+    "body without fingertips": (_bare_schunk, "pads", "sold without fingertips", "'left_finger_mount'"),
 }
 
 
 @pytest.mark.parametrize("case", list(V2_CASES))
 def test_gripper_check_catches_version_2_problems(case, tmp_path, capsys):
-    edit, check, message = V2_CASES[case]
+    edit, check, message, names = V2_CASES[case]
     path = _v2_variant(tmp_path, edit)
     checks = check_gripper_description(path, sim_trials=0)
     failed = {c.name: c.message for c in checks if not c.ok}
     assert check in failed and message in failed[check], [(c.name, c.message) for c in checks]
-    assert str(path) in failed[check] or check in ("pads", "finger_joints")  # names the file, link or joint
+    assert (str(path) if names == "FILE" else names) in failed[check]  # names the file, link or joint
     assert main(["gripper", "check", str(path), "--trials", "0", "-q"]) == 1
+
+
+def test_the_shipped_linkage_passes_the_file_checks_pad_middles_included():
+    """The Robotiq 2F-85's table (gripper init's, unedited) matches forward kinematics of its URDF
+    in both columns the trial uses: the opening and the pad middle, which moves 14 mm."""
+    checks = check_gripper_description(RQ, sim_trials=0)
+    assert [c.name for c in checks if not c.ok] == []
+    kin = next(c for c in checks if c.name == "kinematics")
+    assert "and its pad middles within 0.00 mm over 21 rows" in kin.message

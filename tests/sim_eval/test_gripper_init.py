@@ -156,6 +156,17 @@ def test_init_refuses_to_overwrite_and_bad_inputs(tmp_path, capsys):
         measure_gripper(PANDA, root_link="panda_leftfinger")
 
 
+def test_init_errors_are_the_projects_typed_gripper_errors():
+    """``GripperInitError`` is a ``GripperError`` (so a ``GraspkitError`` and still a
+    ``ValueError``): callers catching the project's errors catch it."""
+    from graspkit.errors import GraspkitError, GripperError
+
+    with pytest.raises(GripperError, match="no link 'nope'") as info:
+        measure_gripper(PANDA, root_link="nope")
+    assert type(info.value) is GripperInitError
+    assert isinstance(info.value, GraspkitError) and isinstance(info.value, ValueError)
+
+
 def test_a_gripper_body_without_fingertips_is_told_so():
     """airo-models' Schunk EGK40 ships the jaws as bare mounts (the issue's first example)."""
     import airo_models

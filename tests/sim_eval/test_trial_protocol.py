@@ -15,7 +15,6 @@ from graspkit import GraspGenerator, load_mesh
 from graspkit.errors import ConfigError
 from graspkit.gripper import load_gripper
 from sim_eval import GraspEvaluator, GraspTrialCfg
-from sim_eval.config import DATASET_FAST, DATASET_PROTOCOL
 from sim_eval.trial import PHASES, TrialResult, mount_joint_path, mount_joint_values
 
 from test_trial import grasp  # grasp frame at a centre, closing along x, approaching along -z
@@ -160,14 +159,50 @@ def test_a_missed_grasp_has_its_closing_motion_and_no_object_in_the_gripper(box)
 
 # --- the fast preset -------------------------------------------------------------------------
 
-def test_the_dataset_presets():
+#: docs/design.md, "The trial" and "Datasets" (trial protocol), written out: what both dataset presets run
+DOCUMENTED_PROTOCOL = {
+    "timestep": 0.002, "cone": "elliptic", "impratio": 10.0, "condim": 4, "contact_timeconst": 0.005,
+    "noslip_iterations": 5,  # "the noslip passes stay" in the fast preset
+    "close_duration": 0.4, "close_settle_duration": 0.2, "lift_height": 0.10,
+    "shake": True, "shake_mode": "grasp", "control_every_step": True,  # the grasp-frame shake, targets every step
+    "shake_linear_amplitude": 0.01, "shake_linear_frequency": 4.0, "shake_linear_duration": 0.5,  # 1 cm, 4 Hz, 0.5 s
+    "shake_angular_amplitude": 0.1, "shake_angular_frequency": 4.0, "shake_angular_duration": 0.5,  # 0.1 rad, 4 Hz
+    "shake_angular_delay": 0.0, "shake_settle_duration": 0.1,  # together, then 0.1 s at rest
+    "max_drift_position": 0.02, "max_drift_angle": math.radians(20.0), "max_speed": 50.0, "max_spin": 1000.0,
+}
+#: the reference: "the original 2 ms / 10-step settings and full phases"
+DOCUMENTED_REFERENCE = {"chunk_steps": 10, "close_early_exit": False, "drop_early_exit": False,
+                        "lift_duration": 0.5, "hold_duration": 0.4}
+#: the fast preset: the close ended once settled, lift/hold/shake once the object has left the hand,
+#: a shorter lift and hold (0.3 s, 0.1 s)
+DOCUMENTED_FAST = {"chunk_steps": 10, "close_early_exit": True, "drop_early_exit": True,
+                   "lift_duration": 0.3, "hold_duration": 0.1}
+
+
+def test_the_dataset_presets_are_the_documented_protocol(box):
+    """Both presets hold docs/design.md's numbers (written out above, not read from the dicts
+    that build them), and a recorded trial of a grasp that holds runs its phases for as long as
+    they say: lift 0.5 / 0.3 s, hold 0.4 / 0.1 s, shake and settle 0.6 s, close at least 0.4 s in
+    the reference."""
     ref, fast = GraspTrialCfg.dataset(fast=False), GraspTrialCfg.dataset()
-    for k, v in DATASET_PROTOCOL.items():
-        assert getattr(ref, k) == v and getattr(fast, k) == v
-    for k, v in DATASET_FAST.items():
-        assert getattr(fast, k) == v and getattr(ref, k) == getattr(GraspTrialCfg(), k)
-    assert ref.shake and ref.shake_mode == "grasp" and ref.timestep == 0.002 and ref.chunk_steps == 10
+    for k, v in {**DOCUMENTED_PROTOCOL, **DOCUMENTED_REFERENCE}.items():
+        assert getattr(ref, k) == v, k
+    for k, v in {**DOCUMENTED_PROTOCOL, **DOCUMENTED_FAST}.items():
+        assert getattr(fast, k) == v, k
+    plain = GraspTrialCfg()
+    assert not plain.shake and plain.shake_mode == "world_x" and not plain.control_every_step  # the original trial
+    assert not plain.close_early_exit and not plain.drop_early_exit
     assert GraspTrialCfg.dataset(friction=0.3).friction == 0.3
+    chunk = 10 * 0.002
+    for cfg, lift, hold in ((ref, 0.5, 0.4), (fast, 0.3, 0.1)):
+        r = GraspEvaluator(*box, trial_cfg=cfg).evaluate(grasp([0, 0, 0.1])[None], [0.05], record=True)[0]
+        assert r.outcome == "success"
+        phase = r.trajectory["phase"]
+        seconds = {name: np.sum(phase == PHASES.index(name)) * chunk for name in ("lift", "hold", "shake")}
+        assert seconds == pytest.approx({"lift": lift, "hold": hold, "shake": 0.5 + 0.1}, abs=1e-9)
+        if cfg is ref:
+            assert np.sum(phase == PHASES.index("close")) * chunk >= 0.4 - 1e-9
+        assert r.steps == pytest.approx(r.sim_time / 0.002, abs=1)  # 2 ms steps
     with pytest.raises(ConfigError):
         GraspTrialCfg(shake_mode="sideways")
     with pytest.raises(ConfigError):

@@ -102,7 +102,7 @@ def main() -> None:
     ap.add_argument("--all29", action="store_true", help="the 29 bench_sim objects instead of the 10")
     ap.add_argument("--keep", type=Path, default=None, help="keep the dataset in this folder (default: a temporary one)")
     args = ap.parse_args()
-    from sim_eval.config import GraspTrialCfg
+    from sim_eval.physics.config import GraspTrialCfg
 
     objs = objects_29() if args.all29 else objects(args.quick)
     run(objs[:1], args.gripper, 10, 1, "local")  # warm the caches (hulls, pairs, robot) out of the figures

@@ -5,7 +5,7 @@ labels of ``graspkit dataset`` with another physics engine: ``benchmarks/pybulle
 runs the documented dataset protocol (approach sweep, close at 70 N per finger, lift 10 cm,
 hold, grasp-frame shake, the same outcome rules) in PyBullet with its own hand model, its own
 decomposition of the object mesh and its own contact model, sharing nothing with
-``sim_eval.scene`` / ``sim_eval.trial``.
+``sim_eval.physics.scene`` / ``sim_eval.physics.trial``.
 
 1. The dataset: ``--dataset DIR`` (h5 files of ``graspkit dataset``), or one built here into a
    temporary folder (``sim_eval.dataset.run_dataset``, franka_hand, 400 grasps per object, 16
@@ -229,7 +229,7 @@ def mujoco_rerun(o, gi, trial_overrides: dict, hulls=None):
     from graspkit import load_mesh
     from graspkit.gripper import load_gripper
     from sim_eval import GraspEvaluator
-    from sim_eval.config import GraspTrialCfg
+    from sim_eval.physics.config import GraspTrialCfg
 
     V, F = load_mesh(o["mesh"], scale=o["scale"])
     cfg = GraspTrialCfg.dataset(**trial_overrides)
@@ -255,7 +255,7 @@ def mujoco_sample(objs, picks, overrides: dict, workers: int) -> dict:
     from graspkit import load_mesh
     from graspkit.gripper import load_gripper
     from sim_eval import GraspEvaluator
-    from sim_eval.config import GraspTrialCfg
+    from sim_eval.physics.config import GraspTrialCfg
 
     groups = collections.defaultdict(list)
     for oi, gi in picks:

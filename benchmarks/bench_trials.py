@@ -4,7 +4,7 @@ Two configurations of the same protocol (close, lift, hold, grasp-frame shake):
 
 * ``reference``: ``GraspTrialCfg.dataset(fast=False)``: 2 ms steps, 10-step chunks, 5 noslip
   iterations, full phases, no early exits;
-* ``fast``: ``GraspTrialCfg.dataset()``: the speed settings of ``sim_eval.config.DATASET_FAST``.
+* ``fast``: ``GraspTrialCfg.dataset()``: the speed settings of ``sim_eval.physics.config.DATASET_FAST``.
 
 Grasps: per (object, gripper), the generator's valid grasps (``get_valid_grasp_poses``, up to
 ``--per-set`` per approach, spread evenly over its ranking) for each approach: from above, from
@@ -320,7 +320,7 @@ def main(argv=None) -> dict:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
 
     from sim_eval import GraspTrialCfg
-    from sim_eval.config import DATASET_FAST, DATASET_PROTOCOL
+    from sim_eval.physics.config import DATASET_FAST, DATASET_PROTOCOL
 
     objects = QUICK_OBJECTS if args.quick else OBJECTS
     approaches = QUICK_APPROACHES if args.quick else tuple(APPROACHES)

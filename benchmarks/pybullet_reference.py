@@ -1,6 +1,6 @@
 """A second engine for the dataset labels: the dataset trial protocol re-run in PyBullet.
 
-Nothing here uses the project's simulator (``sim_eval.scene`` / ``sim_eval.trial``): the hand is
+Nothing here uses the project's simulator (``sim_eval.physics.scene`` / ``sim_eval.physics.trial``): the hand is
 PyBullet's own Franka hand (the ``panda_hand`` link and its two fingers, rewritten from
 ``pybullet_data/franka_panda/panda.urdf`` into a small URDF of their own, the same collision meshes),
 free-floating and moved by a fixed constraint to the world (``p.changeConstraint``); the object
@@ -17,7 +17,7 @@ values (Bullet multiplies the two bodies' coefficients), torsional friction as B
 friction, collision margins of 0.1 mm instead of PyBullet's 1 mm (distances are reported
 without them).
 
-The protocol, as :class:`sim_eval.trial.TrialRunner` runs it with ``shake_mode="grasp"``:
+The protocol, as :class:`sim_eval.physics.trial.TrialRunner` runs it with ``shake_mode="grasp"``:
 
 1. kinematic approach check: the open hand at ``approach_checks`` poses from ``pregrasp_distance``
    behind the grasp to the grasp; a hand-object or hand-floor penetration deeper than
@@ -136,7 +136,7 @@ def protocol_from_project(support: str = "floor") -> dict:
     """The dataset trial protocol's numbers (``GraspTrialCfg.dataset(fast=False)``: full phases,
     no early exits; the labels of ``DATASET_FAST`` agree with it on 99.7 %), with ``support``
     ``"floor"`` or ``"free"`` (no floor; the object held in place until the fingers have closed)."""
-    from sim_eval.config import GraspTrialCfg
+    from sim_eval.physics.config import GraspTrialCfg
 
     c = GraspTrialCfg.dataset(fast=False, support=support)
     keys = ("support", "close_settle_duration", "close_stall_speed", "friction", "torsional_friction", "floor_friction", "finger_force", "pregrasp_distance", "approach_checks",

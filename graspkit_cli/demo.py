@@ -35,13 +35,13 @@ def run(args) -> int:
     require_file(mesh, "mesh file")
     from graspkit.fileio import atomic_write_json
     from graspkit.gripper import load_gripper
-    from sim_eval.pipeline import ObjectJob, run_object
-    from sim_eval.rerun_log import log_object_run
+    from sim_eval.batch.pipeline import ObjectJob, run_object
+    from sim_eval.records.rerun_log import log_object_run
 
     from .evaluate import print_trials
 
     gripper = args.gripper or ("franka_hand" if importlib.util.find_spec("pybullet_data") else "parallel_jaw")
-    from sim_eval.scene import check_gripper
+    from sim_eval.physics.scene import check_gripper
 
     check_gripper(load_gripper(gripper))  # a gripper MuJoCo cannot simulate is a bad input (rc 2)
     quiet = getattr(args, "quiet", False)

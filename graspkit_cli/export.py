@@ -32,7 +32,7 @@ def run(args) -> int:
         raise UsageError("give the batch folder once (BATCH_DIR), not also --from")
     batch = args.batch_dir or args.batch_from or "out/evaluate"
     out = check_out(args.out)
-    from sim_eval.export import export_batch
+    from sim_eval.records.export import export_batch
 
     res = export_batch(batch, out, args.format)
     for name, why in res["skipped"].items():  # per-object failures: shown with -q too

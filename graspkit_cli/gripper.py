@@ -33,7 +33,7 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     if args.gripper_command == "init":
         return run_init(args)
-    from sim_eval.gripper_check import check_gripper_description
+    from sim_eval.grippers.check import check_gripper_description
 
     checks = check_gripper_description(args.gripper, sim_trials=args.trials)
     quiet = getattr(args, "quiet", False)
@@ -80,7 +80,7 @@ def run_init(args) -> int:
     urdf = require_file(args.urdf, "URDF")
     name = args.name or urdf.stem
     out = check_out(args.out or Path("out") / "gripper" / name)
-    from sim_eval.gripper_init import GripperInitError, measure_gripper, write_description
+    from sim_eval.grippers.init import GripperInitError, measure_gripper, write_description
 
     progress = _init_progress(args)
     try:

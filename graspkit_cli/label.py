@@ -46,7 +46,7 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     out = check_out(args.out)
-    from sim_eval.label import label_grasps
+    from sim_eval.label.run import label_grasps
 
     res = label_grasps(args.grasps, out, mesh_root=args.mesh_root, mesh=args.mesh, scale=args.scale,
                        gripper=args.gripper, support=args.support, robustness=args.robustness, seed=args.seed,

@@ -28,7 +28,7 @@ def run(args) -> int:
         raise IsADirectoryError(f"--out {str(out)!r} is a folder; give the recording's file name")
     import sys
 
-    from sim_eval.review import review_batch
+    from sim_eval.records.review import review_batch
 
     from .common import EXIT_FAILED, EXIT_OK
 

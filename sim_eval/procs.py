@@ -13,8 +13,8 @@ import os
 __all__ = ["FORKSERVER_PRELOAD", "forkserver_context", "start_forkserver"]
 
 #: what the forkserver imports once for every child it forks
-FORKSERVER_PRELOAD = ["sim_eval.batch.task", "sim_eval.pipeline", "sim_eval.evaluator", "graspkit",
-                      "graspkit.generator", "sim_eval.rerun_log", "rerun", "open3d"]
+FORKSERVER_PRELOAD = ["sim_eval.batch.task", "sim_eval.batch.pipeline", "sim_eval.physics.evaluator", "graspkit",
+                      "graspkit.generator", "sim_eval.records.rerun_log", "rerun", "open3d"]
 
 #: the forkserver's environment: one OpenMP/BLAS thread, so that no thread pool exists in it
 _SINGLE_THREADED = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}

@@ -1,4 +1,4 @@
-"""Batch evaluation: many objects through :func:`sim_eval.pipeline.run_object`, resumable.
+"""Batch evaluation: many objects through :func:`sim_eval.batch.pipeline.run_object`, resumable.
 
 One job per module: :mod:`.inputs` (files, folders, globs, scales, safe names), :mod:`.layout`
 (file names), :mod:`.outlock` (one run per folder), :mod:`.store`
@@ -6,10 +6,10 @@ One job per module: :mod:`.inputs` (files, folders, globs, scales, safe names), 
 :mod:`.schedule` (one loop over the local and Ray backends), :mod:`.report` (summary files),
 :mod:`.run` (``run_batch``, which ties them together).
 """
-from .inputs import INPUT_SUFFIXES, MESH_SUFFIXES, BatchObject, collect_inputs, read_scales, safe_name
-from .report import summary_markdown, summary_row, write_summary
-from .run import BatchResult, run_batch
-from .store import OBJECTS_DIR, complete_record, load_results, object_dir
+from sim_eval.batch.inputs import INPUT_SUFFIXES, MESH_SUFFIXES, BatchObject, collect_inputs, read_scales, safe_name
+from sim_eval.batch.report import summary_markdown, summary_row, write_summary
+from sim_eval.batch.run import BatchResult, run_batch
+from sim_eval.batch.store import OBJECTS_DIR, complete_record, load_results, object_dir
 
 __all__ = ["INPUT_SUFFIXES", "MESH_SUFFIXES", "OBJECTS_DIR", "BatchObject", "BatchResult",
            "collect_inputs", "complete_record", "load_results", "object_dir", "read_scales", "run_batch",

@@ -1,5 +1,5 @@
 """Where a batch folder keeps its files: names only (no I/O), shared by the writers
-(:mod:`.store`) and the validating readers (:mod:`sim_eval.outputs`)."""
+(:mod:`.store`) and the validating readers (:mod:`sim_eval.records.outputs`)."""
 from __future__ import annotations
 
 from pathlib import Path

@@ -1,4 +1,4 @@
-"""``run_batch``: many objects through :func:`sim_eval.pipeline.run_object`, resumable.
+"""``run_batch``: many objects through :func:`sim_eval.batch.pipeline.run_object`, resumable.
 
 Results do not depend on the backend nor on the number of workers: every trial starts from a
 reset state and the generator is seeded.  When there are fewer objects than workers, the spare
@@ -20,12 +20,12 @@ from typing import Sequence
 from graspkit.errors import InputError
 from graspkit.fileio import atomic_write_json, check_out_dir
 
-from .inputs import BatchObject
-from .outlock import out_lock
-from .report import write_summary
-from .schedule import BACKENDS, run_jobs
-from .store import complete_record, object_digest, prepare_object_dir, result_key, store_outcome
-from .task import error_record
+from sim_eval.batch.inputs import BatchObject
+from sim_eval.batch.outlock import out_lock
+from sim_eval.batch.report import write_summary
+from sim_eval.batch.schedule import BACKENDS, run_jobs
+from sim_eval.batch.store import complete_record, object_digest, prepare_object_dir, result_key, store_outcome
+from sim_eval.batch.task import error_record
 
 log = logging.getLogger(__name__)
 
@@ -53,8 +53,8 @@ class BatchResult:
 
 
 def _job_configs(n_sample: int, gripper) -> dict:
-    from ..config import GraspTrialCfg
-    from ..pipeline import generator_cfg
+    from sim_eval.physics.config import GraspTrialCfg
+    from sim_eval.batch.pipeline import generator_cfg
 
     return {"generator": generator_cfg(n_sample, gripper).to_dict(), "trial": GraspTrialCfg().to_dict()}
 
@@ -86,7 +86,7 @@ def run_batch(objects: Sequence[BatchObject], out: str | os.PathLike, *, gripper
     t0 = time.perf_counter()
     out = check_out_dir(out)
     grip = load_gripper(gripper)  # fails early on a bad gripper
-    from ..scene import check_gripper, robot_cache_usable
+    from sim_eval.physics.scene import check_gripper, robot_cache_usable
 
     check_gripper(grip)  # ... and on one MuJoCo cannot simulate, before any object is touched
     robot_cache_warned = not robot_cache_usable()  # check_gripper said so: the workers need not repeat it

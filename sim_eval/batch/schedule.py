@@ -21,9 +21,9 @@ from typing import Any, Callable, Sequence
 
 from graspkit.fileio import remove_own_temp_files
 
-from ..procs import FORKSERVER_PRELOAD, forkserver_context, start_forkserver  # noqa: F401 (re-exported)
-from .store import OBJECT_FILES, prepare_object_dir
-from .task import child_main, ray_task
+from sim_eval.procs import FORKSERVER_PRELOAD, forkserver_context, start_forkserver  # noqa: F401 (re-exported)
+from sim_eval.batch.store import OBJECT_FILES, prepare_object_dir
+from sim_eval.batch.task import child_main, object_task, ray_task
 
 log = logging.getLogger(__name__)
 
@@ -39,9 +39,9 @@ class _LocalBackend:
         self.ctx = forkserver_context()
         self.procs: dict[Any, Any] = {}
 
-    def submit(self, job: dict, obj_dir: Path, rerun: bool):
+    def submit(self, work, job: dict, obj_dir: Path, rerun: bool):
         parent, child = self.ctx.Pipe(duplex=False)
-        proc = self.ctx.Process(target=child_main, args=(child, job, str(obj_dir), rerun), name=f"graspkit-{job['name']}")
+        proc = self.ctx.Process(target=child_main, args=(child, work, job, str(obj_dir), rerun), name=f"graspkit-{job['name']}")
         proc.start()
         child.close()
         self.procs[parent] = proc
@@ -95,8 +95,8 @@ class _RayBackend:
             ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False, logging_level=logging.WARNING)
         self.task = ray.remote(num_cpus=1, max_retries=0)(ray_task)
 
-    def submit(self, job: dict, obj_dir: Path, rerun: bool):
-        return self.task.remote(job, str(obj_dir), rerun)
+    def submit(self, work, job: dict, obj_dir: Path, rerun: bool):
+        return self.task.remote(work, job, str(obj_dir), rerun)
 
     def wait(self, handles: list, timeout: float) -> set:
         ready, _ = self.ray.wait(handles, num_returns=1, timeout=timeout)
@@ -120,8 +120,11 @@ class _RayBackend:
 
 def run_jobs(pending: Sequence[tuple[int, dict, Path]], backend: str, workers: int, timeout: float | None,
              rerun: bool, on_start: Callable[[int, dict], None],
-             on_done: Callable[[int, dict, Path, tuple], None], scratch: bool = False) -> None:
-    """Run ``pending`` ``(index, job, object folder)`` with at most ``workers`` in flight.
+             on_done: Callable[[int, dict, Path, tuple], None], scratch: bool = False,
+             work: Callable[[dict, str, bool], tuple[dict, dict]] = object_task) -> None:
+    """Run ``pending`` ``(index, job, object folder)`` with at most ``workers`` in flight, each
+    as ``work(job, obj_dir, rerun)`` (a module-level function: it is pickled by reference to the
+    worker; default the batch's :func:`~sim_eval.batch.task.object_task`).
     ``scratch``: the object folders are only a task's scratch (``dataset``, ``label`` write their
     files elsewhere): each is removed once its object is done and empty, and so is ``objects/``
     at the end (folders still holding something are left)."""
@@ -135,7 +138,7 @@ def run_jobs(pending: Sequence[tuple[int, dict, Path]], backend: str, workers: i
             while queue and len(running) < workers:
                 idx, job, obj_dir = queue.popleft()
                 obj_dir = prepare_object_dir(Path(obj_dir).parent.parent, Path(obj_dir).name)
-                running[be.submit(job, obj_dir, rerun)] = (idx, job, obj_dir, time.monotonic())
+                running[be.submit(work, job, obj_dir, rerun)] = (idx, job, obj_dir, time.monotonic())
                 on_start(idx, job)
             wait_s = 1.0
             if timeout is not None:

@@ -33,7 +33,7 @@ import numpy as np
 
 from graspkit.fileio import atomic_write_bytes, atomic_write_json, atomic_write_npz
 
-from .layout import BATCH_FILES, OBJECT_FILES, OBJECTS_DIR, object_dir
+from sim_eval.batch.layout import BATCH_FILES, OBJECT_FILES, OBJECTS_DIR, object_dir
 
 log = logging.getLogger(__name__)
 
@@ -90,7 +90,7 @@ def object_digest(path: str | os.PathLike) -> str:
     if path.suffix.lower() == ".urdf":
         from graspkit.errors import MeshError
 
-        from ..assets import urdf_mesh_files
+        from sim_eval.assets import urdf_mesh_files
 
         try:
             meshes = urdf_mesh_files(path)
@@ -129,9 +129,9 @@ def load_results(obj_dir: Path) -> dict | None:
 def complete_record(obj_dir: Path, key: str, rerun: bool) -> dict | None:
     """The stored record when the object's result is complete for the job of ``key``: its
     results.json and grasps.npz pass the checks of every reader of batch outputs
-    (:mod:`sim_eval.outputs`: valid fields, finite rigid poses, the npz agreeing with the record),
+    (:mod:`sim_eval.records.outputs`: valid fields, finite rigid poses, the npz agreeing with the record),
     and with ``rerun`` its recording is there; None otherwise (the object is run again)."""
-    from ..outputs import OutputFileError, read_grasps, read_record
+    from sim_eval.records.outputs import OutputFileError, read_grasps, read_record
 
     try:
         rec = read_record(obj_dir)

@@ -1,4 +1,6 @@
-"""The per-object task of a batch, as it runs in a worker process or a Ray task."""
+"""The per-object task of a batch (``object_task``), and the wrappers that run any work function
+``work(job, obj_dir, rerun) -> (record, arrays)`` in a worker process or a Ray task (datasets
+and ``label`` hand the scheduler their own; this module knows none of them)."""
 from __future__ import annotations
 
 import logging
@@ -16,16 +18,8 @@ __all__ = ["object_task", "error_record", "child_main", "ray_task"]
 def object_task(job: dict, obj_dir: str, rerun: bool) -> tuple[dict, dict]:
     """Run one object: ``(record, arrays)``; with ``rerun`` also writes ``obj_dir/run.rrd``
     (``record["timings"]["logging"]`` is its time).  Raises what run_object raises."""
-    from ..pipeline import ObjectJob, run_object
+    from sim_eval.batch.pipeline import ObjectJob, run_object
 
-    if job.get("task") == "dataset":  # graspkit dataset: the same scheduling, another unit of work
-        from ..dataset.run import dataset_task
-
-        return dataset_task(job, obj_dir)
-    if job.get("task") == "label":  # graspkit label: one input file of grasps
-        from ..label import label_task
-
-        return label_task(job, obj_dir)
     if job.get("cache_dir"):  # the driver's cache (a forkserver or Ray worker may have started with another)
         os.environ["GRASPKIT_CACHE_DIR"] = job["cache_dir"]
     if job.get("torch_threads"):  # objects run side by side: do not oversubscribe the cores
@@ -38,7 +32,7 @@ def object_task(job: dict, obj_dir: str, rerun: bool) -> tuple[dict, dict]:
     record, arrays, extras = run_object(oj)
     record["settings"].pop("workers", None)  # how it ran, not what it computed
     if rerun:
-        from ..rerun_log import log_object_run
+        from sim_eval.records.rerun_log import log_object_run
 
         t = time.perf_counter()  # written atomically by log_object_run (.run.rrd.<pid>.<hex>.tmp, then renamed)
         log_object_run(Path(obj_dir) / "run.rrd", record, extras, recording_id=job.get("recording_id"))
@@ -66,18 +60,18 @@ def _setup_worker_logging(job: dict) -> None:
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
     if job.get("robot_cache_warned"):  # the driver already said the robot cache cannot be written
-        from ..scene import ROBOT_CACHE_WARNING
+        from sim_eval.physics.scene import ROBOT_CACHE_WARNING
 
-        handler.addFilter(lambda r: not (r.name == "sim_eval.scene" and r.getMessage().startswith(ROBOT_CACHE_WARNING)))
+        handler.addFilter(lambda r: not (r.name == "sim_eval.physics.scene" and r.getMessage().startswith(ROBOT_CACHE_WARNING)))
     root.addHandler(handler)
     root.setLevel(level)
 
 
-def child_main(conn, job: dict, obj_dir: str, rerun: bool) -> None:  # pragma: no cover - runs in a child
+def child_main(conn, work, job: dict, obj_dir: str, rerun: bool) -> None:  # pragma: no cover - runs in a child
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     _setup_worker_logging(job)
     try:
-        record, arrays = object_task(job, obj_dir, rerun)
+        record, arrays = work(job, obj_dir, rerun)
         conn.send(("ok", record, arrays))
     except BaseException as exc:  # report everything to the parent, which records it
         conn.send(("error", type(exc).__name__, str(exc), traceback.format_exc()))
@@ -85,10 +79,10 @@ def child_main(conn, job: dict, obj_dir: str, rerun: bool) -> None:  # pragma: n
         conn.close()
 
 
-def ray_task(job: dict, obj_dir: str, rerun: bool):  # pragma: no cover - runs in a Ray worker
+def ray_task(work, job: dict, obj_dir: str, rerun: bool):  # pragma: no cover - runs in a Ray worker
     _setup_worker_logging(job)
     try:
-        record, arrays = object_task(job, obj_dir, rerun)
+        record, arrays = work(job, obj_dir, rerun)
         return ("ok", record, arrays)
     except Exception as exc:
         return ("error", type(exc).__name__, str(exc), traceback.format_exc())

@@ -17,9 +17,11 @@ import numpy as np
 from graspkit.config import check_int, check_positive, configclass
 from graspkit.errors import ConfigError, InputError
 
+from sim_eval.physics.perturb import perturbation_draws, perturbed_poses
+
 log = logging.getLogger(__name__)
 
-__all__ = ["DatasetCfg", "fibonacci_directions", "select_covering", "perturbation_draws", "stable_object_poses",
+__all__ = ["DatasetCfg", "fibonacci_directions", "select_covering", "perturbation_draws", "perturbed_poses", "stable_object_poses",
            "build_object_dataset", "hull_volume_error", "depth_draws", "lateral_draws", "moved_back", "repeat_rows",
            "measured_motions", "object_physics", "MOTION_KEYS"]
 
@@ -225,31 +227,6 @@ def moved_back(poses: np.ndarray, depth: np.ndarray, lateral: np.ndarray | None 
     return P
 
 
-def perturbation_draws(n: int, k: int, cfg: DatasetCfg, seed: int) -> dict[str, np.ndarray]:
-    """The robustness perturbations of ``n`` grasps x ``k`` re-runs, seeded: ``offset (n, k, 3)``
-    position noise in the grasp frame (m), ``rotvec (n, k, 3)`` orientation noise (rad, grasp
-    frame), ``scales (n, k, 2)`` friction and mass factors."""
-    rng = np.random.default_rng([seed, 0x5EED])
-    offset = rng.normal(scale=cfg.pose_noise_position, size=(n, k, 3))
-    axis = rng.normal(size=(n, k, 3))
-    axis /= np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-12)
-    rotvec = axis * rng.normal(scale=cfg.pose_noise_angle, size=(n, k, 1))
-    scales = np.stack([rng.uniform(*cfg.friction_range, size=(n, k)), rng.uniform(*cfg.mass_range, size=(n, k))], -1)
-    return {"offset": offset, "rotvec": rotvec, "scales": scales}
-
-
-def perturbed_poses(poses: np.ndarray, offset: np.ndarray, rotvec: np.ndarray) -> np.ndarray:
-    """``poses (n, 4, 4)`` moved by ``offset (n, 3)`` and turned by ``rotvec (n, 3)``, both in
-    each grasp's own frame (zero noise gives the poses back exactly; a rigid pose stays as rigid:
-    the noise is an exact rotation)."""
-    from scipy.spatial.transform import Rotation
-
-    D = np.tile(np.eye(4), (len(poses), 1, 1))
-    D[:, :3, :3] = Rotation.from_rotvec(rotvec).as_matrix()
-    D[:, :3, 3] = offset
-    return np.asarray(poses, dtype=np.float64) @ D
-
-
 def stable_object_poses(vertices: np.ndarray, faces: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
     """The ``k`` most likely resting poses of the object on a floor at z = 0 (trimesh's
     quasi-static estimate): ``(poses (k', 4, 4), probabilities (k',))``, k' <= k."""
@@ -318,8 +295,8 @@ def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | N
     from graspkit import AntipodalSamplerCfg, GraspGenerator, GraspGeneratorCfg
     from graspkit.gripper import GripperDescription, load_gripper
 
-    from ..config import GraspTrialCfg
-    from ..evaluator import GraspEvaluator, resting_pose
+    from sim_eval.physics.config import GraspTrialCfg
+    from sim_eval.physics.evaluator import GraspEvaluator, resting_pose
 
     cfg = DatasetCfg() if cfg is None else cfg
     grip = gripper if isinstance(gripper, GripperDescription) else load_gripper(gripper)
@@ -551,7 +528,7 @@ def measured_motions(result, shake: bool) -> dict[str, float]:
 def marginal_labels(margin: np.ndarray, robustness: np.ndarray) -> np.ndarray:
     """(N,) True where a label is marginal: its margin within ``MARGINAL`` of the thresholds, or
     some but not all of its perturbed re-runs held."""
-    from ..trial import MARGINAL
+    from sim_eval.physics.trial import MARGINAL
 
     m, r = np.asarray(margin, np.float64), np.asarray(robustness, np.float64)
     return (np.isfinite(m) & (np.abs(m) < MARGINAL)) | (np.isfinite(r) & (r > 0) & (r < 1))
@@ -559,7 +536,7 @@ def marginal_labels(margin: np.ndarray, robustness: np.ndarray) -> np.ndarray:
 
 def _label_arrays(P, W, cand, pick, results, robust, obj_poses, dirs, n_candidates, shake,
                   trial_cfg=None) -> dict[str, np.ndarray]:
-    from ..trial import label_margins
+    from sim_eval.physics.trial import label_margins
 
     def field(name, default=0.0, dtype=np.float64):
         return np.array([getattr(r, name, default) for r in results], dtype=dtype)

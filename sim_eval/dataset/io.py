@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from .build import MOTION_KEYS
+from sim_eval.dataset.build import MOTION_KEYS
 
 __all__ = ["frame_note", "file_frames", "write_object_h5", "read_object_h5", "write_graspgen_json", "ACRONYM_KEYS"]
 

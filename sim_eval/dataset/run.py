@@ -37,13 +37,14 @@ DATASET_VERSION = 3  # 2: wide pair cone for objects short of candidates, depth 
 # 3: NaN where a motion was not measured, MuJoCo's mass properties, repeats over every group, welded STL
 
 
-def dataset_task(job: dict, obj_dir: str) -> tuple[dict, dict]:
-    """One object's dataset in a worker: ``(record, arrays)``."""
+def dataset_task(job: dict, obj_dir: str, rerun: bool = False) -> tuple[dict, dict]:
+    """One object's dataset in a worker: ``(record, arrays)`` (the scheduler's work function;
+    ``rerun`` is the batch's recording flag, unused: datasets record nothing)."""
     from graspkit.gripper import load_gripper
 
-    from ..config import GraspTrialCfg
-    from ..pipeline import load_object
-    from .build import DatasetCfg, build_object_dataset
+    from sim_eval.physics.config import GraspTrialCfg
+    from sim_eval.batch.pipeline import load_object
+    from sim_eval.dataset.build import DatasetCfg, build_object_dataset
 
     if job.get("cache_dir"):
         os.environ["GRASPKIT_CACHE_DIR"] = job["cache_dir"]
@@ -82,7 +83,7 @@ def _transforms_ok(T: np.ndarray, n: int) -> bool:
         return T.size == 0  # (0, 4, 4) in an h5, [] in a JSON
     if T.shape != (n, 4, 4):
         return False
-    from ..outputs import rigid_defects
+    from sim_eval.records.outputs import rigid_defects
 
     return bool(rigid_defects(T, ortho_atol=1e-4, det_atol=1e-4, bottom_atol=1e-8)[1].all())  # our float64 writes
 
@@ -132,14 +133,14 @@ def run_dataset(objects: Sequence, out: str | os.PathLike, *, gripper: str = "fr
     Never raises for one bad object: it is recorded with its error and left out of the files."""
     from graspkit.gripper import load_gripper
 
-    from ..batch.schedule import BACKENDS, run_jobs
-    from ..batch.store import object_dir, object_digest
-    from ..batch.outlock import out_lock
-    from ..config import GraspTrialCfg
-    from ..scene import check_gripper
-    from .build import DatasetCfg
-    from .io import write_graspgen_json, write_object_h5
-    from .summary import write_summary
+    from sim_eval.batch.schedule import BACKENDS, run_jobs
+    from sim_eval.batch.store import object_dir, object_digest
+    from sim_eval.batch.outlock import out_lock
+    from sim_eval.physics.config import GraspTrialCfg
+    from sim_eval.physics.scene import check_gripper
+    from sim_eval.dataset.build import DatasetCfg
+    from sim_eval.dataset.io import write_graspgen_json, write_object_h5
+    from sim_eval.dataset.summary import write_summary
 
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise InputError(f"workers must be an integer >= 1, got {workers!r}")
@@ -218,7 +219,7 @@ def run_dataset(objects: Sequence, out: str | os.PathLike, *, gripper: str = "fr
                 f"{stats['trials'] / max(dt, 1e-9):.1f} trials/s overall")
 
         if pending:
-            run_jobs(pending, backend, procs, timeout, False, on_start, on_done, scratch=True)
+            run_jobs(pending, backend, procs, timeout, False, on_start, on_done, scratch=True, work=dataset_task)
         wall = time.perf_counter() - t0
         ok = [r for r in records if r and r.get("status") == "ok"]
         totals = {"objects": len(objects), "ok": len(ok), "failed": len(objects) - len(ok),

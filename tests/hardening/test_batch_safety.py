@@ -120,7 +120,7 @@ def _read_robot(args) -> list[bool]:
     yaml_path, marker, cache, n = args
     os.environ["GRASPKIT_CACHE_DIR"] = cache
     from graspkit.gripper import load_gripper
-    from sim_eval.scene import robot_urdf
+    from sim_eval.physics.scene import robot_urdf
 
     g = load_gripper(yaml_path)
     ok = []

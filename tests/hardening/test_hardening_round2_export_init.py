@@ -200,14 +200,14 @@ def test_review_leaves_the_damaged_object_out_and_shows_the_rest(damaged, tmp_pa
 
 
 def test_review_python_api_warns_for_each_object_not_shown(batch, tmp_path, caplog):
-    from sim_eval.review import review_batch, write_batch_review
+    from sim_eval.records.review import review_batch, write_batch_review
 
     copy = tmp_path / "batch"
     shutil.copytree(batch, copy)
     _truncate(copy / "objects" / "cylinder" / "grasps.npz")
     res = review_batch(copy, tmp_path / "a.rrd")
     assert list(res.skipped) == ["cylinder"] and "grasps.npz: is not a readable .npz archive" in res.skipped["cylinder"]
-    with caplog.at_level(logging.WARNING, logger="sim_eval.review"):
+    with caplog.at_level(logging.WARNING, logger="sim_eval.records.review"):
         assert write_batch_review(copy, tmp_path / "b.rrd") == tmp_path / "b.rrd"
     assert f"cylinder: not shown: {copy / 'objects' / 'cylinder' / 'grasps.npz'}" in caplog.text
 
@@ -255,7 +255,7 @@ def test_a_damaged_dataset_index_entry_is_skipped_with_its_reason(tmp_path, caps
 
 
 def test_the_validating_reader_accepts_what_evaluate_writes(batch):
-    from sim_eval.outputs import read_batch_index, read_object
+    from sim_eval.records.outputs import read_batch_index, read_object
 
     index, names = read_batch_index(batch)
     assert names == ["box", "cylinder"] and index["objects"][0]["name"] == "box"
@@ -271,8 +271,8 @@ def test_a_truncated_visuals_cache_is_recomputed(tmp_path, monkeypatch):
     """The same class in the recordings' cache: a truncated visuals-*.npz (a zip cut short) is
     recomputed, not a BadZipFile traceback."""
     from graspkit.gripper import load_gripper
-    from sim_eval.replay import cached_link_visuals
-    from sim_eval.scene import robot_urdf
+    from sim_eval.physics.replay import cached_link_visuals
+    from sim_eval.physics.scene import robot_urdf
 
     monkeypatch.setenv("GRASPKIT_CACHE_DIR", str(tmp_path))
     urdf = robot_urdf(load_gripper("parallel_jaw"))
@@ -386,11 +386,11 @@ def test_with_root_link_the_robot_gives_the_same_and_no_note(tmp_path, capsys):
 
 
 def test_the_root_link_note_is_for_urdfs_over_the_threshold_only(tmp_path, caplog):
-    from sim_eval.gripper_init import ROOT_LINK_HINT, measure_gripper
+    from sim_eval.grippers.init import ROOT_LINK_HINT, measure_gripper
 
     small = robot_with_hands(tmp_path / "small.urdf", ROOT_LINK_HINT)
     big = robot_with_hands(tmp_path / "big.urdf", ROOT_LINK_HINT + 1)
-    with caplog.at_level(logging.WARNING, logger="sim_eval.gripper_init"):
+    with caplog.at_level(logging.WARNING, logger="sim_eval.grippers.init"):
         assert measure_gripper(small).pads == ("left_finger", "right_finger")
         assert "no root link was given" not in caplog.text
         assert measure_gripper(big, root_link="palm").pads == ("left_finger", "right_finger")
@@ -405,7 +405,7 @@ def test_the_panda_arm_without_root_link_is_described_as_its_hand(tmp_path):
     --root-link panda_hand gives (the hand is the lowest link carrying both finger joints)."""
     import pybullet_data
 
-    from sim_eval.gripper_init import _load, description_yaml, hand_roots, measure_gripper
+    from sim_eval.grippers.init import _load, description_yaml, hand_roots, measure_gripper
 
     panda = Path(pybullet_data.getDataPath()) / "franka_panda" / "panda.urdf"
     assert hand_roots(_load(panda)) == ["panda_hand"]
@@ -417,7 +417,7 @@ def test_the_panda_arm_without_root_link_is_described_as_its_hand(tmp_path):
 
 
 def test_two_hands_are_an_explained_error_asking_for_root_link(tmp_path, capsys):
-    from sim_eval.gripper_init import GripperInitError, measure_gripper
+    from sim_eval.grippers.init import GripperInitError, measure_gripper
 
     robot = robot_with_hands(tmp_path / "two.urdf", 1 + 2 * 10, hands=2)
     with pytest.raises(GripperInitError, match=r"2 subtrees that measure as parallel grippers, under "
@@ -436,7 +436,7 @@ def test_forward_kinematics_agree_with_yourdfpy(tmp_path):
     import airo_models
     import yourdfpy
 
-    from sim_eval.gripper_init import _base_link, _Hand, _load
+    from sim_eval.grippers.init import _base_link, _Hand, _load
 
     robotiq = Path(airo_models.__file__).parent / "grippers" / "robotiq_2f_85" / "urdf" / "robotiq_2f_85.urdf"
     chain = robot_with_hands(tmp_path / "chain.urdf", 12)
@@ -459,7 +459,7 @@ def test_forward_kinematics_agree_with_yourdfpy(tmp_path):
 
 def test_stages_are_reported_and_the_cli_prints_them_when_it_takes_long(tmp_path, capsys, monkeypatch):
     import graspkit_cli.gripper as cli_gripper
-    from sim_eval.gripper_init import measure_gripper
+    from sim_eval.grippers.init import measure_gripper
 
     robot = robot_with_hands(tmp_path / "robot40.urdf", 40)
     stages: list[str] = []
@@ -491,7 +491,7 @@ def test_stages_are_reported_and_the_cli_prints_them_when_it_takes_long(tmp_path
 def test_a_urdf_whose_joints_are_no_tree_is_refused_not_walked_forever(tmp_path, joints, message):
     """The one-pass kinematics walk down the tree; without yourdfpy's scene graph (which used to
     refuse these by accident) the tree is checked first."""
-    from sim_eval.gripper_init import GripperInitError, measure_gripper
+    from sim_eval.grippers.init import GripperInitError, measure_gripper
 
     box = '<collision><geometry><box size="0.01 0.03 0.08"/></geometry></collision>'
     urdf = tmp_path / "loop.urdf"
@@ -502,7 +502,7 @@ def test_a_urdf_whose_joints_are_no_tree_is_refused_not_walked_forever(tmp_path,
 
 
 def test_a_root_link_above_the_arm_is_told_where_the_hand_is(tmp_path):
-    from sim_eval.gripper_init import GripperInitError, measure_gripper
+    from sim_eval.grippers.init import GripperInitError, measure_gripper
 
     robot = robot_with_hands(tmp_path / "robot40.urdf", 40)
     with pytest.raises(GripperInitError, match=r"the subtree under 'arm_0' holds an arm - actuated joints carrying "

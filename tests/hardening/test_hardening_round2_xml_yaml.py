@@ -356,7 +356,7 @@ def test_evaluate_cli_outputs_honour_the_umask(batch):
 
 
 def test_the_robot_cache_folder_honours_the_umask(tmp_path):
-    from sim_eval.scene import robot_urdf
+    from sim_eval.physics.scene import robot_urdf
 
     old = os.umask(0o022)
     try:

@@ -39,7 +39,7 @@ def test_reference_agrees_with_mujoco_on_obvious_grasps(tmp_path, monkeypatch):
     from graspkit import load_mesh
     from graspkit.gripper import load_gripper
     from sim_eval import GraspEvaluator
-    from sim_eval.config import GraspTrialCfg
+    from sim_eval.physics.config import GraspTrialCfg
 
     monkeypatch.setenv("GRASPKIT_BENCH_CACHE", str(tmp_path / "bench-cache"))
     grip = load_gripper("franka_hand")

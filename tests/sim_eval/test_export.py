@@ -41,7 +41,7 @@ def mujoco_root_links(rec: dict) -> np.ndarray:
     """(N, 4, 4) the gripper's root link in the object's mesh frame where MuJoCo has it when the
     hand stands at each of the record's trials (the batch's object, pose and gripper)."""
     from sim_eval import GraspEvaluator
-    from sim_eval.pipeline import load_object
+    from sim_eval.batch.pipeline import load_object
 
     v, f, _ = load_object(rec["mesh"], rec["scale"])
     ev = GraspEvaluator(v, f, gripper=load_gripper(rec["gripper"]), object_pose=np.asarray(rec["object_pose"]))

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from graspkit_cli.main import main
-from sim_eval.gripper_check import check_gripper_description, self_test_box
+from sim_eval.grippers.check import check_gripper_description, self_test_box
 
 ROOT = Path(__file__).resolve().parents[2]
 PJ = ROOT / "data" / "grippers" / "parallel_jaw"

@@ -12,7 +12,7 @@ import pytest
 
 from graspkit.gripper import load_gripper
 from graspkit_cli.main import main
-from sim_eval.gripper_init import GripperInitError, measure_gripper
+from sim_eval.grippers.init import GripperInitError, measure_gripper
 
 ROOT = Path(__file__).resolve().parents[2]
 PANDA = Path(pybullet_data.getDataPath()) / "franka_panda" / "panda.urdf"

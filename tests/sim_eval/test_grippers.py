@@ -13,9 +13,9 @@ import pytest
 from graspkit import load_mesh
 from graspkit.gripper import list_grippers, load_gripper
 from sim_eval import GraspEvaluator, GraspTrialCfg
-from sim_eval.gripper_check import check_gripper_description
-from sim_eval.scene import apply_couplings, build_scene
-from sim_eval.trial import mount_joint_values
+from sim_eval.grippers.check import check_gripper_description
+from sim_eval.physics.scene import apply_couplings, build_scene
+from sim_eval.physics.scene import mount_joint_values
 from test_trial import grasp  # grasp frame at a centre, closing along x, approaching along -z
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -20,8 +20,8 @@ from graspkit.errors import InputError
 from graspkit.gripper import load_gripper
 from graspkit_cli.main import main as cli_main
 from sim_eval import GraspEvaluator
-from sim_eval.pipeline import ObjectJob, run_object
-from sim_eval.rerun_log import log_object_run
+from sim_eval.batch.pipeline import ObjectJob, run_object
+from sim_eval.records.rerun_log import log_object_run
 
 ROOT = Path(__file__).resolve().parents[2]
 BOX = ROOT / "data" / "objects" / "box.obj"  # 5 x 8 x 12 cm, centred in x/y, on z = 0
@@ -288,8 +288,8 @@ def test_gripper_visuals_are_cached_beside_the_robot_and_checked(tmp_path, monke
     """The textured hand meshes are loaded once per robot; the stored copy equals a fresh load,
     and a damaged file is recomputed."""
     from graspkit.gripper import load_gripper
-    from sim_eval.replay import cached_link_visuals, link_visuals
-    from sim_eval.scene import robot_urdf
+    from sim_eval.physics.replay import cached_link_visuals, link_visuals
+    from sim_eval.physics.scene import robot_urdf
 
     monkeypatch.setenv("GRASPKIT_CACHE_DIR", str(tmp_path))
     urdf = robot_urdf(load_gripper("franka_hand"))

@@ -19,8 +19,8 @@ from rerun.chunk import RrdReader
 from graspkit.errors import InputError
 from graspkit_cli.main import main as cli_main
 from sim_eval.batch import BatchObject, run_batch
-from sim_eval.config import OUTCOMES
-from sim_eval.review import write_batch_review
+from sim_eval.physics.config import OUTCOMES
+from sim_eval.records.review import write_batch_review
 
 ROOT = Path(__file__).resolve().parents[2]
 OBJ = ROOT / "data" / "objects"
@@ -139,7 +139,7 @@ def test_a_moved_mesh_is_left_out_with_a_warning(batch, tmp_path, caplog):
     rec = json.loads(f.read_text())
     rec["mesh"] = str(tmp_path / "gone.obj")
     f.write_text(json.dumps(rec))
-    with caplog.at_level(logging.WARNING, logger="sim_eval.review"):
+    with caplog.at_level(logging.WARNING, logger="sim_eval.records.review"):
         path = write_batch_review(copy)
     assert "cylinder: mesh" in caplog.text and "not shown" in caplog.text
     store = RrdReader(path).stream().collect()

@@ -1,4 +1,4 @@
-"""The object's mass properties (sim_eval.scene.hull_mass_properties and the compiled MuJoCo
+"""The object's mass properties (sim_eval.physics.scene.hull_mass_properties and the compiled MuJoCo
 body) against boxes whose mass, centre of mass and inertia are written out by hand."""
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from scipy.spatial.transform import Rotation
 
 from graspkit import load_mesh
 from sim_eval import GraspEvaluator, GraspTrialCfg
-from sim_eval.scene import hull_mass_properties
+from sim_eval.physics.scene import hull_mass_properties
 
 REL = 1e-9
 BOX_OBJ = Path(__file__).resolve().parents[2] / "data" / "objects" / "box.obj"

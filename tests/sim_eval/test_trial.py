@@ -15,7 +15,7 @@ from graspkit.errors import ConfigError, GripperError
 from graspkit.gripper import load_gripper
 from sim_eval import GraspEvaluator, GraspTrialCfg, confirm_best_grasp
 from graspkit_cli.main import main as cli_main
-from sim_eval.trial import mount_joint_values
+from sim_eval.physics.scene import mount_joint_values
 
 ROOT = Path(__file__).resolve().parents[2]
 OBJ = ROOT / "data" / "objects"

@@ -15,7 +15,8 @@ from graspkit import GraspGenerator, load_mesh
 from graspkit.errors import ConfigError
 from graspkit.gripper import load_gripper
 from sim_eval import GraspEvaluator, GraspTrialCfg
-from sim_eval.trial import PHASES, TrialResult, mount_joint_path, mount_joint_values
+from sim_eval.physics.scene import mount_joint_path, mount_joint_values
+from sim_eval.physics.trial import PHASES, TrialResult
 
 from test_trial import grasp  # grasp frame at a centre, closing along x, approaching along -z
 

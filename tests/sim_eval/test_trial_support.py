@@ -138,7 +138,7 @@ def test_a_free_floating_dataset_covers_the_whole_sphere(tmp_path):
 
 def test_label_margins_say_how_close_a_trial_came_to_its_thresholds():
     from sim_eval.dataset.build import marginal_labels
-    from sim_eval.trial import TrialResult, label_margins
+    from sim_eval.physics.trial import TrialResult, label_margins
 
     cfg = GraspTrialCfg()  # 2 cm, 20 deg, 80 % of the 10 cm lift
     rs = [TrialResult("success", True, lift_height=0.1, drift_position=0.0, drift_angle=0.0),

@@ -1,5 +1,5 @@
 """Rerun recording of one object's run: a thin layer over the pipeline's arrays (math in
-:mod:`sim_eval.replay`).
+:mod:`sim_eval.physics.replay`).
 
 One ``.rrd`` per object, one explicit :class:`rerun.RecordingStream` (no global state), a
 recording id unique per run, and a default blueprint.  Entities:
@@ -31,8 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import replay
-from .trial import PHASES
+from sim_eval.physics import replay
+from sim_eval.physics.trial import PHASES
 
 log = logging.getLogger(__name__)
 

@@ -16,10 +16,10 @@ from graspkit.errors import InputError
 from graspkit.gripper import GripperDescription, load_gripper
 from graspkit.mesh import validate_mesh
 
-from .config import GraspTrialCfg
-from .errors import SimulationError
-from .scene import MOUNT_JOINTS, build_scene
-from .trial import TrialResult, TrialRunner
+from sim_eval.physics.config import GraspTrialCfg
+from sim_eval.errors import SimulationError
+from sim_eval.physics.scene import MOUNT_JOINTS, build_scene
+from sim_eval.physics.trial import TrialResult, TrialRunner
 
 log = logging.getLogger(__name__)
 
@@ -232,7 +232,7 @@ class GraspEvaluator:
         P = self._to_local(P)
         if workers == 1 or P.shape[0] <= 1:
             return self._to_world([run_scaled(self._runner, p, w, record, s) for p, w, s in zip(P, W, S)])
-        from .procs import forkserver_context
+        from sim_eval.procs import forkserver_context
 
         with ProcessPoolExecutor(max_workers=workers, mp_context=forkserver_context(), initializer=_init_worker,
                                  initargs=(self._payload(),)) as pool:
@@ -259,10 +259,11 @@ class ConfirmedGrasp:
 def grasp_robustness(evaluator: GraspEvaluator, pose: np.ndarray, open_length: float, trials: int = 8,
                      seed: int = 0, cfg=None) -> float:
     """The fraction of ``trials`` perturbed re-runs of one grasp that hold: pose noise, friction
-    and mass scaled as ``graspkit dataset --robustness`` does (``DatasetCfg``), seeded."""
-    from .dataset.build import DatasetCfg, perturbation_draws, perturbed_poses
+    and mass scaled as ``graspkit dataset --robustness`` does (``cfg``: a
+    :class:`~sim_eval.physics.perturb.PerturbationCfg`, or a ``DatasetCfg``), seeded."""
+    from sim_eval.physics.perturb import PerturbationCfg, perturbation_draws, perturbed_poses
 
-    cfg = DatasetCfg() if cfg is None else cfg
+    cfg = PerturbationCfg() if cfg is None else cfg
     d = perturbation_draws(1, trials, cfg, seed)
     PP = perturbed_poses(np.repeat(np.asarray(pose, np.float64)[None], trials, 0), d["offset"][0], d["rotvec"][0])
     W = np.full(trials, float(open_length))

@@ -160,7 +160,7 @@ def _rpy(R: np.ndarray) -> list[float]:
 
 
 def _load(urdf: Path):
-    from .assets import load_yourdfpy
+    from sim_eval.assets import load_yourdfpy
 
     if not urdf.is_file():
         raise GripperInitError(f"URDF {str(urdf)!r} does not exist")

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import math
 import time
-import warnings
 from dataclasses import asdict, dataclass, field
 
 import mujoco
@@ -24,11 +23,10 @@ from scipy.spatial.transform import Rotation
 
 from graspkit.gripper import table_columns, table_openings
 
-from .config import GraspTrialCfg
-from .replay import hand_bodies
-from .scene import SceneIndex, apply_couplings
+from sim_eval.physics.config import GraspTrialCfg
+from sim_eval.physics.scene import SceneIndex, apply_couplings, hand_bodies, mount_joint_path, mount_joint_values
 
-__all__ = ["MARGINAL", "label_margins", "TrialResult", "TrialRunner", "mount_joint_values", "mount_joint_path", "PHASES", "TRAJECTORY_KEYS"]
+__all__ = ["MARGINAL", "label_margins", "TrialResult", "TrialRunner", "PHASES", "TRAJECTORY_KEYS"]
 
 CHUNK = 10  # GraspTrialCfg.chunk_steps's default: physics steps between checks (20 ms at 2 ms)
 #: phases of a recorded frame (``trajectory["phase"]`` holds the index)
@@ -96,60 +94,6 @@ def label_margins(results, cfg) -> np.ndarray:
     return out
 
 
-def mount_joint_values(pose: np.ndarray) -> np.ndarray:
-    """Mount joints (x, y, z, roll, pitch, yaw) putting the flange (= grasp frame) at ``pose``:
-    ``pose = Trans(x, y, z) Rx(roll) Ry(pitch) Rz(yaw)``."""
-    q = np.zeros(6)
-    q[:3] = pose[:3, 3]
-    with warnings.catch_warnings():
-        # at pitch ±90° (grasp z along world ±x) roll and yaw share one axis: scipy picks
-        # yaw = 0 and warns; the rotation is still exact (tested), and trials never turn it
-        warnings.simplefilter("ignore", UserWarning)
-        q[3:] = Rotation.from_matrix(pose[:3, :3]).as_euler("XYZ")
-    return q
-
-
-def _euler_xyz(R: np.ndarray) -> np.ndarray:
-    """``(..., 3)`` angles (r, p, w) with ``R = Rx(r) Ry(p) Rz(w)``, p in [-pi/2, pi/2] (the
-    branch scipy's ``as_euler("XYZ")`` returns), for rotation matrices ``(..., 3, 3)``."""
-    R = np.asarray(R, dtype=np.float64)
-    p = np.arcsin(np.clip(R[..., 0, 2], -1.0, 1.0))
-    r = np.arctan2(-R[..., 1, 2], R[..., 2, 2])
-    w = np.arctan2(-R[..., 0, 1], R[..., 0, 0])
-    return np.stack([r, p, w], axis=-1)
-
-
-def _near(angles: np.ndarray, ref: np.ndarray) -> np.ndarray:
-    """``angles`` shifted by whole turns to lie within pi of ``ref``."""
-    return ref + np.mod(angles - ref + math.pi, 2 * math.pi) - math.pi
-
-
-def mount_joint_path(poses: np.ndarray, q_ref: np.ndarray) -> np.ndarray:
-    """Mount joints ``(N, 6)`` for flange poses ``(N, 4, 4)`` (or ``(6,)`` for one pose) as close
-    to the joint values ``q_ref (6,)`` as the parametrisation allows: of the two Euler XYZ
-    solutions of each rotation ((r, p, w) and (r + pi, pi - p, w + pi)), each angle moved by
-    whole turns to within pi of ``q_ref``, the one nearer ``q_ref``.  For targets a short way
-    from the current joints (a shake): a top grasp has roll ±pi, where ``mount_joint_values``
-    would jump between +pi and -pi and the servo would spin the hand a whole turn.
-
-    Near pitch ±90° (grasp z near world ±x) roll and yaw turn about nearly the same axis and a
-    rotation about an axis perpendicular to both needs large, opposite roll and yaw motions (the
-    joints' Jacobian has determinant cos(pitch)): the mount cannot follow such a path smoothly
-    (:meth:`TrialRunner.run` turns such trials away from it)."""
-    P = np.asarray(poses, dtype=np.float64)
-    single = P.ndim == 2
-    P = P.reshape(-1, 4, 4)
-    ref = np.asarray(q_ref, dtype=np.float64)[3:]
-    a = _euler_xyz(P[:, :3, :3])
-    b = np.stack([a[:, 0] + math.pi, math.pi - a[:, 1], a[:, 2] + math.pi], axis=-1)
-    a, b = _near(a, ref), _near(b, ref)
-    pick_b = np.abs(b - ref).sum(axis=1) < np.abs(a - ref).sum(axis=1)
-    out = np.empty((P.shape[0], 6))
-    out[:, :3] = P[:, :3, 3]
-    out[:, 3:] = np.where(pick_b[:, None], b, a)
-    return out[0] if single else out
-
-
 #: ``shake_mode="grasp"``: a grasp whose approach (z) has a world-x component above this is run
 #: turned 90° about the vertical (see :meth:`TrialRunner.run`)
 _TURN_ABOVE = math.sqrt(0.5)
@@ -193,7 +137,7 @@ class TrialRunner:
 
     def __init__(self, model: mujoco.MjModel, index: SceneIndex, cfg: GraspTrialCfg, finger_speed: float,
                  opening_range: tuple[float, float], object_pose: np.ndarray, open_check_margin: float):
-        from .scene import route_mujoco_warnings
+        from sim_eval.physics.scene import route_mujoco_warnings
 
         route_mujoco_warnings()  # also in worker processes, which unpickle the model
         self.model = model

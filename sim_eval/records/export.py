@@ -2,7 +2,7 @@
 
 For every object of a batch folder whose results.json says ``"status": "ok"``, one file (an
 object without any tried grasp gets one with zero grasps, so the export lists every object).
-The batch's files are read through :mod:`sim_eval.outputs`, which checks them: an object whose
+The batch's files are read through :mod:`sim_eval.records.outputs`, which checks them: an object whose
 results.json or grasps.npz is damaged (unreadable, truncated, a missing array, poses that are
 not finite rigid (N, 4, 4) transforms, ...) is skipped with the file and the problem, as are
 objects that failed in the batch or have not run; the rest is exported.
@@ -46,8 +46,8 @@ from graspkit.fileio import atomic_write_json
 
 from graspkit.errors import GraspkitError, InputError
 
-from .batch.inputs import safe_name
-from .outputs import OutputFileError, read_batch_index, read_grasps, read_object, record_problem
+from sim_eval.batch.inputs import safe_name
+from sim_eval.records.outputs import OutputFileError, read_batch_index, read_grasps, read_object, record_problem
 
 log = logging.getLogger(__name__)
 
@@ -60,7 +60,7 @@ def _mesh_file(record: dict) -> str:
     """The mesh file of a record (a URDF's collision mesh for URDF inputs)."""
     mesh = record["mesh"]
     if str(mesh).lower().endswith(".urdf"):
-        from .assets import load_urdf_object
+        from sim_eval.assets import load_urdf_object
 
         return str(Path(load_urdf_object(mesh)[3]).resolve())
     return str(mesh)
@@ -91,7 +91,7 @@ def _gripper_of(record: dict):
 
 def object_grasps(obj_dir: Path, record: dict) -> dict[str, Any]:
     """The exported quantities of one object of a batch (from its grasps.npz and record, both
-    checked: :class:`sim_eval.outputs.OutputFileError` names a damaged file)."""
+    checked: :class:`sim_eval.records.outputs.OutputFileError` names a damaged file)."""
     obj_dir = Path(obj_dir)
     problem = record_problem(record)
     if problem:
@@ -99,7 +99,7 @@ def object_grasps(obj_dir: Path, record: dict) -> dict[str, Any]:
     tried = read_grasps(obj_dir, record)
     poses, widths, success = tried.poses, tried.open_lengths, tried.success
     outcomes, costs, object_pose = list(tried.outcomes), tried.costs, tried.object_pose
-    from .dataset.io import file_frames, frame_note
+    from sim_eval.dataset.io import file_frames, frame_note
 
     grip = _gripper_of(record)
     tcp = np.asarray(grip.tcp, np.float64)

@@ -39,8 +39,8 @@ def self_test_box(gripper) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _urdf_checks(g) -> list[Check]:
-    from .assets import load_yourdfpy
-    from .gripper_init import subtree_links
+    from sim_eval.assets import load_yourdfpy
+    from sim_eval.grippers.init import subtree_links
 
     out: list[Check] = []
     try:
@@ -124,7 +124,7 @@ MIN_COVERAGE = 0.9  # share of the collision hulls (points on them) the box mode
 
 
 def _kinematics_checks(g) -> list[Check]:
-    from .gripper_init import GripperInitError, box_model_coverage, fk_openings
+    from sim_eval.grippers.init import GripperInitError, box_model_coverage, fk_openings
 
     try:
         fk, mids = fk_openings(g)
@@ -167,8 +167,8 @@ def check_gripper_description(name_or_path, sim_trials: int = 10) -> list[Check]
     from graspkit.errors import GraspkitError
     from graspkit.gripper import load_gripper
 
-    from .evaluator import GraspEvaluator
-    from .scene import check_gripper
+    from sim_eval.physics.evaluator import GraspEvaluator
+    from sim_eval.physics.scene import check_gripper
 
     try:
         g = load_gripper(name_or_path)

@@ -2,7 +2,7 @@
 grasp with the real gripper, and the outcome statistics.
 
 Read from the batch folder only (``batch.json``, ``objects/<name>/results.json`` and
-``grasps.npz``, the meshes the records name), through the checks of :mod:`sim_eval.outputs`: an
+``grasps.npz``, the meshes the records name), through the checks of :mod:`sim_eval.records.outputs`: an
 object whose files are damaged is not shown (its cell's label and a warning name the file and
 the problem; :func:`review_batch` returns them) and the rest of the batch is.  All data is
 static (nothing moves).  Entities:
@@ -25,9 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import replay
-from .config import OUTCOMES
-from .rerun_log import OUTCOME_COLOURS, atomic_recording, box_model_arrays, entity_name, new_recording_id
+from sim_eval.physics import replay
+from sim_eval.physics.config import OUTCOMES
+from sim_eval.records.rerun_log import OUTCOME_COLOURS, atomic_recording, box_model_arrays, entity_name, new_recording_id
 
 log = logging.getLogger(__name__)
 
@@ -48,12 +48,12 @@ class BatchReview:
 def load_batch_records(batch_dir: str | Path) -> tuple[dict, list[tuple[str, dict | None]], dict[str, str]]:
     """``(batch.json or {}, [(name, checked record or None)], {name: problem})`` in batch order:
     a record is None when the object has not run yet or when its files are damaged (then the
-    third item says which file and why; :mod:`sim_eval.outputs`).  A damaged batch.json is
+    third item says which file and why; :mod:`sim_eval.records.outputs`).  A damaged batch.json is
     warned about and the objects are taken from the ``objects/`` folders."""
     from graspkit.errors import InputError
 
-    from .batch.store import OBJECTS_DIR
-    from .outputs import OutputFileError, read_batch_index, read_object
+    from sim_eval.batch.store import OBJECTS_DIR
+    from sim_eval.records.outputs import OutputFileError, read_batch_index, read_object
 
     batch_dir = Path(batch_dir)
     if not batch_dir.is_dir():
@@ -116,7 +116,7 @@ def _label(name: str, rec: dict | None, damaged: str | None = None) -> str:
 
 
 def _summary_text(batch: dict, items, counts: dict[str, int], damaged: dict[str, str] | None = None) -> str:
-    from .batch.report import summary_markdown, summary_row
+    from sim_eval.batch.report import summary_markdown, summary_row
 
     total = sum(counts.values())
     lines = ["# Batch review", ""]
@@ -176,7 +176,7 @@ def review_batch(batch_dir: str | Path, out: str | Path | None = None, *, applic
 
     from graspkit.gripper import load_gripper
 
-    from .pipeline import load_object
+    from sim_eval.batch.pipeline import load_object
 
     batch_dir = Path(batch_dir)
     batch, items, damaged = load_batch_records(batch_dir)

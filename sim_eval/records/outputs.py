@@ -36,7 +36,7 @@ import numpy as np
 
 from graspkit.errors import InputError
 
-from .config import OUTCOMES
+from sim_eval.physics.config import OUTCOMES
 
 __all__ = ["OutputFileError", "TriedGrasps", "ObjectOutputs", "RIGID_ATOL", "rigid_defects", "read_batch_index", "read_record",
            "record_problem", "read_grasps", "read_object"]
@@ -62,7 +62,7 @@ class TriedGrasps:
     open_lengths: np.ndarray  # (N,) float64, m
     costs: np.ndarray  # (N,) float64
     success: np.ndarray  # (N,) bool
-    outcomes: tuple[str, ...]  # (N,) names of sim_eval.config.OUTCOMES
+    outcomes: tuple[str, ...]  # (N,) names of sim_eval.physics.config.OUTCOMES
     object_pose: np.ndarray  # (4, 4) float64: the object's world pose in the trials
 
     def __len__(self) -> int:
@@ -157,7 +157,7 @@ def read_batch_index(batch_dir: str | Path) -> tuple[dict, list[str]]:
     """``(batch.json's content, object names in batch order)``; without a batch.json,
     ``({}, the folders of objects/*/results.json, sorted)``.  :class:`OutputFileError` when
     batch.json exists but cannot be read or lists no objects the way ``evaluate`` writes them."""
-    from .batch.layout import OBJECTS_DIR
+    from sim_eval.batch.layout import OBJECTS_DIR
 
     batch_dir = Path(batch_dir)
     path = batch_dir / "batch.json"
@@ -376,8 +376,8 @@ def read_object(batch_dir: str | Path, name: str, grasps: bool = True) -> Object
     for an evaluated object) its checked tried grasps.  :class:`OutputFileError` naming the
     file and the problem when any of them is damaged, or when ``name`` is no safe object
     folder name (``batch.json`` edited by hand: the object is not read)."""
-    from .batch.inputs import safe_name
-    from .batch.layout import object_dir
+    from sim_eval.batch.inputs import safe_name
+    from sim_eval.batch.layout import object_dir
 
     if safe_name(name) != name:
         raise OutputFileError(Path(batch_dir) / "batch.json", f"object name {_show(name)} is not a safe folder name "

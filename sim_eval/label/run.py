@@ -27,14 +27,14 @@ import os
 import sys
 import time
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Sequence
 
 import numpy as np
 
 from graspkit.errors import InputError
 from graspkit.fileio import atomic_write_bytes, atomic_write_json, check_out_dir
 
-from .config import SUPPORTS
+from sim_eval.physics.config import SUPPORTS
 
 log = logging.getLogger(__name__)
 
@@ -50,17 +50,18 @@ def _file_key(job: dict) -> str:
     return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()
 
 
-def label_task(job: dict, obj_dir: str) -> tuple[dict, dict]:
-    """One input file's labels, in a worker: ``(record, arrays)``."""
+def label_task(job: dict, obj_dir: str, rerun: bool = False) -> tuple[dict, dict]:
+    """One input file's labels, in a worker: ``(record, arrays)`` (the scheduler's work
+    function; ``rerun`` unused: labels record nothing)."""
     from graspkit import load_mesh
     from graspkit.gripper import load_gripper
 
-    from .config import GraspTrialCfg
-    from .dataset.build import DatasetCfg, perturbation_draws, perturbed_poses
-    from .dataset.build import marginal_labels
-    from .evaluator import GraspEvaluator, resting_pose
-    from .grasp_files import read_grasp_file
-    from .trial import label_margins
+    from sim_eval.physics.config import GraspTrialCfg
+    from sim_eval.physics.perturb import PerturbationCfg, perturbation_draws, perturbed_poses
+    from sim_eval.dataset.build import marginal_labels
+    from sim_eval.physics.evaluator import GraspEvaluator, resting_pose
+    from sim_eval.label.files import read_grasp_file
+    from sim_eval.physics.trial import label_margins
 
     if job.get("cache_dir"):
         os.environ["GRASPKIT_CACHE_DIR"] = job["cache_dir"]
@@ -91,7 +92,7 @@ def label_task(job: dict, obj_dir: str) -> tuple[dict, dict]:
     robust = np.full(n, np.nan)
     K = int(job["robustness"])
     if K and n:
-        d = perturbation_draws(n, K, DatasetCfg(), int(job["seed"]))
+        d = perturbation_draws(n, K, PerturbationCfg(), int(job["seed"]))
         PP = perturbed_poses(np.repeat(world, K, 0), d["offset"].reshape(-1, 3), d["rotvec"].reshape(-1, 3))
         rr = ev.evaluate(PP, np.repeat(W, K), workers=workers, scales=d["scales"].reshape(-1, 2))
         robust = np.array([r.success for r in rr], float).reshape(n, K).mean(axis=1)
@@ -134,7 +135,7 @@ def confusion(input_label: np.ndarray, ours: np.ndarray) -> dict | None:
 def _write_h5(path: Path, record: dict, arrays: dict, grip) -> None:
     import h5py
 
-    from .dataset.io import json_default
+    from sim_eval.dataset.io import json_default
 
     str_dt = h5py.string_dtype()
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
@@ -167,7 +168,7 @@ def _write_h5(path: Path, record: dict, arrays: dict, grip) -> None:
 
 
 def _complete(path: Path, key: str) -> dict | None:
-    from .grasp_files import rigid_problem
+    from sim_eval.label.files import rigid_problem
 
     if not path.is_file() or path.is_symlink():
         return None
@@ -228,13 +229,13 @@ def label_grasps(inputs: Sequence[str | os.PathLike], out: str | os.PathLike, *,
     were simulated with them); the record names which were taken (``physics_from_file``)."""
     from graspkit.gripper import load_gripper
 
-    from .batch.inputs import safe_name
-    from .batch.outlock import out_lock
-    from .batch.schedule import BACKENDS, run_jobs
-    from .batch.store import file_digest, object_dir
-    from .config import GraspTrialCfg
-    from .grasp_files import read_grasp_file
-    from .scene import check_gripper
+    from sim_eval.batch.inputs import safe_name
+    from sim_eval.batch.outlock import out_lock
+    from sim_eval.batch.schedule import BACKENDS, run_jobs
+    from sim_eval.batch.store import file_digest, object_dir
+    from sim_eval.physics.config import GraspTrialCfg
+    from sim_eval.label.files import read_grasp_file
+    from sim_eval.physics.scene import check_gripper
 
     if support not in SUPPORTS:
         raise InputError(f"support must be one of {SUPPORTS}, got {support!r}")
@@ -305,7 +306,7 @@ def label_grasps(inputs: Sequence[str | os.PathLike], out: str | os.PathLike, *,
             say(f"[{sum(r is not None for r in records)}/{len(sets)}] {job['name']}: {detail}")
 
         if pending:
-            run_jobs(pending, backend, procs, timeout, False, on_start, on_done, scratch=True)
+            run_jobs(pending, backend, procs, timeout, False, on_start, on_done, scratch=True, work=label_task)
         done = [r for r in records if r and r.get("status") != "error"]
         both = [r["confusion"] for r in done if r.get("confusion")]
         conf = None

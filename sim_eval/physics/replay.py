@@ -1,6 +1,6 @@
 """Arrays for replaying trials and drawing grippers: the math under the Rerun logs (no logging).
 
-Trajectories are the ``TrialResult.trajectory`` dicts of :meth:`sim_eval.trial.TrialRunner.run`
+Trajectories are the ``TrialResult.trajectory`` dicts of :meth:`sim_eval.physics.trial.TrialRunner.run`
 (poses as ``(n, 7)``: x y z, quaternion w x y z).  The gripper's geometry is read from the merged
 robot URDF the trials ran on: its visual meshes (:func:`link_visuals`, the real hand) and
 MuJoCo's collision geoms (:func:`link_collision_geoms`, what touched the object); both are in
@@ -17,9 +17,7 @@ import numpy as np
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Part", "GripperGeometry", "hand_bodies", "xyzw", "pose_matrices", "finger_boxes", "object_in_gripper",
-           "drift_from", "lift", "change_indices", "contact_offsets", "per_frame_sum", "phase_end",
-           "grid_offsets", "link_visuals", "link_collision_geoms", "hand_link_poses", "load_gripper_geometry"]
+__all__ = ["Part", "GripperGeometry", "xyzw", "pose_matrices", "finger_boxes", "object_in_gripper", "drift_from", "lift", "change_indices", "contact_offsets", "per_frame_sum", "phase_end", "grid_offsets", "link_visuals", "link_collision_geoms", "hand_link_poses", "load_gripper_geometry"]
 
 
 @dataclass
@@ -41,15 +39,6 @@ class GripperGeometry:
     link_names: list[str]
     visuals: dict[str, list[Part]] = field(default_factory=dict)
     collisions: dict[str, list[Part]] = field(default_factory=dict)
-
-
-def hand_bodies(model: mujoco.MjModel, flange: int) -> np.ndarray:
-    """Ids of the body ``flange`` and of every body below it (the hand), in model order."""
-    sub = np.zeros(model.nbody, bool)
-    sub[flange] = True
-    for b in range(flange + 1, model.nbody):  # MuJoCo orders parents before children
-        sub[b] = sub[model.body_parentid[b]]
-    return np.nonzero(sub)[0]
 
 
 # --- trajectories ---------------------------------------------------------------------------
@@ -175,7 +164,7 @@ def link_visuals(urdf_path: str | Path, link_names) -> dict[str, list[Part]]:
     with a warning; links without visuals are absent."""
     import trimesh
 
-    from .assets import load_yourdfpy
+    from sim_eval.assets import load_yourdfpy
 
     urdf_path = Path(urdf_path)
     robot = load_yourdfpy(urdf_path, build_scene_graph=False, build_collision_scene_graph=False)
@@ -258,8 +247,8 @@ def hand_link_poses(geometry: GripperGeometry, gripper, pose: np.ndarray, openin
     """World poses ``(B, 7)`` of ``geometry.link_names`` with the grasp frame at ``pose (4, 4)``
     and the jaw opened to ``opening`` m (clipped to the gripper's range): MuJoCo forward
     kinematics of the robot the trials ran on."""
-    from .scene import MOUNT_JOINTS, apply_couplings, joint_couplings
-    from .trial import mount_joint_values
+    from sim_eval.physics.scene import MOUNT_JOINTS, apply_couplings, joint_couplings
+    from sim_eval.physics.scene import mount_joint_values
 
     m = geometry.model
     d = mujoco.MjData(m)
@@ -276,9 +265,9 @@ def hand_link_poses(geometry: GripperGeometry, gripper, pose: np.ndarray, openin
 
 
 def load_gripper_geometry(gripper, link_names=None) -> GripperGeometry:
-    """The gripper's robot model and link parts, from the merged URDF of :mod:`sim_eval.scene`.
+    """The gripper's robot model and link parts, from the merged URDF of :mod:`sim_eval.physics.scene`.
     ``link_names`` None: the flange and every body below it (what a recorded trial holds)."""
-    from .scene import robot_model_file
+    from sim_eval.physics.scene import hand_bodies, robot_model_file
 
     with robot_model_file(gripper) as urdf:
         model = mujoco.MjSpec.from_file(str(urdf)).compile()

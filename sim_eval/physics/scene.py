@@ -8,31 +8,35 @@ maps straight to the six mount joints.  Physics constants live in :class:`GraspT
 from __future__ import annotations
 
 import contextlib
+import math
 import logging
 import os
 import re
 import shutil
 import tempfile
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
 
 import mujoco
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from graspkit.cache import cache_dir
 from graspkit.fileio import current_umask
 from graspkit.gripper import GripperDescription
 
-from .config import FINGER_ARMATURE_ANGULAR, FINGER_KP, FINGER_KV, MOUNT_KP_ANGULAR, MOUNT_KP_LINEAR, MOUNT_KV_ANGULAR, MOUNT_KV_LINEAR, GraspTrialCfg
-from .errors import SimulationError
+from sim_eval.physics.config import FINGER_ARMATURE_ANGULAR, FINGER_KP, FINGER_KV, MOUNT_KP_ANGULAR, MOUNT_KP_LINEAR, MOUNT_KV_ANGULAR, MOUNT_KV_LINEAR, GraspTrialCfg
+from sim_eval.errors import SimulationError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["MOUNT_URDF", "MOUNT_JOINTS", "SceneIndex", "robot_urdf", "hull_mass_properties", "build_scene", "joint_couplings", "apply_couplings",
-           "check_gripper"]
+__all__ = ["MOUNT_URDF", "MOUNT_JOINTS", "SceneIndex", "robot_urdf", "hull_mass_properties", "build_scene",
+           "joint_couplings", "apply_couplings", "check_gripper", "hand_bodies", "mount_joint_values",
+           "mount_joint_path"]
 
-MOUNT_URDF = Path(__file__).resolve().parent.parent / "data" / "mounts" / "floating_6dof.urdf"
+MOUNT_URDF = Path(__file__).resolve().parents[2] / "data" / "mounts" / "floating_6dof.urdf"
 MOUNT_JOINTS = ("mount_x_joint", "mount_y_joint", "mount_z_joint", "mount_roll_joint", "mount_pitch_joint", "mount_yaw_joint")
 
 
@@ -428,3 +432,66 @@ def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg) -> tuple[mujoco.M
     if any(len(g) == 0 for g in idx.finger_geoms):
         raise SimulationError(f"gripper {gripper.name!r}: a finger body has no collision geometry")
     return model, idx
+
+
+def hand_bodies(model: mujoco.MjModel, flange: int) -> np.ndarray:
+    """Ids of the body ``flange`` and of every body below it (the hand), in model order."""
+    sub = np.zeros(model.nbody, bool)
+    sub[flange] = True
+    for b in range(flange + 1, model.nbody):  # MuJoCo orders parents before children
+        sub[b] = sub[model.body_parentid[b]]
+    return np.nonzero(sub)[0]
+
+
+def mount_joint_values(pose: np.ndarray) -> np.ndarray:
+    """Mount joints (x, y, z, roll, pitch, yaw) putting the flange (= grasp frame) at ``pose``:
+    ``pose = Trans(x, y, z) Rx(roll) Ry(pitch) Rz(yaw)``."""
+    q = np.zeros(6)
+    q[:3] = pose[:3, 3]
+    with warnings.catch_warnings():
+        # at pitch ±90° (grasp z along world ±x) roll and yaw share one axis: scipy picks
+        # yaw = 0 and warns; the rotation is still exact (tested), and trials never turn it
+        warnings.simplefilter("ignore", UserWarning)
+        q[3:] = Rotation.from_matrix(pose[:3, :3]).as_euler("XYZ")
+    return q
+
+
+def mount_joint_path(poses: np.ndarray, q_ref: np.ndarray) -> np.ndarray:
+    """Mount joints ``(N, 6)`` for flange poses ``(N, 4, 4)`` (or ``(6,)`` for one pose) as close
+    to the joint values ``q_ref (6,)`` as the parametrisation allows: of the two Euler XYZ
+    solutions of each rotation ((r, p, w) and (r + pi, pi - p, w + pi)), each angle moved by
+    whole turns to within pi of ``q_ref``, the one nearer ``q_ref``.  For targets a short way
+    from the current joints (a shake): a top grasp has roll ±pi, where ``mount_joint_values``
+    would jump between +pi and -pi and the servo would spin the hand a whole turn.
+
+    Near pitch ±90° (grasp z near world ±x) roll and yaw turn about nearly the same axis and a
+    rotation about an axis perpendicular to both needs large, opposite roll and yaw motions (the
+    joints' Jacobian has determinant cos(pitch)): the mount cannot follow such a path smoothly
+    (:meth:`TrialRunner.run` turns such trials away from it)."""
+    P = np.asarray(poses, dtype=np.float64)
+    single = P.ndim == 2
+    P = P.reshape(-1, 4, 4)
+    ref = np.asarray(q_ref, dtype=np.float64)[3:]
+    a = _euler_xyz(P[:, :3, :3])
+    b = np.stack([a[:, 0] + math.pi, math.pi - a[:, 1], a[:, 2] + math.pi], axis=-1)
+    a, b = _near(a, ref), _near(b, ref)
+    pick_b = np.abs(b - ref).sum(axis=1) < np.abs(a - ref).sum(axis=1)
+    out = np.empty((P.shape[0], 6))
+    out[:, :3] = P[:, :3, 3]
+    out[:, 3:] = np.where(pick_b[:, None], b, a)
+    return out[0] if single else out
+
+
+def _euler_xyz(R: np.ndarray) -> np.ndarray:
+    """``(..., 3)`` angles (r, p, w) with ``R = Rx(r) Ry(p) Rz(w)``, p in [-pi/2, pi/2] (the
+    branch scipy's ``as_euler("XYZ")`` returns), for rotation matrices ``(..., 3, 3)``."""
+    R = np.asarray(R, dtype=np.float64)
+    p = np.arcsin(np.clip(R[..., 0, 2], -1.0, 1.0))
+    r = np.arctan2(-R[..., 1, 2], R[..., 2, 2])
+    w = np.arctan2(-R[..., 0, 1], R[..., 0, 0])
+    return np.stack([r, p, w], axis=-1)
+
+
+def _near(angles: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """``angles`` shifted by whole turns to lie within pi of ``ref``."""
+    return ref + np.mod(angles - ref + math.pi, 2 * math.pi) - math.pi

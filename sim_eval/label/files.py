@@ -71,7 +71,7 @@ def rigid_problem(T: np.ndarray, atol: float = 1e-3) -> str | None:
         return f"shape {T.shape} is not (N, 4, 4)"
     if T.dtype.kind not in "fiu":
         return f"dtype {T.dtype} is not numeric"
-    from .outputs import rigid_defects
+    from sim_eval.records.outputs import rigid_defects
 
     T = T.astype(np.float64)
     finite, rigid, err, det = rigid_defects(T, ortho_atol=atol, det_atol=atol, bottom_atol=atol)
@@ -227,7 +227,7 @@ def _read_json(path: Path, mesh_root, mesh) -> GraspSet:
 
 
 def _read_npz(path: Path, mesh_root, mesh) -> GraspSet:
-    from .outputs import OutputFileError, read_grasps, read_record
+    from sim_eval.records.outputs import OutputFileError, read_grasps, read_record
 
     try:
         rec = read_record(path.parent)

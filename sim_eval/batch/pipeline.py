@@ -48,7 +48,7 @@ def load_object(mesh: str | Path, scale: Any = 1.0):
 
     path = Path(mesh)
     if path.suffix.lower() == ".urdf":
-        from .assets import load_urdf_object
+        from sim_eval.assets import load_urdf_object
 
         v, f, s, _ = load_urdf_object(path)
         return v, f, s
@@ -70,7 +70,7 @@ def run_object(job: ObjectJob) -> tuple[dict, dict[str, np.ndarray], dict]:
     from graspkit import GraspGenerator
     from graspkit.gripper import load_gripper
 
-    from .evaluator import GraspEvaluator
+    from sim_eval.physics.evaluator import GraspEvaluator
 
     timings: dict[str, float] = {}
     t0 = time.perf_counter()

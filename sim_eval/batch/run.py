@@ -59,15 +59,8 @@ def _job_configs(n_sample: int, gripper) -> dict:
     return {"generator": generator_cfg(n_sample, gripper).to_dict(), "trial": GraspTrialCfg().to_dict()}
 
 
-def run_batch(objects: Sequence[BatchObject], out: str | os.PathLike, *, gripper: str = "franka_hand",
-              top_k: int = 10, n_sample: int = 20000, approach: Sequence[float] = (0.0, 0.0, -1.0),
-              workers: int = 1, backend: str = "local", timeout: float | None = None, resume: bool = False,
-              rerun: bool = False, progress: bool | None = None) -> BatchResult:
-    """Evaluate ``objects`` into ``out``; never raises for one bad object: its results.json
-    holds ``"status": "error"`` and the error.  ``progress`` None: a bar when stderr is a
-    terminal, else one line per object on stderr; False: nothing."""
-    from graspkit.gripper import load_gripper
-
+def _check_batch_args(objects, workers, top_k, n_sample, timeout, backend) -> None:
+    """The arguments :func:`run_batch` checks before it touches anything."""
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise InputError(f"workers must be an integer >= 1, got {workers!r}")
     if isinstance(top_k, bool) or not isinstance(top_k, int) or top_k < 1:
@@ -80,6 +73,117 @@ def run_batch(objects: Sequence[BatchObject], out: str | os.PathLike, *, gripper
         raise InputError(f"backend must be one of {BACKENDS}, got {backend!r}")
     if not objects:
         raise InputError("the batch has no object")
+
+
+def _batch_settings(grip, top_k: int, n_sample: int, approach: list[float], workers: int, procs: int,
+                    robot_cache_warned: bool) -> dict:
+    """The fields every object's job shares."""
+    configs = _job_configs(n_sample, grip)
+    return {"gripper": str(grip.source), "gripper_name": grip.name, "gripper_sha256": grip.digest,
+            "top_k": top_k, "n_sample": n_sample, "approach": approach,
+            "trial_workers": max(1, workers // procs), "torch_threads": max(1, (os.cpu_count() or 1) // procs),
+            "cache_dir": os.environ.get("GRASPKIT_CACHE_DIR"), "configs": configs,
+            "log_level": logging.getLogger().getEffectiveLevel(), "robot_cache_warned": robot_cache_warned}
+
+
+def _write_batch_json(out: Path, run_id: str, grip, top_k: int, n_sample: int, approach: list[float],
+                      rerun: bool, timeout: float | None, objects: Sequence[BatchObject]) -> None:
+    atomic_write_json(out / "batch.json", {
+        "version": BATCH_VERSION, "run_id": run_id, "gripper": grip.name, "gripper_file": str(grip.source),
+        "gripper_sha256": grip.digest, "top_k": top_k, "n_sample": n_sample, "approach": approach,
+        "rerun": rerun, "timeout": timeout, "objects": [asdict(o) for o in objects]})
+
+
+def _batch_jobs(objects: Sequence[BatchObject], settings: dict, run_id: str, out: Path, resume: bool,
+                rerun: bool) -> tuple[list, list[str], list[tuple[int, dict, Path]], list[str]]:
+    """Each object's job, resume key and folder: ``(records, keys, pending, skipped)``,
+    ``records`` holding the records of the objects already complete (``resume``, named in
+    ``skipped``) and None for those in ``pending``."""
+    records: list[dict | None] = [None] * len(objects)
+    keys: list[str] = []
+    pending: list[tuple[int, dict, Path]] = []
+    skipped: list[str] = []
+    for i, obj in enumerate(objects):
+        try:
+            digest = object_digest(obj.path)
+        except OSError as exc:  # the task reports the real error
+            digest = f"unreadable: {exc}"
+        job = {"mesh": obj.path, "scale": obj.scale, "name": obj.name, "object_sha256": digest,
+               "recording_id": f"graspkit/{run_id}/{obj.name}", **settings}
+        keys.append(result_key(job))
+        odir = prepare_object_dir(out, obj.name)  # a symlinked folder is replaced before anything reads it
+        rec = complete_record(odir, keys[i], rerun) if resume else None
+        if rec is not None:
+            records[i] = rec
+            skipped.append(obj.name)
+        else:
+            pending.append((i, job, odir))
+    return records, keys, pending, skipped
+
+
+def _progress_output(progress: bool | None, total: int, initial: int):
+    """``(bar, line)``: a tqdm bar when progress is shown and stderr is a terminal (else None),
+    and the function writing one line on stderr (through the bar where there is one)."""
+    enabled = progress is None or bool(progress)
+    bar = None
+    if enabled and sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, initial=initial, unit="obj", desc="evaluate", dynamic_ncols=True,
+                   bar_format="{desc} {n_fmt}/{total_fmt} |{bar}| {elapsed}<{remaining} {postfix}")
+
+    def line(msg: str) -> None:
+        if bar is not None:
+            bar.write(msg, file=sys.stderr)
+        elif enabled:
+            print(msg, file=sys.stderr, flush=True)
+
+    return bar, line
+
+
+def _batch_callbacks(records: list, keys: list[str], bar, line):
+    """The scheduler's ``on_start`` and ``on_done``: a finished object's outcome is stored in
+    its folder and its record put in ``records``, and the bar or a line tells of it."""
+    current: dict[int, str] = {}
+
+    def on_start(idx, job):
+        current[idx] = job["name"]
+        if bar is not None:
+            bar.set_postfix_str(", ".join(current.values())[:60])
+
+    def on_done(idx, job, odir, outcome):
+        current.pop(idx, None)
+        if outcome[0] != "ok":
+            _, kind, message, tb = outcome
+            outcome = ("error", error_record(job, kind, message), tb)
+            log.info("%s failed: %s: %s", job["name"], kind, message)
+        records[idx] = rec = store_outcome(odir, outcome, keys[idx])
+        if rec["status"] != "ok":
+            status = f"FAILED ({rec['error']['type']}: {rec['error']['message']})"
+        else:
+            c = rec["counts"]
+            status = f"{c['successes']}/{c['trials']} trials held, best rank {rec['best_rank']}"
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix_str(", ".join(current.values())[:60])
+            if rec["status"] != "ok":
+                line(f"{job['name']}: {status}")
+        else:
+            line(f"[{sum(r is not None for r in records)}/{len(records)}] {job['name']}: {status}")
+
+    return on_start, on_done
+
+
+def run_batch(objects: Sequence[BatchObject], out: str | os.PathLike, *, gripper: str = "franka_hand",
+              top_k: int = 10, n_sample: int = 20000, approach: Sequence[float] = (0.0, 0.0, -1.0),
+              workers: int = 1, backend: str = "local", timeout: float | None = None, resume: bool = False,
+              rerun: bool = False, progress: bool | None = None) -> BatchResult:
+    """Evaluate ``objects`` into ``out``; never raises for one bad object: its results.json
+    holds ``"status": "error"`` and the error.  ``progress`` None: a bar when stderr is a
+    terminal, else one line per object on stderr; False: nothing."""
+    from graspkit.gripper import load_gripper
+
+    _check_batch_args(objects, workers, top_k, n_sample, timeout, backend)
     from graspkit.arrays import as_direction
 
     approach = [float(a) for a in as_direction(approach, "approach").tolist()]
@@ -94,78 +198,13 @@ def run_batch(objects: Sequence[BatchObject], out: str | os.PathLike, *, gripper
     with out_lock(out, "graspkit evaluate"):  # one run at a time in --out
         procs = min(workers, len(objects))
         run_id = uuid.uuid4().hex[:12]
-        configs = _job_configs(n_sample, grip)
-        settings = {"gripper": str(grip.source), "gripper_name": grip.name, "gripper_sha256": grip.digest,
-                    "top_k": top_k, "n_sample": n_sample, "approach": approach,
-                    "trial_workers": max(1, workers // procs), "torch_threads": max(1, (os.cpu_count() or 1) // procs),
-                    "cache_dir": os.environ.get("GRASPKIT_CACHE_DIR"), "configs": configs,
-                    "log_level": logging.getLogger().getEffectiveLevel(), "robot_cache_warned": robot_cache_warned}
-        atomic_write_json(out / "batch.json", {
-            "version": BATCH_VERSION, "run_id": run_id, "gripper": grip.name, "gripper_file": str(grip.source),
-            "gripper_sha256": grip.digest, "top_k": top_k, "n_sample": n_sample, "approach": approach,
-            "rerun": rerun, "timeout": timeout, "objects": [asdict(o) for o in objects]})
-        records: list[dict | None] = [None] * len(objects)
-        keys: list[str] = []
-        pending: list[tuple[int, dict, Path]] = []
-        skipped: list[str] = []
-        for i, obj in enumerate(objects):
-            try:
-                digest = object_digest(obj.path)
-            except OSError as exc:  # the task reports the real error
-                digest = f"unreadable: {exc}"
-            job = {"mesh": obj.path, "scale": obj.scale, "name": obj.name, "object_sha256": digest,
-                   "recording_id": f"graspkit/{run_id}/{obj.name}", **settings}
-            keys.append(result_key(job))
-            odir = prepare_object_dir(out, obj.name)  # a symlinked folder is replaced before anything reads it
-            rec = complete_record(odir, keys[i], rerun) if resume else None
-            if rec is not None:
-                records[i] = rec
-                skipped.append(obj.name)
-            else:
-                pending.append((i, job, odir))
-
-        enabled = progress is None or bool(progress)
-        bar = None
-        if enabled and sys.stderr.isatty():
-            from tqdm import tqdm
-
-            bar = tqdm(total=len(objects), initial=len(skipped), unit="obj", desc="evaluate", dynamic_ncols=True,
-                       bar_format="{desc} {n_fmt}/{total_fmt} |{bar}| {elapsed}<{remaining} {postfix}")
-
-        def line(msg: str) -> None:
-            if bar is not None:
-                bar.write(msg, file=sys.stderr)
-            elif enabled:
-                print(msg, file=sys.stderr, flush=True)
+        settings = _batch_settings(grip, top_k, n_sample, approach, workers, procs, robot_cache_warned)
+        _write_batch_json(out, run_id, grip, top_k, n_sample, approach, rerun, timeout, objects)
+        records, keys, pending, skipped = _batch_jobs(objects, settings, run_id, out, resume, rerun)
+        bar, line = _progress_output(progress, len(objects), len(skipped))
         if skipped:
             line(f"resume: {len(skipped)} object(s) already complete, skipped")
-        current: dict[int, str] = {}
-
-        def on_start(idx, job):
-            current[idx] = job["name"]
-            if bar is not None:
-                bar.set_postfix_str(", ".join(current.values())[:60])
-
-        def on_done(idx, job, odir, outcome):
-            current.pop(idx, None)
-            if outcome[0] != "ok":
-                _, kind, message, tb = outcome
-                outcome = ("error", error_record(job, kind, message), tb)
-                log.info("%s failed: %s: %s", job["name"], kind, message)
-            records[idx] = rec = store_outcome(odir, outcome, keys[idx])
-            if rec["status"] != "ok":
-                status = f"FAILED ({rec['error']['type']}: {rec['error']['message']})"
-            else:
-                c = rec["counts"]
-                status = f"{c['successes']}/{c['trials']} trials held, best rank {rec['best_rank']}"
-            if bar is not None:
-                bar.update(1)
-                bar.set_postfix_str(", ".join(current.values())[:60])
-                if rec["status"] != "ok":
-                    line(f"{job['name']}: {status}")
-            else:
-                line(f"[{sum(r is not None for r in records)}/{len(objects)}] {job['name']}: {status}")
-
+        on_start, on_done = _batch_callbacks(records, keys, bar, line)
         try:
             if pending:
                 run_jobs(pending, backend, procs, timeout, rerun, on_start, on_done)

@@ -498,42 +498,38 @@ def _find_hand(robot, urdf: Path, progress: Progress | None) -> tuple[_Found, li
                            f"{[f.root for f in found]}; give --root-link of the one to describe")
 
 
-def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, name: str | None = None,
-                    progress: Progress | None = None) -> MeasuredGripper:
-    """Measure a parallel gripper from its URDF (see the module docstring).  ``root_link``: the
-    hand's root link (None: the URDF's root, or for a robot the hand found in it); ``progress``
-    is told of each stage as it starts (each stage is also logged at info)."""
-    urdf = Path(urdf_path).absolute()
-    _stage(progress, f"reading {urdf}")
-    robot = _load(urdf)
+def _hand_of(robot, urdf: Path, root_link: str | None, progress: Progress | None) -> tuple[_Found, list[str]]:
+    """The hand to measure, under ``root_link`` or (None) found in the URDF, and the report
+    lines saying how it was found."""
     if root_link is None:
         if len(robot.link_map) > ROOT_LINK_HINT:
             log.warning("%s has %d links and no root link was given: the whole robot is searched for the hand; "
                         "give the hand's root link (--root-link LINK) to narrow the search", urdf.name,
                         len(robot.link_map))
-        found, notes = _find_hand(robot, urdf, progress)
-    else:
-        if root_link not in robot.link_map:
-            raise GripperInitError(f"{urdf}: no link {root_link!r}; links: {_some(robot.link_map, 40)}")
-        try:
-            found, notes = _search(robot, root_link, urdf, progress), []
-        except GripperInitError as exc:
-            below = set(subtree_links(robot, root_link))
-            hands = [r for r in hand_roots(robot) if r in below and r != root_link]
-            if not hands:
-                raise
-            raise GripperInitError(f"{exc} (the subtree under {root_link!r} holds an arm - actuated joints carrying "
-                                   f"others - and the hand looks to be under {_some(hands)}: give that --root-link)"
-                                   ) from exc
-    root, sub, driven, mimics, hand = found.root, found.sub, found.driven, found.mimics, found.hand
-    open_q, closed_q, a, b, x = found.open_q, found.closed_q, found.a, found.b, found.x
-    points = hand.points
-    report = [f"URDF {urdf}, hand subtree under {root!r} ({len(sub)} links)", *notes]
-    # 4. the table, open -> closed
+        return _find_hand(robot, urdf, progress)
+    if root_link not in robot.link_map:
+        raise GripperInitError(f"{urdf}: no link {root_link!r}; links: {_some(robot.link_map, 40)}")
+    try:
+        return _search(robot, root_link, urdf, progress), []
+    except GripperInitError as exc:
+        below = set(subtree_links(robot, root_link))
+        hands = [r for r in hand_roots(robot) if r in below and r != root_link]
+        if not hands:
+            raise
+        raise GripperInitError(f"{exc} (the subtree under {root_link!r} holds an arm - actuated joints carrying "
+                               f"others - and the hand looks to be under {_some(hands)}: give that --root-link)"
+                               ) from exc
+
+
+def _opening_table(found: _Found, urdf: Path, report: list[str],
+                   progress: Progress | None) -> tuple[list[dict], list[dict], np.ndarray]:
+    """Step 4: the joint values, the links' world points and the opening of each row from open
+    to closed, ending where the opening stops falling (said in ``report``)."""
+    driven, open_q, closed_q, a, b, x = found.driven, found.open_q, found.closed_q, found.a, found.b, found.x
     _stage(progress, f"tabulating the opening over {SAMPLES} rows between pads {a!r} and {b!r}")
     ts = np.linspace(0.0, 1.0, SAMPLES)
     rows = [{n: open_q[n] + t * (closed_q[n] - open_q[n]) for n in driven} for t in ts]
-    worlds = [hand.world(r) for r in rows]
+    worlds = [found.hand.world(r) for r in rows]
     openings = np.array([_gap(w[a], w[b], x) for w in worlds])
     step = np.diff(openings)
     if not np.all(step < 0):
@@ -544,6 +540,14 @@ def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, 
         report.append(f"guessed: the opening stops falling after row {k} ({openings[k] * 1000:.1f} mm); "
                       "the table ends there")
         rows, worlds, openings = rows[:k + 1], worlds[:k + 1], openings[:k + 1]
+    return rows, worlds, openings
+
+
+def _grasp_axes(found: _Found, worlds: list[dict],
+                urdf: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(z, ptcp, R, tcp)``: the approach axis, each row's pad middle, the grasp frame's
+    rotation and the TCP (the pad middle when open) in the root link."""
+    a, b, x = found.a, found.b, found.x
     mid_open = 0.5 * (worlds[0][a].mean(0) + worlds[0][b].mean(0))
     z = mid_open - (mid_open @ x) * x
     if np.linalg.norm(z) < 1e-6:
@@ -555,20 +559,31 @@ def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, 
     tcp = np.eye(4)
     tcp[:3, :3] = R
     tcp[:3, 3] = ptcp[0]
-    hi_open = float(openings[0])
-    lo_open = float(max(openings[-1], 0.0))
+    return z, ptcp, R, tcp
+
+
+def _report_measured(report: list[str], found: _Found, openings: np.ndarray, ptcp: np.ndarray, tcp: np.ndarray,
+                     z: np.ndarray) -> None:
+    """The report's lines on the pads, drive, opening range and TCP."""
+    driven, mimics, open_q, closed_q, root = found.driven, found.mimics, found.open_q, found.closed_q, found.root
     along = (ptcp - ptcp[0]) @ z
-    report.append(f"measured: pads {a!r} and {b!r}; drive {driven}" + (f" with mimics {mimics}" if mimics else "")
-                  + "; closing " + ", ".join(f"{n} {open_q[n]:+.4g} -> {closed_q[n]:+.4g}" for n in driven))
+    report.append(f"measured: pads {found.a!r} and {found.b!r}; drive {driven}"
+                  + (f" with mimics {mimics}" if mimics else "") + "; closing "
+                  + ", ".join(f"{n} {open_q[n]:+.4g} -> {closed_q[n]:+.4g}" for n in driven))
     report.append(f"measured: opening {openings[0] * 1000:.1f} mm (open) .. {openings[-1] * 1000:.1f} mm (closed) over "
                   f"{len(openings)} rows; pad middle moves {np.ptp(along) * 1000:.1f} mm along the approach")
     if openings[-1] < 0:
         report.append(f"measured: the pads overlap by {-openings[-1] * 1000:.1f} mm when closed; the range starts at 0")
     report.append(f"measured: TCP at the pad middle when open, {(np.round(tcp[:3, 3], 4) + 0.0).tolist()} m in {root!r}; "
-                  f"approach {(np.round(z, 4) + 0.0).tolist()}, closing {(np.round(x, 4) + 0.0).tolist()}")
-    _stage(progress, "sizing the box model over the table (collision hulls)")
-    box = _box_model(points, [hand.world(r, hull=True) for r in rows], ptcp, R, a, b, openings, report)
-    # 5. drive limits
+                  f"approach {(np.round(z, 4) + 0.0).tolist()}, closing {(np.round(found.x, 4) + 0.0).tolist()}")
+
+
+def _drive_limits(robot, found: _Found, openings: np.ndarray,
+                  report: list[str]) -> tuple[float, float, float, np.ndarray, str]:
+    """Step 5: ``(force, speed, jaw_force, ratio, units)`` from the URDF's effort and velocity
+    limits (guessed where they are missing or implausible, said in ``report``); ``ratio``: per
+    driven joint, the opening's change per joint unit, shared among the driven joints."""
+    driven, open_q, closed_q = found.driven, found.open_q, found.closed_q
     D = len(driven)
     ratio = np.array([abs(openings[0] - openings[-1]) / (D * abs(closed_q[n] - open_q[n])) for n in driven])
     types = {robot.joint_map[n].type for n in driven}
@@ -594,12 +609,34 @@ def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, 
     else:
         speed = GUESS_JAW_SPEED / float(ratio.min())
         report.append(f"guessed: no <limit velocity>; {GUESS_JAW_SPEED * 1000:.0f} mm/s per pad")
-    q_table = np.array([[r[n] for n in driven] for r in rows])
     if D > 1:
         report.append(f"guessed: the {D} driven joints move together (one motor, as in most parallel grippers; "
                       "the simulator couples them); set drive.coupled: false for independently driven jaws")
+    return force, speed, jaw_force, ratio, units
+
+
+def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, name: str | None = None,
+                    progress: Progress | None = None) -> MeasuredGripper:
+    """Measure a parallel gripper from its URDF (see the module docstring).  ``root_link``: the
+    hand's root link (None: the URDF's root, or for a robot the hand found in it); ``progress``
+    is told of each stage as it starts (each stage is also logged at info)."""
+    urdf = Path(urdf_path).absolute()
+    _stage(progress, f"reading {urdf}")
+    robot = _load(urdf)
+    found, notes = _hand_of(robot, urdf, root_link, progress)
+    root, driven, hand, a, b = found.root, found.driven, found.hand, found.a, found.b
+    report = [f"URDF {urdf}, hand subtree under {root!r} ({len(found.sub)} links)", *notes]
+    rows, worlds, openings = _opening_table(found, urdf, report, progress)
+    z, ptcp, R, tcp = _grasp_axes(found, worlds, urdf)
+    hi_open = float(openings[0])
+    lo_open = float(max(openings[-1], 0.0))
+    _report_measured(report, found, openings, ptcp, tcp, z)
+    _stage(progress, "sizing the box model over the table (collision hulls)")
+    box = _box_model(hand.points, [hand.world(r, hull=True) for r in rows], ptcp, R, a, b, openings, report)
+    force, speed, jaw_force, ratio, units = _drive_limits(robot, found, openings, report)
+    q_table = np.array([[r[n] for n in driven] for r in rows])
     return MeasuredGripper(
-        name=name or urdf.stem, urdf=urdf, root_link=root, drive=driven, mimics=mimics,
+        name=name or urdf.stem, urdf=urdf, root_link=root, drive=driven, mimics=found.mimics,
         table_q=np.round(q_table, 7), table_opening=np.round(openings, 7), table_tcp=np.round(ptcp, 7),
         opening_range=(math.ceil(round(lo_open, 7) * 1e6) / 1e6, math.floor(round(hi_open, 7) * 1e6) / 1e6), tcp=tcp, box=box, force=round(float(force), 6),
         speed=round(float(speed), 6), jaw_force=round(float(jaw_force), 3),

@@ -215,6 +215,134 @@ def _summary(records: list[dict], totals: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _check_label_args(inputs, support: str, backend: str, workers) -> None:
+    """The arguments :func:`label_grasps` checks before it reads anything."""
+    from sim_eval.batch.schedule import BACKENDS
+
+    if support not in SUPPORTS:
+        raise InputError(f"support must be one of {SUPPORTS}, got {support!r}")
+    if backend not in BACKENDS:
+        raise InputError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise InputError(f"workers must be an integer >= 1, got {workers!r}")
+    if not inputs:
+        raise InputError("no grasp file to label")
+
+
+def _output_names(sets) -> list[str]:
+    """One output name per grasp file: its safe stem, with a digest of its path where two
+    stems agree (case-insensitively)."""
+    from sim_eval.batch.inputs import safe_name
+
+    names, seen = [], set()
+    for gs in sets:
+        name = safe_name(gs.source.stem)
+        if name.lower() in seen:
+            name = f"{name[:70]}-{hashlib.sha256(str(gs.source.resolve()).encode()).hexdigest()[:8]}"
+        seen.add(name.lower())
+        names.append(name)
+    return names
+
+
+def _label_settings(grip, cfg, robustness: int, seed: int, file_physics: bool, workers: int, procs: int) -> dict:
+    """The fields every file's job shares."""
+    return {"task": "label", "gripper": str(grip.source), "gripper_sha256": grip.digest,
+            "trial_cfg": cfg.to_dict(), "robustness": int(robustness), "seed": int(seed),
+            "file_physics": bool(file_physics),
+            "trial_workers": max(1, workers // procs), "cache_dir": os.environ.get("GRASPKIT_CACHE_DIR"),
+            "log_level": logging.getLogger().getEffectiveLevel(),
+            "approach": [0.0, 0.0, -1.0], "top_k": 0, "n_sample": 0}  # the batch task's fields, unused
+
+
+def _label_jobs(sets, names: list[str], settings: dict, out: Path, resume: bool) -> tuple[list, list]:
+    """Each file's job with its resume key: ``(records, pending)``, ``records`` holding the
+    records of the files already labelled (``resume``) and None for those in ``pending``."""
+    from sim_eval.batch.store import file_digest, object_dir
+
+    records: list[dict | None] = [None] * len(sets)
+    pending = []
+    for i, (gs, name) in enumerate(zip(sets, names)):
+        job = {"input": str(gs.source), "mesh": str(gs.mesh), "scale": gs.scale, "name": name,
+               "input_sha256": file_digest(gs.source), "object_sha256": file_digest(gs.mesh), **settings}
+        job["key"] = _file_key(job)
+        rec = _complete(out / f"{name}.h5", job["key"]) if resume else None
+        if rec is not None:
+            records[i] = rec
+        else:
+            pending.append((i, job, object_dir(out, name)))
+    return records, pending
+
+
+def _printer(progress: bool | None):
+    """A function printing one line on stderr, or nothing where ``progress`` is False."""
+    show = progress is None or bool(progress)
+
+    def say(msg: str) -> None:
+        if show:
+            print(msg, file=sys.stderr, flush=True)
+
+    return say
+
+
+def _label_callbacks(out: Path, grip, records: list, say):
+    """The scheduler's ``on_start`` and ``on_done``: a finished file's h5 is written and its
+    record (or its error) put in ``records``, and a line said."""
+    def on_start(idx, job):
+        log.info("label: %s started", job["name"])
+
+    def on_done(idx, job, obj_dir, outcome):
+        if outcome[0] == "ok":
+            _, rec, arrays = outcome
+            _write_h5(out / f"{job['name']}.h5", rec, arrays, grip)
+            records[idx] = rec
+            conf = rec.get("confusion")
+            detail = (f"{rec['grasps']} grasps, {rec['positives']} held"
+                      + (f", {conf['agreement'] * 100:.1f} % agree with the input" if conf else ""))
+        else:
+            _, kind, message, _tb = outcome
+            records[idx] = {"object": job["name"], "input": job["input"], "status": "error",
+                            "error": {"type": kind, "message": message}}
+            detail = f"failed: {kind}: {message}"
+        say(f"[{sum(r is not None for r in records)}/{len(records)}] {job['name']}: {detail}")
+
+    return on_start, on_done
+
+
+def _pooled_confusion(done: list[dict]) -> dict | None:
+    """The confusion counts summed over the files with input labels, and their agreement."""
+    both = [r["confusion"] for r in done if r.get("confusion")]
+    if not both:
+        return None
+    keys = ("input_1_ours_1", "input_1_ours_0", "input_0_ours_1", "input_0_ours_0")
+    conf = {k: sum(c[k] for c in both) for k in keys}
+    conf["n"] = sum(c["n"] for c in both)
+    conf["agreement"] = (conf["input_1_ours_1"] + conf["input_0_ours_0"]) / conf["n"]
+    return conf
+
+
+def _label_totals(records: list, t0: float) -> dict:
+    """label.json's totals; a file with an error record (or none) counts as failed."""
+    done = [r for r in records if r and r.get("status") != "error"]
+    return {"files": len(records), "failed": len(records) - len(done), "grasps": sum(r["grasps"] for r in done),
+            "positives": sum(r["positives"] for r in done), "marginal": sum(r.get("marginal", 0) for r in done),
+            "outcomes": {o: sum(r["outcomes"].get(o, 0) for r in done)
+                         for o in sorted({o for r in done for o in r["outcomes"]})},
+            "confusion": _pooled_confusion(done), "wall_s": round(time.perf_counter() - t0, 2)}
+
+
+def _write_label_json(out: Path, grip, cfg, robustness: int, file_physics: bool, names: list[str], sets,
+                      final: list[dict], totals: dict) -> None:
+    atomic_write_json(out / "label.json", {
+        "version": LABEL_VERSION, "gripper": grip.name, "gripper_file": str(grip.source),
+        "gripper_sha256": grip.digest, "file_frame": grip.files.convention, "support": cfg.support,
+        "trial_cfg": cfg.to_dict(), "robustness": int(robustness), "file_physics": bool(file_physics),
+        "inputs": [{"name": n, "input": str(gs.source), "format": gs.fmt, "mesh": str(gs.mesh),
+                    "status": "error" if r.get("status") == "error" else "ok", "error": r.get("error"),
+                    "file": f"{n}.h5" if r.get("status") != "error" else None}
+                   for n, gs, r in zip(names, sets, final)],
+        "totals": totals})
+
+
 def label_grasps(inputs: Sequence[str | os.PathLike], out: str | os.PathLike, *, mesh_root=None, mesh=None,
                  scale=None, gripper: str = "franka_hand", support: str = "free", robustness: int = 0,
                  seed: int = 0, workers: int = 1, backend: str = "local", timeout: float | None = None,
@@ -229,106 +357,33 @@ def label_grasps(inputs: Sequence[str | os.PathLike], out: str | os.PathLike, *,
     were simulated with them); the record names which were taken (``physics_from_file``)."""
     from graspkit.gripper import load_gripper
 
-    from sim_eval.batch.inputs import safe_name
     from sim_eval.batch.outlock import out_lock
-    from sim_eval.batch.schedule import BACKENDS, run_jobs
-    from sim_eval.batch.store import file_digest, object_dir
+    from sim_eval.batch.schedule import run_jobs
     from sim_eval.physics.config import GraspTrialCfg
     from sim_eval.label.files import read_grasp_file
     from sim_eval.physics.scene import check_gripper
 
-    if support not in SUPPORTS:
-        raise InputError(f"support must be one of {SUPPORTS}, got {support!r}")
-    if backend not in BACKENDS:
-        raise InputError(f"backend must be one of {BACKENDS}, got {backend!r}")
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise InputError(f"workers must be an integer >= 1, got {workers!r}")
-    if not inputs:
-        raise InputError("no grasp file to label")
+    _check_label_args(inputs, support, backend, workers)
     out = check_out_dir(out)
     grip = load_gripper(gripper)
     check_gripper(grip)
     cfg = trial_cfg if trial_cfg is not None else GraspTrialCfg.dataset(support=support)
     sets = [read_grasp_file(p, mesh_root=mesh_root, mesh=mesh, scale=scale) for p in inputs]  # all checked first
-    names, seen = [], set()
-    for gs in sets:
-        name = safe_name(gs.source.stem)
-        if name.lower() in seen:
-            name = f"{name[:70]}-{hashlib.sha256(str(gs.source.resolve()).encode()).hexdigest()[:8]}"
-        seen.add(name.lower())
-        names.append(name)
+    names = _output_names(sets)
     out.mkdir(parents=True, exist_ok=True)
     with out_lock(out, "graspkit label"):
         t0 = time.perf_counter()
         procs = min(workers, len(sets))
-        settings = {"task": "label", "gripper": str(grip.source), "gripper_sha256": grip.digest,
-                    "trial_cfg": cfg.to_dict(), "robustness": int(robustness), "seed": int(seed),
-                    "file_physics": bool(file_physics),
-                    "trial_workers": max(1, workers // procs), "cache_dir": os.environ.get("GRASPKIT_CACHE_DIR"),
-                    "log_level": logging.getLogger().getEffectiveLevel(),
-                    "approach": [0.0, 0.0, -1.0], "top_k": 0, "n_sample": 0}  # the batch task's fields, unused
-        records: list[dict | None] = [None] * len(sets)
-        pending = []
-        for i, (gs, name) in enumerate(zip(sets, names)):
-            job = {"input": str(gs.source), "mesh": str(gs.mesh), "scale": gs.scale, "name": name,
-                   "input_sha256": file_digest(gs.source), "object_sha256": file_digest(gs.mesh), **settings}
-            job["key"] = _file_key(job)
-            rec = _complete(out / f"{name}.h5", job["key"]) if resume else None
-            if rec is not None:
-                records[i] = rec
-            else:
-                pending.append((i, job, object_dir(out, name)))
-        show = progress is None or bool(progress)
-
-        def say(msg: str) -> None:
-            if show:
-                print(msg, file=sys.stderr, flush=True)
-
+        settings = _label_settings(grip, cfg, robustness, seed, file_physics, workers, procs)
+        records, pending = _label_jobs(sets, names, settings, out, resume)
+        say = _printer(progress)
         if len(sets) - len(pending):
             say(f"resume: {len(sets) - len(pending)} file(s) already labelled, skipped")
-
-        def on_start(idx, job):
-            log.info("label: %s started", job["name"])
-
-        def on_done(idx, job, obj_dir, outcome):
-            if outcome[0] == "ok":
-                _, rec, arrays = outcome
-                _write_h5(out / f"{job['name']}.h5", rec, arrays, grip)
-                records[idx] = rec
-                conf = rec.get("confusion")
-                detail = (f"{rec['grasps']} grasps, {rec['positives']} held"
-                          + (f", {conf['agreement'] * 100:.1f} % agree with the input" if conf else ""))
-            else:
-                _, kind, message, _tb = outcome
-                records[idx] = {"object": job["name"], "input": job["input"], "status": "error",
-                                "error": {"type": kind, "message": message}}
-                detail = f"failed: {kind}: {message}"
-            say(f"[{sum(r is not None for r in records)}/{len(sets)}] {job['name']}: {detail}")
-
+        on_start, on_done = _label_callbacks(out, grip, records, say)
         if pending:
             run_jobs(pending, backend, procs, timeout, False, on_start, on_done, scratch=True, work=label_task)
-        done = [r for r in records if r and r.get("status") != "error"]
-        both = [r["confusion"] for r in done if r.get("confusion")]
-        conf = None
-        if both:
-            keys = ("input_1_ours_1", "input_1_ours_0", "input_0_ours_1", "input_0_ours_0")
-            conf = {k: sum(c[k] for c in both) for k in keys}
-            conf["n"] = sum(c["n"] for c in both)
-            conf["agreement"] = (conf["input_1_ours_1"] + conf["input_0_ours_0"]) / conf["n"]
-        totals = {"files": len(sets), "failed": len(sets) - len(done), "grasps": sum(r["grasps"] for r in done),
-                  "positives": sum(r["positives"] for r in done), "marginal": sum(r.get("marginal", 0) for r in done),
-                  "outcomes": {o: sum(r["outcomes"].get(o, 0) for r in done)
-                               for o in sorted({o for r in done for o in r["outcomes"]})},
-                  "confusion": conf, "wall_s": round(time.perf_counter() - t0, 2)}
+        totals = _label_totals(records, t0)
         final = [r if r else {} for r in records]
-        atomic_write_json(out / "label.json", {
-            "version": LABEL_VERSION, "gripper": grip.name, "gripper_file": str(grip.source),
-            "gripper_sha256": grip.digest, "file_frame": grip.files.convention, "support": cfg.support,
-            "trial_cfg": cfg.to_dict(), "robustness": int(robustness), "file_physics": bool(file_physics),
-            "inputs": [{"name": n, "input": str(gs.source), "format": gs.fmt, "mesh": str(gs.mesh),
-                        "status": "error" if r.get("status") == "error" else "ok", "error": r.get("error"),
-                        "file": f"{n}.h5" if r.get("status") != "error" else None}
-                       for n, gs, r in zip(names, sets, final)],
-            "totals": totals})
+        _write_label_json(out, grip, cfg, robustness, file_physics, names, sets, final, totals)
         atomic_write_bytes(out / "label_summary.md", _summary(final, totals).encode())
     return {"records": final, "totals": totals, "failed": [r["object"] for r in final if r.get("status") == "error"]}

@@ -13,6 +13,14 @@ overhead of the distributed path is reported.  Caches (hulls, pairs) are warm af
 run.  Usage:
     python benchmarks/bench_dataset.py [--quick] [--workers 2] [--ray] [--out FILE]
     python benchmarks/bench_dataset.py --all29 --grasps 1000 --keep out/ds29   # issue G's coverage run
+    python benchmarks/bench_dataset.py --five                # issue N: 5 objects x 1,000, cold cache
+
+``--five`` (issue N, section 1): five objects (the project's box and bottle, pybullet's mug and
+duck, random_urdfs 000) x 1,000 grasps on 2 workers, each run with an empty cache folder (cold:
+decomposition and sampling included), scheduled by trials (plans, then chunks any worker takes)
+and by objects (one task per object: the baseline), interleaved in this process; then the
+steady-state rate: the same run again with the caches warm.  Printed per run: labelled grasps/s
+over the wall clock, the worker-seconds a worker sat idle, and the ratio to the baseline.
 """
 from __future__ import annotations
 
@@ -60,15 +68,41 @@ def objects(quick: bool):
     return [o for o in out if o.name in QUICK] if quick else out
 
 
-def run(objs, gripper: str, n: int, workers: int, backend: str, keep: Path | None = None) -> dict:
+def objects_five():
+    import pybullet_data
+
+    from sim_eval.batch.inputs import BatchObject
+
+    pb = Path(pybullet_data.getDataPath())
+    return [BatchObject("box", str(ROOT / "data" / "objects" / "box.obj"), 1.0),
+            BatchObject("bottle", str(ROOT / "data" / "objects" / "bottle.obj"), 1.0),
+            BatchObject("pb_mug", str(pb / "objects" / "mug.obj"), 1.0),
+            BatchObject("pb_duck", str(pb / "duck_vhacd.obj"), 0.05),
+            BatchObject("rnd_000", str(pb / "random_urdfs" / "000" / "000.urdf"), 1.0)]
+
+
+def run(objs, gripper: str, n: int, workers: int, backend: str, keep: Path | None = None, schedule: str = "trials",
+        cold: bool = False) -> dict:
+    import os
+
     from sim_eval.dataset import DatasetCfg, run_dataset
 
     with tempfile.TemporaryDirectory(prefix="bench-dataset-") as tmp:
-        t = time.perf_counter()
-        res = run_dataset(objs, keep or Path(tmp) / "ds", gripper=gripper,
-                          cfg=DatasetCfg(grasps_per_object=n, robustness=0), workers=workers, backend=backend,
-                          progress=keep is not None)
-        wall = time.perf_counter() - t
+        saved = os.environ.get("GRASPKIT_CACHE_DIR")
+        if cold:  # an empty cache folder: hulls, pairs and the robot model made again
+            os.environ["GRASPKIT_CACHE_DIR"] = str(Path(tmp) / "cache")
+        try:
+            t = time.perf_counter()
+            res = run_dataset(objs, keep or Path(tmp) / "ds", gripper=gripper,
+                              cfg=DatasetCfg(grasps_per_object=n, robustness=0), workers=workers, backend=backend,
+                              progress=keep is not None, schedule=schedule)
+            wall = time.perf_counter() - t
+        finally:
+            if cold:
+                if saved is None:
+                    os.environ.pop("GRASPKIT_CACHE_DIR", None)
+                else:
+                    os.environ["GRASPKIT_CACHE_DIR"] = saved
     recs = [r for r in res["records"] if r and r.get("status") == "ok"]
     stages = ("decomposition", "sampling", "candidates", "selection", "simulation")
     time_sum = {s: round(sum(r["timings"].get(s, 0.0) for r in recs), 2) for s in stages}
@@ -76,7 +110,8 @@ def run(objs, gripper: str, n: int, workers: int, backend: str, keep: Path | Non
     trials = sum(r["trials"] for r in recs)
     sim = time_sum["simulation"]
     return {
-        "backend": backend, "workers": workers, "wall_s": round(wall, 2), "trials": trials,
+        "backend": backend, "schedule": schedule, "cold_cache": cold, "workers": workers, "wall_s": round(wall, 2),
+        "trials": trials, "worker_idle_s": res["totals"].get("worker_idle_s"),
         "labelled_trials_per_s_wall": round(trials / wall, 2),
         "labelled_trials_per_s_in_simulation": round(trials / sim * min(workers, len(objs)), 2) if sim else None,
         "time_s_per_stage_summed": time_sum, "time_share": {s: round(v / total, 3) for s, v in time_sum.items()},
@@ -101,8 +136,15 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=None, help="also write the JSON to this file")
     ap.add_argument("--all29", action="store_true", help="the 29 bench_sim objects instead of the 10")
     ap.add_argument("--keep", type=Path, default=None, help="keep the dataset in this folder (default: a temporary one)")
+    ap.add_argument("--five", action="store_true", help="issue N's run: 5 objects x 1,000 grasps, cold cache, "
+                                                        "trials vs objects scheduling, then warm")
+    ap.add_argument("--repeats", type=int, default=1, help="--five: runs of each schedule, interleaved")
     args = ap.parse_args()
     from sim_eval.physics.config import GraspTrialCfg
+
+    if args.five:
+        emit(five(args), args.out)
+        return
 
     objs = objects_29() if args.all29 else objects(args.quick)
     run(objs[:1], args.gripper, 10, 1, "local")  # warm the caches (hulls, pairs, robot) out of the figures
@@ -117,6 +159,31 @@ def main() -> None:
         out["ray"] = r
         out["ray_overhead"] = round(r["wall_s"] / local["wall_s"] - 1.0, 3)
     emit(out, args.out)
+
+
+def five(args) -> dict:
+    objs = objects_five()
+    n = 1000 if args.grasps == 500 else args.grasps  # --grasps keeps its meaning when given
+    runs = {"trials": [], "objects": []}
+    for _ in range(max(1, args.repeats)):
+        for schedule in ("objects", "trials"):  # the baseline first, then the new, in turn
+            runs[schedule].append(run(objs, args.gripper, n, args.workers, "local", schedule=schedule, cold=True))
+    warm = run(objs, args.gripper, n, args.workers, "local", schedule="trials")  # the caches of the runs above are gone
+    warm = run(objs, args.gripper, n, args.workers, "local", schedule="trials")  # so: once to fill them, then warm
+
+    def best(rs):
+        return max(rs, key=lambda r: r["labelled_trials_per_s_wall"])
+
+    t, o = best(runs["trials"]), best(runs["objects"])
+    slim = ("schedule", "cold_cache", "wall_s", "trials", "labelled_trials_per_s_wall", "worker_idle_s",
+            "labelled_trials_per_s_in_simulation", "time_s_per_stage_summed")
+    return {"benchmark": "bench_dataset --five", "objects": [b.name for b in objs], "grasps_per_object": n,
+            "workers": args.workers, "gripper": args.gripper, "machine": machine(),
+            "cold_trials": {k: t[k] for k in slim}, "cold_objects": {k: o[k] for k in slim},
+            "warm_trials": {k: warm[k] for k in slim},
+            "cold_speedup_vs_objects": round(t["labelled_trials_per_s_wall"] / o["labelled_trials_per_s_wall"], 3),
+            "cold_vs_warm": round(t["labelled_trials_per_s_wall"] / warm["labelled_trials_per_s_wall"], 3),
+            "all_runs": {s: [r["labelled_trials_per_s_wall"] for r in rs] for s, rs in runs.items()}}
 
 
 if __name__ == "__main__":

@@ -37,7 +37,8 @@ def add_parser(sub) -> None:
                         "dataset holds fingertip grasps and misses too (0: every grasp at the generator's depth)")
     p.add_argument("--seed", type=seed_arg, default=0, help="seed of sampling, selection and perturbations")
     p.add_argument("--workers", type=workers_arg, default=1, help="processes (objects run in parallel)")
-    p.add_argument("--timeout", type=positive_float, default=None, metavar="S", help="seconds one object may take")
+    p.add_argument("--timeout", type=positive_float, default=None, metavar="S",
+                   help="seconds one task may take: an object's planning, or one chunk of its trials")
     p.add_argument("--backend", choices=("local", "ray"), default="local", help="local processes or Ray tasks")
     p.add_argument("--resume", action="store_true", help="skip objects whose h5 in --out is complete for the same "
                    "object content, gripper and settings")

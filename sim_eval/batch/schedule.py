@@ -13,9 +13,10 @@ and removes the temporary files a killed task left in its object folder (only th
 """
 from __future__ import annotations
 
+import heapq
+import itertools
 import logging
 import time
-from collections import deque
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -121,30 +122,46 @@ class _RayBackend:
 def run_jobs(pending: Sequence[tuple[int, dict, Path]], backend: str, workers: int, timeout: float | None,
              rerun: bool, on_start: Callable[[int, dict], None],
              on_done: Callable[[int, dict, Path, tuple], None], scratch: bool = False,
-             work: Callable[[dict, str, bool], tuple[dict, dict]] = object_task) -> None:
+             work: Callable[[dict, str, bool], tuple[dict, dict]] = object_task) -> dict:
     """Run ``pending`` ``(index, job, object folder)`` with at most ``workers`` in flight, each
     as ``work(job, obj_dir, rerun)`` (a module-level function: it is pickled by reference to the
-    worker; default the batch's :func:`~sim_eval.batch.task.object_task`).
+    worker; default the batch's :func:`~sim_eval.batch.task.object_task`).  A job runs as its
+    ``work`` key says when it has one.  Jobs start in the order of their ``priority`` key (a
+    tuple; default ``(0,)``: first in, first out); ``on_done`` may return more jobs to run
+    (a runner that splits an object's work once it knows its size).  Returns ``{"wall_s",
+    "idle_s"}``: the loop's time and the worker-seconds a worker slot sat free while the run
+    was not over.
     ``scratch``: the object folders are only a task's scratch (``dataset``, ``label`` write their
     files elsewhere): each is removed once its object is done and empty, and so is ``objects/``
     at the end (folders still holding something are left)."""
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     be = _LocalBackend(workers) if backend == "local" else _RayBackend(workers)
-    queue = deque(pending)
+    seq = itertools.count()
+    queue: list = []
+
+    def push(items) -> None:
+        for item in items or ():
+            heapq.heappush(queue, (tuple(item[1].get("priority", (0,))), next(seq), item))
+
+    push(pending)
     running: dict[Any, tuple[int, dict, Path, float]] = {}
+    t_start = last = time.monotonic()
+    idle = 0.0
     try:
         while queue or running:
             while queue and len(running) < workers:
-                idx, job, obj_dir = queue.popleft()
+                idx, job, obj_dir = heapq.heappop(queue)[2]
                 obj_dir = prepare_object_dir(Path(obj_dir).parent.parent, Path(obj_dir).name)
-                running[be.submit(work, job, obj_dir, rerun)] = (idx, job, obj_dir, time.monotonic())
+                running[be.submit(job.get("work", work), job, obj_dir, rerun)] = (idx, job, obj_dir, time.monotonic())
                 on_start(idx, job)
             wait_s = 1.0
             if timeout is not None:
                 wait_s = max(0.0, min(wait_s, min(r[3] + timeout - time.monotonic() for r in running.values())))
             ready = be.wait(list(running), wait_s)
             now = time.monotonic()
+            idle += (workers - len(running)) * (now - last)
+            last = now
             for handle in list(running):
                 idx, job, obj_dir, started = running[handle]
                 if handle in ready:
@@ -157,13 +174,14 @@ def run_jobs(pending: Sequence[tuple[int, dict, Path]], backend: str, workers: i
                     continue
                 del running[handle]
                 be.finish(handle, obj_dir)
-                on_done(idx, job, obj_dir, outcome)
+                push(on_done(idx, job, obj_dir, outcome))
                 if scratch:
                     _remove_empty(obj_dir)
     finally:  # Ctrl-C or an error in the driver: no object process outlives it
         be.shutdown()
     if scratch and pending:
         _remove_empty(Path(pending[0][2]).parent)
+    return {"wall_s": round(time.monotonic() - t_start, 3), "idle_s": round(idle, 3)}
 
 
 def _remove_empty(folder: Path) -> None:

@@ -8,9 +8,10 @@ plain arrays and a JSON-able record (the driver writes them, see ``sim_eval.data
 from __future__ import annotations
 
 import logging
+from dataclasses import dataclass
 import math
 import time
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -21,7 +22,8 @@ from sim_eval.physics.perturb import perturbation_draws, perturbed_poses
 
 log = logging.getLogger(__name__)
 
-__all__ = ["DatasetCfg", "fibonacci_directions", "select_covering", "perturbation_draws", "perturbed_poses", "stable_object_poses",
+__all__ = ["DatasetCfg", "DatasetPlan", "plan_object_dataset", "run_dataset_trials", "finish_object_dataset",
+           "plan_evaluator", "fibonacci_directions", "select_covering", "perturbation_draws", "perturbed_poses", "stable_object_poses",
            "build_object_dataset", "hull_volume_error", "depth_draws", "lateral_draws", "moved_back", "repeat_rows",
            "measured_motions", "object_physics", "MOTION_KEYS"]
 
@@ -280,104 +282,137 @@ def _features(P: np.ndarray, scale: float) -> np.ndarray:
     return np.concatenate([P[:, :3, 3] / scale, 0.5 * P[:, :3, 2], 0.25 * x], axis=1)
 
 
-def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | None = None, trial_cfg=None,
-                         object_pose: Any = None, workers: int = 1, progress=None) -> tuple[dict, dict]:
-    """The dataset of one object: ``(record, arrays)``.
+@dataclass
+class DatasetPlan:
+    """One object's dataset before its trials (:func:`plan_object_dataset`): what the trials need
+    and what :func:`finish_object_dataset` turns their results into.  Picklable: a scheduler may
+    hand it to other processes, which run slices of its trials (:func:`run_dataset_trials`)."""
 
-    Candidates: the generator's collision-free grasps from each of ``cfg.n_directions``
-    approach directions (minus the ones from below the support plane), with the object at rest
-    in its given pose (or in each stable pose).  ``cfg.grasps_per_object`` of them are chosen to
-    cover directions and surface (:func:`select_covering`), simulated with ``trial_cfg``
-    (default: the dataset trial protocol, shake included) and kept with their outcome: failures
-    are negatives.  ``progress(done, total)`` is called as trials finish."""
+    V: np.ndarray
+    F: np.ndarray
+    gripper: Any  # GripperDescription
+    cfg: DatasetCfg
+    trial_cfg: Any  # GraspTrialCfg
+    obj_poses: np.ndarray  # (k, 4, 4) the object's resting poses
+    dirs: np.ndarray  # (D, 3) approach directions
+    hulls: list
+    cand: dict  # candidate arrays: P, W, C, dir, pose, cone (None when there is none)
+    coll: dict  # colliding candidates: P, W, dir, pose
+    pick: np.ndarray  # (N,) candidate index of each grasp
+    depth: np.ndarray  # (N,) moved back along -z (m)
+    lateral: np.ndarray  # (N,) moved along y (m)
+    n_first: int  # distinct candidates picked
+    P: np.ndarray  # (N, 4, 4) the grasps (world)
+    W: np.ndarray  # (N,) open lengths
+    draws: dict  # robustness perturbations per grasp: offset (N, K, 3), rotvec (N, K, 3), scales (N, K, 2)
+    record: dict
+    timings: dict
+    scale: float
+
+    @property
+    def n_candidates(self) -> int:
+        return 0 if self.cand["P"] is None else len(self.cand["P"])
+
+    def pose_of(self, idx: np.ndarray) -> np.ndarray:
+        """The object pose index of grasps ``idx``."""
+        return self.cand["pose"][self.pick[idx]] if self.n_candidates else np.zeros(len(idx), int)
+
+
+def _dataset_candidates(V, F, grip, cfg: DatasetCfg, obj_poses, dirs, usable, free: bool, timings: dict,
+                        sampling: dict, hull_count: int | None = None, coacd_params: dict | None = None):
+    """``(hulls, candidates, colliding)``: the generator's candidates of the pair cone from every
+    usable direction in every object pose, and of the wide cone where they are fewer than N."""
     import torch
 
     from graspkit import AntipodalSamplerCfg, GraspGenerator, GraspGeneratorCfg
+    from graspkit.convex import ConvexCollisionChecker
+
+    t = time.perf_counter()
+    gcfg = grip.collision_cfg()
+    if hull_count is not None:
+        gcfg = gcfg.replace(max_decomposition_hulls=hull_count)
+    hulls = ConvexCollisionChecker(V, F, gcfg.max_decomposition_hulls, coacd_params=coacd_params,
+                                   max_hull_vertices=gcfg.max_hull_vertices,
+                                   max_coacd_faces=gcfg.decomposition_max_faces).hulls
+    timings["decomposition"] = timings.get("decomposition", 0.0) + time.perf_counter() - t
+    rows = {k: [] for k in ("P", "W", "C", "dir", "pose", "cone")}
+    coll = {"P": [], "W": [], "dir": [], "pose": []}
+    cones = [cfg.pair_angle] + ([cfg.wide_pair_angle] if cfg.wide_pair_angle > 0 else [])
+    for tier, angle in enumerate(cones):
+        if tier and sum(len(w) for w in rows["W"]) >= cfg.grasps_per_object:
+            break  # enough from the pair cone
+        t = time.perf_counter()
+        gen_cfg = GraspGeneratorCfg(antipodal_sampler_cfg=AntipodalSamplerCfg(
+            n_sample=cfg.n_sample * (1 + 2 * tier), max_length=grip.max_opening, max_angle=angle, seed=cfg.seed + tier),
+            is_filter_ground_collision=not free)
+        gen = GraspGenerator(V, F, gen_cfg, gripper_collision_cfg=gcfg, hulls=hulls)
+        gen.generate()
+        if gen.last_stats is not None:
+            sampling[f"{math.degrees(angle):g}"] = {"pairs": int(gen.last_stats.n_pairs),
+                                                    "explain": gen.last_stats.explain(gen.cfg.antipodal_sampler_cfg)}
+        timings["sampling"] = timings.get("sampling", 0.0) + time.perf_counter() - t
+        t = time.perf_counter()
+        for pi, T in enumerate(obj_poses):
+            for di in np.nonzero(usable)[0]:
+                c = gen.candidate_poses(torch.as_tensor(T), dirs[di].tolist(), include_colliding=cfg.keep_collision)
+                n = int(c["poses"].shape[0])
+                if n:
+                    rows["P"].append(c["poses"].cpu().double().numpy())
+                    rows["W"].append(c["open_lengths"].cpu().double().numpy())
+                    rows["C"].append(c["costs"].cpu().double().numpy())
+                    rows["dir"].append(np.full(n, di))
+                    rows["pose"].append(np.full(n, pi))
+                    rows["cone"].append(np.full(n, angle))
+                if cfg.keep_collision and int(c["colliding_poses"].shape[0]):
+                    m = int(c["colliding_poses"].shape[0])
+                    coll["P"].append(c["colliding_poses"].cpu().double().numpy())
+                    coll["W"].append(c["colliding_open_lengths"].cpu().double().numpy())
+                    coll["dir"].append(np.full(m, di))
+                    coll["pose"].append(np.full(m, pi))
+        timings["candidates"] = timings.get("candidates", 0.0) + time.perf_counter() - t
+    cat = {k: (np.concatenate(v) if v else None) for k, v in rows.items()}
+    cc = {k: (np.concatenate(v) if v else None) for k, v in coll.items()}
+    return hulls, cat, cc
+
+
+def _object_poses(V, F, cfg: DatasetCfg, object_pose) -> tuple[np.ndarray, np.ndarray, str]:
+    from sim_eval.physics.evaluator import resting_pose
+
+    if object_pose is not None:
+        return np.asarray(object_pose, np.float64)[None], np.ones(1), "given"
+    if cfg.stable_poses > 0:
+        obj_poses, pose_prob = stable_object_poses(V, F, cfg.stable_poses)
+        return obj_poses, pose_prob, "stable"
+    return resting_pose(V)[None], np.ones(1), "given"
+
+
+def plan_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | None = None, trial_cfg=None,
+                        object_pose: Any = None) -> DatasetPlan:
+    """Everything of one object's dataset but its trials: the object's poses, the candidates
+    (decomposition, sampling, the wide cone, finer hulls where none is free), the selection of
+    ``cfg.grasps_per_object`` grasps covering directions and surface, their depth and lateral
+    offsets, and the robustness perturbations of each (seeded as one run draws them)."""
     from graspkit.gripper import GripperDescription, load_gripper
+    from graspkit.mesh import weld_vertices
 
     from sim_eval.physics.config import GraspTrialCfg
-    from sim_eval.physics.evaluator import GraspEvaluator, resting_pose
 
     cfg = DatasetCfg() if cfg is None else cfg
     grip = gripper if isinstance(gripper, GripperDescription) else load_gripper(gripper)
-    if trial_cfg is None:
-        trial_cfg = GraspTrialCfg.dataset() if hasattr(GraspTrialCfg, "dataset") else GraspTrialCfg(shake=True)
-    t_start = time.perf_counter()
+    trial_cfg = GraspTrialCfg.dataset() if trial_cfg is None else trial_cfg
     timings: dict[str, float] = {}
-    from graspkit.mesh import weld_vertices
-
     # a triangle soup (STL read without welding) gets its shared corners: its topology checks
     # (closed or open, pieces, volume) are then the surface's; a mesh without repeats is unchanged
     V, F = weld_vertices(np.asarray(vertices.cpu() if hasattr(vertices, "cpu") else vertices, np.float64),
                          np.asarray(faces.cpu() if hasattr(faces, "cpu") else faces, np.int64))
     scale = float(np.linalg.norm(V.max(0) - V.min(0))) / 2 or 1.0
-    if object_pose is not None:
-        obj_poses, pose_prob, pose_kind = np.asarray(object_pose, np.float64)[None], np.ones(1), "given"
-    elif cfg.stable_poses > 0:
-        obj_poses, pose_prob = stable_object_poses(V, F, cfg.stable_poses)
-        pose_kind = "stable"
-    else:
-        obj_poses, pose_prob, pose_kind = resting_pose(V)[None], np.ones(1), "given"
+    obj_poses, pose_prob, pose_kind = _object_poses(V, F, cfg, object_pose)
     dirs = fibonacci_directions(cfg.n_directions)
     free = getattr(trial_cfg, "support", "floor") == "free"  # no support plane: the whole sphere, no ground check
     usable = np.ones(len(dirs), bool) if free else dirs[:, 2] <= cfg.max_upward
     box = grip.collision_cfg()  # the gripper's box model (collision check, finger size for the offsets)
-
-    def gen_cfg(angle: float, seed: int, rays: int):
-        return GraspGeneratorCfg(antipodal_sampler_cfg=AntipodalSamplerCfg(
-            n_sample=rays, max_length=grip.max_opening, max_angle=angle, seed=seed), is_filter_ground_collision=not free)
-
-    def candidates(hull_count: int | None, coacd_params: dict | None):
-        """Candidates of the pair cone, and of the wide one where they are fewer than N."""
-        from graspkit.convex import ConvexCollisionChecker
-
-        t = time.perf_counter()
-        gcfg = box
-        if hull_count is not None:
-            gcfg = gcfg.replace(max_decomposition_hulls=hull_count)
-        hulls = ConvexCollisionChecker(V, F, gcfg.max_decomposition_hulls, coacd_params=coacd_params,
-                                       max_hull_vertices=gcfg.max_hull_vertices,
-                                       max_coacd_faces=gcfg.decomposition_max_faces).hulls
-        timings["decomposition"] = timings.get("decomposition", 0.0) + time.perf_counter() - t
-        rows = {k: [] for k in ("P", "W", "C", "dir", "pose", "cone")}
-        coll = {"P": [], "W": [], "dir": [], "pose": []}
-        cones = [cfg.pair_angle] + ([cfg.wide_pair_angle] if cfg.wide_pair_angle > 0 else [])
-        for tier, angle in enumerate(cones):
-            if tier and sum(len(w) for w in rows["W"]) >= cfg.grasps_per_object:
-                break  # enough from the pair cone
-            t = time.perf_counter()
-            gen = GraspGenerator(V, F, gen_cfg(angle, cfg.seed + tier, cfg.n_sample * (1 + 2 * tier)),
-                                 gripper_collision_cfg=gcfg, hulls=hulls)
-            gen.generate()
-            if gen.last_stats is not None:
-                sampling[f"{math.degrees(angle):g}"] = {"pairs": int(gen.last_stats.n_pairs),
-                                                        "explain": gen.last_stats.explain(gen.cfg.antipodal_sampler_cfg)}
-            timings["sampling"] = timings.get("sampling", 0.0) + time.perf_counter() - t
-            t = time.perf_counter()
-            for pi, T in enumerate(obj_poses):
-                for di in np.nonzero(usable)[0]:
-                    c = gen.candidate_poses(torch.as_tensor(T), dirs[di].tolist(), include_colliding=cfg.keep_collision)
-                    n = int(c["poses"].shape[0])
-                    if n:
-                        rows["P"].append(c["poses"].cpu().double().numpy())
-                        rows["W"].append(c["open_lengths"].cpu().double().numpy())
-                        rows["C"].append(c["costs"].cpu().double().numpy())
-                        rows["dir"].append(np.full(n, di))
-                        rows["pose"].append(np.full(n, pi))
-                        rows["cone"].append(np.full(n, angle))
-                    if cfg.keep_collision and int(c["colliding_poses"].shape[0]):
-                        m = int(c["colliding_poses"].shape[0])
-                        coll["P"].append(c["colliding_poses"].cpu().double().numpy())
-                        coll["W"].append(c["colliding_open_lengths"].cpu().double().numpy())
-                        coll["dir"].append(np.full(m, di))
-                        coll["pose"].append(np.full(m, pi))
-            timings["candidates"] = timings.get("candidates", 0.0) + time.perf_counter() - t
-        cat = {k: (np.concatenate(v) if v else None) for k, v in rows.items()}
-        cc = {k: (np.concatenate(v) if v else None) for k, v in coll.items()}
-        return hulls, cat, cc
-
     sampling: dict[str, dict] = {}  # per sampler cone: pairs found, and why rays gave none (the sampler's words)
-    hulls, cand, coll = candidates(None, None)
+    hulls, cand, coll = _dataset_candidates(V, F, grip, cfg, obj_poses, dirs, usable, free, timings, sampling)
     hull_error = hull_volume_error(V, F, hulls)
     refined = None
     if cand["P"] is None and cfg.refine_hulls > len(hulls):
@@ -386,7 +421,8 @@ def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | N
         finer = dict(COACD_PARAMS, threshold=min(0.02, COACD_PARAMS.get("threshold", 0.03)))
         log.info("no collision-free candidate with %d hulls; decomposing again with %d hulls (threshold %.3f)",
                  len(hulls), cfg.refine_hulls, finer["threshold"])
-        hulls2, cand2, coll2 = candidates(cfg.refine_hulls, finer)
+        hulls2, cand2, coll2 = _dataset_candidates(V, F, grip, cfg, obj_poses, dirs, usable, free, timings, sampling,
+                                                   cfg.refine_hulls, finer)
         refined = {"hulls_before": len(hulls), "hull_error_before": hull_error, "hulls": len(hulls2),
                    "hull_error": hull_volume_error(V, F, hulls2), "found": cand2["P"] is not None}
         if cand2["P"] is not None:
@@ -417,52 +453,104 @@ def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | N
     timings["selection"] = time.perf_counter() - t
     P = moved_back(cand["P"][pick], depth, lateral) if n_candidates else np.zeros((0, 4, 4))
     W = np.clip(cand["W"][pick], 0.0, grip.max_opening) if n_candidates else np.zeros(0)
-    # simulate, one evaluator per object pose (its own floor contact)
+    plan = DatasetPlan(V, F, grip, cfg, trial_cfg, obj_poses, dirs, hulls, cand, coll, np.asarray(pick, int),
+                       np.asarray(depth), np.asarray(lateral), int(n_first), P, W, {}, record, timings, scale)
+    plan.draws = _robustness_draws(plan)
+    return plan
+
+
+def _robustness_draws(plan: DatasetPlan) -> dict:
+    """Each grasp's K perturbations, drawn per object pose over its grasps in order (seeded)."""
+    n, K = len(plan.P), plan.cfg.robustness
+    out = {"offset": np.zeros((n, K, 3)), "rotvec": np.zeros((n, K, 3)), "scales": np.ones((n, K, 2))}
+    if not K or not n:
+        return out
+    poses = plan.pose_of(np.arange(n))
+    for pi in range(len(plan.obj_poses)):
+        sel = np.nonzero(poses == pi)[0]
+        if len(sel):
+            d = perturbation_draws(len(sel), K, plan.cfg, seed=plan.cfg.seed * 1000003 + pi)
+            for key in out:
+                out[key][sel] = d[key]
+    return out
+
+
+def plan_evaluator(plan: DatasetPlan, pose_index: int):
+    """The MuJoCo evaluator of ``plan``'s object in its pose ``pose_index`` (its own floor contact)."""
+    from sim_eval.physics.evaluator import GraspEvaluator
+
+    return GraspEvaluator(plan.V, plan.F, gripper=plan.gripper, object_pose=plan.obj_poses[pose_index],
+                          trial_cfg=plan.trial_cfg, hulls=plan.hulls)
+
+
+def run_dataset_trials(plan: DatasetPlan, indices: Any = None, workers: int = 1, progress=None,
+                       evaluators: dict | None = None) -> dict:
+    """The trials of ``plan``'s grasps ``indices`` (default all; one evaluator per object pose,
+    kept in ``evaluators`` when given): ``{"indices", "results" (TrialResult each), "robustness"
+    (fraction of the K perturbed re-runs that held, NaN without), "trials", "seconds"}``.  Every
+    trial starts from a reset state, so any split of the grasps gives the same results."""
+    t0 = time.perf_counter()
+    idx = np.arange(len(plan.P)) if indices is None else np.asarray(indices, int)
+    evaluators = {} if evaluators is None else evaluators
+    K = plan.cfg.robustness
+    results: list = [None] * len(idx)
+    robust = np.full(len(idx), np.nan)
+    trials = 0
+    total = len(idx) * (1 + K)
+    poses = plan.pose_of(idx)
+    for pi in range(len(plan.obj_poses)):
+        local = np.nonzero(poses == pi)[0]
+        if not len(local):
+            continue
+        sel = idx[local]
+        if pi not in evaluators:
+            evaluators[pi] = plan_evaluator(plan, pi)
+        ev = evaluators[pi]
+        for j, r in zip(local, ev.evaluate(plan.P[sel], plan.W[sel], workers=workers)):
+            results[j] = r
+        trials += len(sel)
+        if progress is not None:
+            progress(trials, total)
+        if K:
+            PP = perturbed_poses(np.repeat(plan.P[sel], K, axis=0), plan.draws["offset"][sel].reshape(-1, 3),
+                                 plan.draws["rotvec"][sel].reshape(-1, 3))
+            rr = ev.evaluate(PP, np.repeat(plan.W[sel], K), workers=workers, scales=plan.draws["scales"][sel].reshape(-1, 2))
+            trials += len(rr)
+            robust[local] = np.array([r.success for r in rr], float).reshape(len(sel), K).mean(1)
+            if progress is not None:
+                progress(trials, total)
+    return {"indices": idx, "results": results, "robustness": robust, "trials": trials,
+            "seconds": time.perf_counter() - t0}
+
+
+def finish_object_dataset(plan: DatasetPlan, parts: Sequence[dict], physics: dict | None = None,
+                          started: float | None = None) -> tuple[dict, dict]:
+    """``(record, arrays)`` of ``plan`` from its trials' ``parts`` (:func:`run_dataset_trials`
+    results covering every grasp once, in any order); ``physics``: :func:`object_physics` when
+    already measured (else from a fresh evaluator)."""
+    cfg, trial_cfg, P, cand, pick = plan.cfg, plan.trial_cfg, plan.P, plan.cand, plan.pick
     results: list = [None] * len(P)
     robust = np.full(len(P), np.nan)
-    t_sim = time.perf_counter()
-    trials_run = 0
-    evaluators = {}
-    for pi in range(len(obj_poses)):
-        sel = np.nonzero(cand["pose"][pick] == pi)[0] if n_candidates else np.zeros(0, int)
-        if not len(sel):
-            continue
-        ev = GraspEvaluator(V, F, gripper=grip, object_pose=obj_poses[pi], trial_cfg=trial_cfg, hulls=hulls)
-        evaluators[pi] = ev
-        res = ev.evaluate(P[sel], W[sel], workers=workers)
-        trials_run += len(sel)
-        for i, r in zip(sel, res):
-            results[i] = r
-        if progress is not None:
-            progress(trials_run, len(P) * (1 + cfg.robustness))
-        if cfg.robustness:
-            draws = perturbation_draws(len(sel), cfg.robustness, cfg, seed=cfg.seed * 1000003 + pi)
-            K = cfg.robustness
-            PP = perturbed_poses(np.repeat(P[sel], K, axis=0), draws["offset"].reshape(-1, 3), draws["rotvec"].reshape(-1, 3))
-            rr = ev.evaluate(PP, np.repeat(W[sel], K), workers=workers, scales=draws["scales"].reshape(-1, 2))
-            trials_run += len(rr)
-            held = np.array([r.success for r in rr], float).reshape(len(sel), K)
-            robust[sel] = held.mean(1)
-            if progress is not None:
-                progress(trials_run, len(P) * (1 + cfg.robustness))
-    timings["simulation"] = time.perf_counter() - t_sim
-    timings["total"] = time.perf_counter() - t_start
-    ev0 = next(iter(evaluators.values()), None)
-    if ev0 is None:
-        ev0 = GraspEvaluator(V, F, gripper=grip, object_pose=obj_poses[0], trial_cfg=trial_cfg, hulls=hulls)
-    physics = object_physics(V, F, ev0)
-    arrays = _label_arrays(P, W, cand, pick, results, robust, obj_poses, dirs, n_candidates, trial_cfg.shake, trial_cfg)
-    arrays["depth_offset"] = depth
-    arrays["lateral_offset"] = lateral
-    record["distinct_candidates"] = int(n_first)
+    trials_run, sim_s = 0, 0.0
+    for part in parts:
+        for i, r, rb in zip(part["indices"], part["results"], part["robustness"]):
+            results[i], robust[i] = r, rb
+        trials_run += part["trials"]
+        sim_s += part["seconds"]
+    if any(r is None for r in results):
+        raise ValueError(f"finish_object_dataset: {sum(r is None for r in results)} grasp(s) have no trial result")
+    timings = dict(plan.timings, simulation=sim_s)
+    timings["total"] = (time.perf_counter() - started) if started is not None else sum(timings.values())
+    physics = object_physics(plan.V, plan.F, plan_evaluator(plan, 0)) if physics is None else physics
+    n_candidates = plan.n_candidates
+    arrays = _label_arrays(P, plan.W, cand, pick, results, robust, plan.obj_poses, plan.dirs, n_candidates,
+                           trial_cfg.shake, trial_cfg)
+    arrays["depth_offset"] = plan.depth
+    arrays["lateral_offset"] = plan.lateral
+    record = dict(plan.record)
+    record["distinct_candidates"] = int(plan.n_first)
     arrays["pair_cone"] = cand["cone"][pick] if n_candidates else np.zeros(0)
-    if cfg.keep_collision and coll["P"] is not None:
-        k = min(len(coll["P"]), cfg.grasps_per_object)
-        cpick = select_covering(_features(coll["P"], scale), coll["pose"] * len(dirs) + coll["dir"], k)
-        arrays["collision_transforms"] = _object_frame(coll["P"][cpick], obj_poses[coll["pose"][cpick]])
-        arrays["collision_open_length"] = np.clip(coll["W"][cpick], 0.0, grip.max_opening)
-        arrays["collision_direction_index"] = coll["dir"][cpick].astype(np.int32)
-        arrays["collision_pose_index"] = coll["pose"][cpick].astype(np.int32)
+    arrays.update(_collision_arrays(plan))
     succ = arrays["success"]
     dir_pos = np.unique(arrays["direction_index"][succ]) if len(succ) else np.zeros(0, int)
     record.update({
@@ -479,6 +567,39 @@ def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | N
         "trials_per_s": round(trials_run / timings["simulation"], 2) if timings["simulation"] > 0 and trials_run else None,
     })
     return record, arrays
+
+
+def _collision_arrays(plan: DatasetPlan) -> dict:
+    """Up to N of the candidates the collision check rejected, covering directions and surface."""
+    coll, dirs = plan.coll, plan.dirs
+    if not plan.cfg.keep_collision or coll["P"] is None:
+        return {}
+    k = min(len(coll["P"]), plan.cfg.grasps_per_object)
+    cpick = select_covering(_features(coll["P"], plan.scale), coll["pose"] * len(dirs) + coll["dir"], k)
+    return {"collision_transforms": _object_frame(coll["P"][cpick], plan.obj_poses[coll["pose"][cpick]]),
+            "collision_open_length": np.clip(coll["W"][cpick], 0.0, plan.gripper.max_opening),
+            "collision_direction_index": coll["dir"][cpick].astype(np.int32),
+            "collision_pose_index": coll["pose"][cpick].astype(np.int32)}
+
+
+def build_object_dataset(vertices: Any, faces: Any, gripper, cfg: DatasetCfg | None = None, trial_cfg=None,
+                         object_pose: Any = None, workers: int = 1, progress=None) -> tuple[dict, dict]:
+    """The dataset of one object: ``(record, arrays)``.
+
+    Candidates: the generator's collision-free grasps from each of ``cfg.n_directions``
+    approach directions (minus the ones from below the support plane), with the object at rest
+    in its given pose (or in each stable pose).  ``cfg.grasps_per_object`` of them are chosen to
+    cover directions and surface (:func:`select_covering`), simulated with ``trial_cfg``
+    (default: the dataset trial protocol, shake included) and kept with their outcome: failures
+    are negatives.  ``progress(done, total)`` is called as trials finish.  The three steps,
+    :func:`plan_object_dataset`, :func:`run_dataset_trials` and :func:`finish_object_dataset`,
+    can run in different processes (``graspkit dataset`` spreads the trials over its workers)."""
+    t_start = time.perf_counter()
+    plan = plan_object_dataset(vertices, faces, gripper, cfg, trial_cfg, object_pose)
+    evaluators: dict = {}
+    part = run_dataset_trials(plan, workers=workers, progress=progress, evaluators=evaluators)
+    physics = object_physics(plan.V, plan.F, evaluators[0] if 0 in evaluators else plan_evaluator(plan, 0))
+    return finish_object_dataset(plan, [part], physics, started=t_start)
 
 
 def _pieces(V: np.ndarray, F: np.ndarray) -> int:

@@ -1,5 +1,13 @@
 """``graspkit dataset``: many objects into ``DIR``, resumable and failure-isolated like
-``graspkit evaluate`` (the same scheduler: one child process per object, or Ray tasks).
+``graspkit evaluate`` (the same scheduler: child processes or Ray tasks).
+
+Trials are scheduled, not objects: each object first runs as a *plan* task (its candidates and
+selection, :func:`~sim_eval.dataset.build.plan_object_dataset`, kept in its scratch folder),
+then its grasps are split into chunks of trials that any worker takes
+(:func:`~sim_eval.dataset.build.run_dataset_trials`), chunks of earlier objects first, plans of
+later objects while the queue has no chunk; the driver puts the parts together
+(:func:`~sim_eval.dataset.build.finish_object_dataset`) and writes the object's files.  Every
+trial starts from a reset state, so the files are the same for any number of workers.
 
 Layout::
 
@@ -8,7 +16,7 @@ Layout::
     DIR/<object>.json                the same grasps, GraspGen-style
     DIR/dataset_summary.md, .png     per object and total: grasps, positives, negatives,
                                      directions covered, robustness histogram, time
-    DIR/objects/<object>/            scratch of a running object (temporary files only)
+    DIR/objects/<object>/            scratch of a running object (its plan.pkl, temporary files)
 
 An object is complete for ``--resume`` when its h5 file's ``key`` attribute equals the key of
 the job now asked for (object content, scale, gripper digest, dataset and trial settings).
@@ -18,6 +26,7 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+import math
 import os
 import sys
 import time
@@ -31,35 +40,94 @@ from graspkit.fileio import atomic_write_json, check_out_dir
 
 log = logging.getLogger(__name__)
 
-__all__ = ["DATASET_VERSION", "dataset_task", "run_dataset", "DatasetResult"]
+__all__ = ["DATASET_VERSION", "dataset_task", "dataset_plan_task", "dataset_chunk_task", "run_dataset",
+           "DatasetResult", "chunk_size"]
+
+PLAN_FILE = "plan.pkl"
 
 DATASET_VERSION = 3  # 2: wide pair cone for objects short of candidates, depth jitter, object spin limit;
 # 3: NaN where a motion was not measured, MuJoCo's mass properties, repeats over every group, welded STL
 
 
-def dataset_task(job: dict, obj_dir: str, rerun: bool = False) -> tuple[dict, dict]:
-    """One object's dataset in a worker: ``(record, arrays)`` (the scheduler's work function;
-    ``rerun`` is the batch's recording flag, unused: datasets record nothing)."""
-    from graspkit.gripper import load_gripper
-
-    from sim_eval.physics.config import GraspTrialCfg
-    from sim_eval.batch.pipeline import load_object
-    from sim_eval.dataset.build import DatasetCfg, build_object_dataset
-
+def _worker_setup(job: dict) -> None:
     if job.get("cache_dir"):
         os.environ["GRASPKIT_CACHE_DIR"] = job["cache_dir"]
     if job.get("torch_threads"):
         import torch
 
         torch.set_num_threads(int(job["torch_threads"]))
-    v, f, scale = load_object(job["mesh"], job["scale"])
+
+
+def _configs(job: dict):
+    from sim_eval.dataset.build import DatasetCfg
+    from sim_eval.physics.config import GraspTrialCfg
+
     cfg = DatasetCfg(**{k: tuple(v) if isinstance(v, list) else v for k, v in job["dataset_cfg"].items()})
-    trial = GraspTrialCfg(**job["trial_cfg"])
+    return cfg, GraspTrialCfg(**job["trial_cfg"])
+
+
+def _object_fields(job: dict, scale) -> dict:
+    return dict(object=job["name"], mesh=job["mesh"], scale=scale if np.isscalar(scale) else list(map(float, scale)),
+                status="ok", key=job["key"])
+
+
+def dataset_task(job: dict, obj_dir: str, rerun: bool = False) -> tuple[dict, dict]:
+    """One object's whole dataset in one worker: ``(record, arrays)`` (a work function of the
+    scheduler; ``rerun`` is the batch's recording flag, unused: datasets record nothing)."""
+    from graspkit.gripper import load_gripper
+
+    from sim_eval.batch.pipeline import load_object
+    from sim_eval.dataset.build import build_object_dataset
+
+    _worker_setup(job)
+    v, f, scale = load_object(job["mesh"], job["scale"])
+    cfg, trial = _configs(job)
     record, arrays = build_object_dataset(v, f, load_gripper(job["gripper"]), cfg, trial_cfg=trial,
                                           workers=int(job.get("trial_workers", 1)))
-    record.update(object=job["name"], mesh=job["mesh"], scale=scale if np.isscalar(scale) else list(map(float, scale)),
-                  status="ok", key=job["key"])
+    record.update(_object_fields(job, scale))
     return record, arrays
+
+
+def dataset_plan_task(job: dict, obj_dir: str, rerun: bool = False) -> tuple[dict, dict]:
+    """An object's plan in a worker (candidates, selection, perturbations, mass properties),
+    written to ``obj_dir/plan.pkl`` for its chunks: ``({"grasps", "plan_file", "scale"}, {})``."""
+    import pickle
+
+    from graspkit.fileio import atomic_write_bytes
+    from graspkit.gripper import load_gripper
+
+    from sim_eval.batch.pipeline import load_object
+    from sim_eval.dataset.build import object_physics, plan_evaluator, plan_object_dataset
+
+    _worker_setup(job)
+    t0 = time.perf_counter()
+    v, f, scale = load_object(job["mesh"], job["scale"])
+    cfg, trial = _configs(job)
+    plan = plan_object_dataset(v, f, load_gripper(job["gripper"]), cfg, trial_cfg=trial)
+    physics = object_physics(plan.V, plan.F, plan_evaluator(plan, 0))  # also: the scene compiles
+    path = Path(obj_dir) / PLAN_FILE
+    atomic_write_bytes(path, pickle.dumps({"plan": plan, "physics": physics}, protocol=pickle.HIGHEST_PROTOCOL))
+    return {"grasps": len(plan.P), "plan_file": str(path), "scale": scale, "seconds": time.perf_counter() - t0}, {}
+
+
+def dataset_chunk_task(job: dict, obj_dir: str, rerun: bool = False) -> tuple[dict, dict]:
+    """Trials ``job["start"]:job["stop"]`` of an object's plan, in a worker: ``(part, {})``."""
+    import pickle
+
+    from sim_eval.dataset.build import run_dataset_trials
+
+    _worker_setup(job)
+    plan = pickle.loads(Path(job["plan_file"]).read_bytes())["plan"]
+    return run_dataset_trials(plan, range(int(job["start"]), int(job["stop"]))), {}
+
+
+def chunk_size(grasps: int, robustness: int, workers: int) -> int:
+    """Grasps per chunk of trials: a few chunks per worker for an object (so that its last chunk
+    does not run alone), at most ~250 trials each (a few seconds) and at least 25 (the scene is
+    compiled once per chunk: 0.1-0.3 s)."""
+    per_trial = 1 + max(0, int(robustness))
+    n = math.ceil(grasps / max(1, 2 * workers))
+    return int(max(1, min(grasps, max(math.ceil(25 / per_trial), min(n, math.ceil(250 / per_trial))))))
 
 
 class DatasetResult(dict):
@@ -128,9 +196,12 @@ def _complete(out: Path, name: str, key: str) -> dict | None:
 
 def run_dataset(objects: Sequence, out: str | os.PathLike, *, gripper: str = "franka_hand", cfg=None, trial_cfg=None,
                 workers: int = 1, backend: str = "local", timeout: float | None = None, resume: bool = False,
-                progress: bool | None = None, object_root: str | os.PathLike | None = None) -> DatasetResult:
+                progress: bool | None = None, object_root: str | os.PathLike | None = None,
+                schedule: str = "trials") -> DatasetResult:
     """Build the dataset of ``objects`` (:class:`sim_eval.batch.inputs.BatchObject`) into ``out``.
-    Never raises for one bad object: it is recorded with its error and left out of the files."""
+    Never raises for one bad object: it is recorded with its error and left out of the files.
+    ``schedule``: ``"trials"`` (plans, then chunks of trials any worker takes) or ``"objects"``
+    (one task per object, as before; the benchmark's baseline).  The files are the same."""
     from graspkit.gripper import load_gripper
 
     from sim_eval.batch.schedule import BACKENDS, run_jobs
@@ -148,6 +219,8 @@ def run_dataset(objects: Sequence, out: str | os.PathLike, *, gripper: str = "fr
         raise InputError(f"backend must be one of {BACKENDS}, got {backend!r}")
     if not objects:
         raise InputError("the dataset has no object")
+    if schedule not in ("trials", "objects"):
+        raise InputError(f"schedule must be 'trials' or 'objects', got {schedule!r}")
     cfg = DatasetCfg() if cfg is None else cfg
     if trial_cfg is None:
         trial_cfg = GraspTrialCfg.dataset() if hasattr(GraspTrialCfg, "dataset") else GraspTrialCfg(shake=True)
@@ -162,10 +235,12 @@ def run_dataset(objects: Sequence, out: str | os.PathLike, *, gripper: str = "fr
     out.mkdir(parents=True, exist_ok=True)
     with out_lock(out, "graspkit dataset"):  # one run at a time in --out
         t0 = time.perf_counter()
-        procs = min(workers, len(objects))
+        # chunks of one object's trials run side by side too; one task per object: at most one each
+        procs = workers if schedule == "trials" else min(workers, len(objects))
         settings = {"task": "dataset", "gripper": str(grip.source), "gripper_name": grip.name, "gripper_sha256": grip.digest,
                     "dataset_cfg": cfg.to_dict(), "trial_cfg": trial_cfg.to_dict(), "object_root": str(object_root),
-                    "trial_workers": max(1, workers // procs), "torch_threads": max(1, (os.cpu_count() or 1) // procs),
+                    "trial_workers": 1 if schedule == "trials" else max(1, workers // procs),
+                    "torch_threads": max(1, (os.cpu_count() or 1) // procs),
                     "cache_dir": os.environ.get("GRASPKIT_CACHE_DIR"), "log_level": logging.getLogger().getEffectiveLevel(),
                     # the batch task's fields, unused by the dataset task
                     "approach": [0.0, 0.0, -1.0], "top_k": cfg.grasps_per_object, "n_sample": cfg.n_sample}
@@ -181,8 +256,11 @@ def run_dataset(objects: Sequence, out: str | os.PathLike, *, gripper: str = "fr
             rec = _complete(out, obj.name, job["key"]) if resume else None
             if rec is not None:
                 records[i] = rec
-            else:
-                pending.append((i, job, object_dir(out, obj.name)))
+            elif schedule == "objects":
+                pending.append((i, dict(job, stage="object", work=dataset_task), object_dir(out, obj.name)))
+            else:  # its plan first; its chunks of trials once the plan says how many grasps
+                pending.append((i, dict(job, stage="plan", work=dataset_plan_task, priority=(1, i)),
+                                object_dir(out, obj.name)))
         skipped = len(objects) - len(pending)
         show = progress is None or bool(progress)
 
@@ -197,17 +275,59 @@ def run_dataset(objects: Sequence, out: str | os.PathLike, *, gripper: str = "fr
         def on_start(idx, job):
             log.info("dataset: %s started", job["name"])
 
+        state: dict[int, dict] = {}  # per object: its plan, the parts of its trials, the first error
+
         def on_done(idx, job, obj_dir, outcome):
-            obj = objects[idx]
-            if outcome[0] == "ok":
-                _, rec, arrays = outcome
-                info = {"path": obj.path, "scale": rec["scale"]}
-                write_object_h5(out / f"{obj.name}.h5", object_root, info, rec, arrays, grip)
-                write_graspgen_json(out / f"{obj.name}.json", object_root, info, arrays, grip)
-                records[idx] = rec
-                stats["trials"] += rec["trials"]
+            st = state.setdefault(idx, {"parts": [], "error": None, "left": 0})
+            if outcome[0] != "ok":
+                st["error"] = st["error"] or outcome
+            elif job["stage"] == "object":
+                st["whole"] = outcome[1:]
+            elif job["stage"] == "plan":
+                info = outcome[1]
+                st.update(plan_file=info["plan_file"], scale=info["scale"])
+                size = chunk_size(info["grasps"], cfg.robustness, procs)
+                chunks = [(s, min(s + size, info["grasps"])) for s in range(0, info["grasps"], size)]
+                st["left"] = len(chunks)
+                if chunks:
+                    return [(idx, dict(job, stage="chunk", work=dataset_chunk_task, plan_file=info["plan_file"],
+                                       start=a, stop=b, trial_workers=1, priority=(0, idx, c)), obj_dir)
+                            for c, (a, b) in enumerate(chunks)]
             else:
-                _, kind, message, tb = outcome
+                st["parts"].append(outcome[1])
+            if job["stage"] == "chunk":
+                st["left"] -= 1
+            if st["left"] > 0:
+                return None
+            finish_object(idx, job, st)
+            return None
+
+        def finish_object(idx, job, st):
+            import pickle
+
+            from sim_eval.dataset.build import finish_object_dataset
+
+            obj = objects[idx]
+            try:
+                if st["error"] is None and "whole" in st:
+                    rec, arrays = st["whole"]
+                elif st["error"] is None:
+                    saved = pickle.loads(Path(st["plan_file"]).read_bytes())
+                    rec, arrays = finish_object_dataset(saved["plan"], st["parts"], saved["physics"])
+                    rec.update(_object_fields(job, st["scale"]))
+                if st["error"] is None:
+                    info = {"path": obj.path, "scale": rec["scale"]}
+                    write_object_h5(out / f"{obj.name}.h5", object_root, info, rec, arrays, grip)
+                    write_graspgen_json(out / f"{obj.name}.json", object_root, info, arrays, grip)
+                    records[idx] = rec
+                    stats["trials"] += rec["trials"]
+            except Exception as exc:  # recorded like a worker's error; the other objects go on
+                st["error"] = ("error", type(exc).__name__, str(exc), None)
+            finally:
+                if st.get("plan_file"):
+                    Path(st["plan_file"]).unlink(missing_ok=True)
+            if st["error"] is not None:
+                _, kind, message, _tb = st["error"]
                 records[idx] = {"object": obj.name, "mesh": obj.path, "status": "error",
                                 "error": {"type": kind, "message": message}}
             stats["done"] += 1
@@ -218,8 +338,9 @@ def run_dataset(objects: Sequence, out: str | os.PathLike, *, gripper: str = "fr
             say(f"[{stats['done']}/{len(objects)}] {obj.name}: {detail}; {stats['done'] / max(dt, 1e-9) * 60:.1f} objects/min, "
                 f"{stats['trials'] / max(dt, 1e-9):.1f} trials/s overall")
 
+        schedule = {"wall_s": 0.0, "idle_s": 0.0}
         if pending:
-            run_jobs(pending, backend, procs, timeout, False, on_start, on_done, scratch=True, work=dataset_task)
+            schedule = run_jobs(pending, backend, procs, timeout, False, on_start, on_done, scratch=True)
         wall = time.perf_counter() - t0
         ok = [r for r in records if r and r.get("status") == "ok"]
         totals = {"objects": len(objects), "ok": len(ok), "failed": len(objects) - len(ok),
@@ -228,7 +349,7 @@ def run_dataset(objects: Sequence, out: str | os.PathLike, *, gripper: str = "fr
                   "marginal": sum(r.get("marginal", 0) for r in ok),
                   "objects_with_positives": sum(1 for r in ok if r["positives"] > 0),
                   "objects_without_candidates": [r["object"] for r in ok if r["n_candidates"] == 0],
-                  "wall_s": round(wall, 2)}
+                  "wall_s": round(wall, 2), "workers": procs, "worker_idle_s": schedule["idle_s"]}
         atomic_write_json(out / "dataset.json", {
             "version": DATASET_VERSION, "gripper": grip.name, "gripper_file": str(grip.source),
             "object_root": str(object_root), "file_frame": grip.files.convention,

@@ -20,7 +20,8 @@ from graspkit.mesh import load_mesh
 
 log = logging.getLogger(__name__)
 
-__all__ = ["load_urdf_object", "pybullet_data_path", "pybullet_object", "read_urdf", "urdf_mesh_files", "urdf_parser"]
+__all__ = ["load_urdf_object", "pybullet_data_path", "pybullet_object", "read_urdf", "urdf_mesh_files", "urdf_parser",
+           "urdf_primitive_mesh"]
 
 _WHICH = ("collision", "visual")
 # the declaration up to its first '>', then its version inside it: one pattern ``<\?xml\s[^>]*?version...[^>]*\?>``
@@ -130,6 +131,21 @@ def load_yourdfpy(urdf: Path, **kwargs):
     kwargs.setdefault("load_meshes", False)
     kwargs.setdefault("load_collision_meshes", False)
     return yourdfpy.URDF.load(io.BytesIO(data), mesh_dir=str(Path(urdf).parent), **kwargs)
+
+
+def urdf_primitive_mesh(geometry):
+    """A ``trimesh.Trimesh`` of a yourdfpy ``Geometry``'s primitive (in its own frame: a box of
+    ``size``, a cylinder of ``radius`` and ``length`` along z, a level-2 icosphere of
+    ``radius``), or None when it is none of those (a mesh, or empty)."""
+    import trimesh
+
+    if geometry.box is not None:
+        return trimesh.creation.box(extents=geometry.box.size)
+    if geometry.cylinder is not None:
+        return trimesh.creation.cylinder(radius=geometry.cylinder.radius, height=geometry.cylinder.length)
+    if geometry.sphere is not None:
+        return trimesh.creation.icosphere(subdivisions=2, radius=geometry.sphere.radius)
+    return None
 
 
 def urdf_mesh_files(urdf: str | os.PathLike) -> list[tuple[str, Path | None]]:

@@ -101,18 +101,13 @@ def _link_points(robot, link, urdf_dir: Path, hull: bool = False) -> np.ndarray 
     import trimesh
 
     from assembly.meshes import resolve_mesh_path
+    from sim_eval.assets import urdf_primitive_mesh
 
     pts = []
     for col in robot.link_map[link].collisions:
         g = col.geometry
-        m = None
-        if g.box is not None:
-            m = trimesh.creation.box(extents=g.box.size)
-        elif g.cylinder is not None:
-            m = trimesh.creation.cylinder(radius=g.cylinder.radius, height=g.cylinder.length)
-        elif g.sphere is not None:
-            m = trimesh.creation.icosphere(subdivisions=2, radius=g.sphere.radius)
-        elif g.mesh is not None:
+        m = urdf_primitive_mesh(g)
+        if m is None and g.mesh is not None:
             path = resolve_mesh_path(g.mesh.filename, urdf_dir)
             if path is None:
                 raise GripperInitError(f"link {link!r}: collision mesh {g.mesh.filename!r} not found")

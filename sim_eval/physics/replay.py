@@ -146,25 +146,13 @@ def _colour(material, materials: dict) -> np.ndarray:
     return np.clip(np.round(rgba * 255), 0, 255).astype(np.uint8)
 
 
-def _primitive(geometry):
-    import trimesh
-
-    if geometry.box is not None:
-        return trimesh.creation.box(extents=geometry.box.size)
-    if geometry.cylinder is not None:
-        return trimesh.creation.cylinder(radius=geometry.cylinder.radius, height=geometry.cylinder.length)
-    if geometry.sphere is not None:
-        return trimesh.creation.icosphere(subdivisions=2, radius=geometry.sphere.radius)
-    return None
-
-
 def link_visuals(urdf_path: str | Path, link_names) -> dict[str, list[Part]]:
     """Visual parts of the URDF's links ``link_names`` (link frame, visual origin and mesh scale
     applied; texture colours sampled per vertex).  A mesh file that cannot be read is left out
     with a warning; links without visuals are absent."""
     import trimesh
 
-    from sim_eval.assets import load_yourdfpy
+    from sim_eval.assets import load_yourdfpy, urdf_primitive_mesh
 
     urdf_path = Path(urdf_path)
     robot = load_yourdfpy(urdf_path, build_scene_graph=False, build_collision_scene_graph=False)
@@ -195,7 +183,7 @@ def link_visuals(urdf_path: str | Path, link_names) -> dict[str, list[Part]]:
                 elif getattr(mesh.visual, "kind", None) == "vertex":
                     colors = np.asarray(mesh.visual.vertex_colors, dtype=np.uint8)
             else:
-                mesh = _primitive(vis.geometry)
+                mesh = urdf_primitive_mesh(vis.geometry)
                 if mesh is None:
                     continue
                 colors = colour

@@ -283,6 +283,27 @@ def _welded_group(body) -> list:
 
 
 def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg) -> tuple[mujoco.MjModel, SceneIndex]:
+    """The steps of :func:`build_scene` on the merged robot ``urdf``: the robot and its drive,
+    the floor, the object, the fingers' contacts, the couplings, then the compiled model and
+    its :class:`SceneIndex`."""
+    spec = _robot_spec(urdf, cfg)
+    drive_force = _add_actuators(spec, gripper, cfg)
+    floor = _add_floor(spec, cfg)
+    mass = _add_object(spec, hulls, object_pose, cfg)
+    finger_groups = _finger_groups(spec, gripper, urdf, drive_force)
+    _set_hand_contacts(spec, finger_groups, cfg)
+    # "free": no floor to touch (bit 4 meets nothing; 0/0 would make MuJoCo discard it as a visual)
+    floor.contype, floor.conaffinity = (1, 3) if cfg.support == "floor" else (4, 4)
+    _add_couplings(spec, gripper, cfg)
+    try:
+        model = spec.compile()
+    except Exception as exc:
+        raise SimulationError(f"MuJoCo failed to compile the scene for {gripper.name}: {exc}") from exc
+    return model, _scene_index(model, gripper, finger_groups, mass, cfg)
+
+
+def _robot_spec(urdf: Path, cfg) -> mujoco.MjSpec:
+    """The merged robot's spec with the trial's physics options; every robot body weightless."""
     try:
         spec = mujoco.MjSpec.from_file(str(urdf))
     except Exception as exc:
@@ -296,6 +317,12 @@ def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg) -> tuple[mujoco.M
     for body in spec.bodies:  # the floating robot is weightless: the servos only carry the object
         if body.name not in ("world",):
             body.gravcomp = 1.0
+    return spec
+
+
+def _add_actuators(spec, gripper, cfg) -> np.ndarray:
+    """Position servos on the mount, force-limited position servos on the fingers; returns each
+    driven joint's force limit (its own units)."""
     # drive: per joint in its own units; the servo gains scale with the lever (m of opening per
     # joint unit) squared so every gripper's jaws feel the same stiffness; cfg.finger_force is N
     ratio = np.abs(gripper.jaw_ratio)
@@ -316,11 +343,20 @@ def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg) -> tuple[mujoco.M
         act.ctrllimited = 0
         act.forcelimited = 1
         act.forcerange = [-f, f]
+    return drive_force
 
+
+def _add_floor(spec, cfg):
+    """The floor plane at z = 0 (its collision bits are set by :func:`_build_scene`, by support)."""
     floor = spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[2.0, 2.0, 0.05])
     floor.friction = [cfg.floor_friction, cfg.torsional_friction, 1e-4]
     floor.condim = cfg.condim
+    return floor
 
+
+def _add_object(spec, hulls, object_pose, cfg) -> float:
+    """The object: a free body at ``object_pose`` with the hulls' mass properties and one mesh
+    geom per hull (the trial's contact parameters); returns its mass."""
     mass, com, inertia, iquat = hull_mass_properties(hulls, cfg.object_density, cfg.object_mass)
     T = np.asarray(object_pose, dtype=np.float64)
     obj = spec.worldbody.add_body(name="object", pos=T[:3, 3], quat=_quat_wxyz(T[:3, :3]))
@@ -340,8 +376,12 @@ def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg) -> tuple[mujoco.M
         g.solref = [max(cfg.contact_timeconst, 2 * cfg.timestep), 1.0]
         g.density = 0.0
         g.contype, g.conaffinity = 1, 3
+    return mass
 
-    # finger pads: friction and condim of the trial
+
+def _finger_groups(spec, gripper, urdf: Path, drive_force: np.ndarray) -> list:
+    """Per finger, the spec bodies that touch the object as that finger; also lifts the finger
+    joints' actuator force limits to ``drive_force``."""
     finger_bodies = []
     for fj, f in zip(gripper.finger_joints, drive_force):
         j = spec.joint(fj.name)
@@ -359,12 +399,18 @@ def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg) -> tuple[mujoco.M
         finger_bodies = list(gripper.pads)
     # a finger is its pad and every body welded to it (no joint between): the Robotiq's pad box
     # and the inner finger it is screwed to touch the object as one part
-    finger_groups = [_welded_group(spec.body(b)) for b in finger_bodies]
+    return [_welded_group(spec.body(b)) for b in finger_bodies]
+
+
+def _set_hand_contacts(spec, finger_groups: list, cfg) -> None:
+    """The hand's hinge armature, the fingers' friction, condim and solref of the trial, and
+    collision bits that keep the hand from colliding with itself."""
     hand_root = spec.body("flange")
     if hand_root is not None:  # the flange's own joint is the mount's yaw: only the bodies below it
         for j in (j for b in _subtree_bodies(hand_root)[1:] for j in b.joints):
             if j.type == mujoco.mjtJoint.mjJNT_HINGE:
                 j.armature = max(float(j.armature), FINGER_ARMATURE_ANGULAR)
+    # finger pads: friction and condim of the trial
     grouped = {b.name for grp in finger_groups for b in grp}
     for body in spec.bodies:
         if body.name in grouped:
@@ -378,8 +424,10 @@ def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg) -> tuple[mujoco.M
     if hand_root is not None:
         for g in (g for b in _subtree_bodies(hand_root) for g in b.geoms):
             g.contype, g.conaffinity = 2, 1
-    # "free": no floor to touch (bit 4 meets nothing; 0/0 would make MuJoCo discard it as a visual)
-    floor.contype, floor.conaffinity = (1, 3) if cfg.support == "floor" else (4, 4)
+
+
+def _add_couplings(spec, gripper, cfg) -> None:
+    """Joint equalities of the gripper's coupled drive, and every joint equality as stiff as the contacts."""
     # driven joints that move together (a coupled drive with independent joints in its URDF, e.g.
     # the Schunk EGK40's two jaws on one motor): joint equalities from the kinematics table, else
     # the pair of jaws floats along the closing axis under two saturated servos
@@ -394,10 +442,10 @@ def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg) -> tuple[mujoco.M
     for eq in spec.equalities:
         if eq.type == mujoco.mjtEq.mjEQ_JOINT:
             eq.solref = [max(cfg.contact_timeconst, 2 * cfg.timestep), 1.0]
-    try:
-        model = spec.compile()
-    except Exception as exc:
-        raise SimulationError(f"MuJoCo failed to compile the scene for {gripper.name}: {exc}") from exc
+
+
+def _scene_index(model: mujoco.MjModel, gripper, finger_groups: list, mass: float, cfg) -> SceneIndex:
+    """The ids a trial needs in the compiled ``model``; :class:`SimulationError` when a finger has no collision geometry."""
 
     def jid(name):
         return model.joint(name).id
@@ -431,7 +479,7 @@ def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg) -> tuple[mujoco.M
     )
     if any(len(g) == 0 for g in idx.finger_geoms):
         raise SimulationError(f"gripper {gripper.name!r}: a finger body has no collision geometry")
-    return model, idx
+    return idx
 
 
 def hand_bodies(model: mujoco.MjModel, flange: int) -> np.ndarray:

@@ -132,6 +132,33 @@ _BAD_QPOS, _BAD_QVEL, _BAD_QACC, _BAD_CTRL = (int(mujoco.mjtWarning.mjWARN_BADQP
                                                int(mujoco.mjtWarning.mjWARN_BADQACC), int(mujoco.mjtWarning.mjWARN_BADCTRL))
 
 
+@dataclass(eq=False)
+class _Trial:
+    """What the phases of one :meth:`TrialRunner.run` share: set by ``_set_up``, then filled
+    in phase by phase (one per trial; the runner's ``mjData`` holds the physics state)."""
+
+    t_wall: float  # perf_counter() at the start of the trial (the result's wall_time)
+    pose: np.ndarray  # (4, 4) the grasp as simulated: turned (see run), moved back for a linkage
+    opening: float  # m the jaws open to before closing
+    qf: np.ndarray  # (D,) driven joint values at that opening
+    shift: np.ndarray  # (3,) pad middle at open_length relative to the widest opening (grasp frame)
+    q_grasp: np.ndarray  # (6,) mount joints at the grasp
+    grasp_shake: bool  # shake_mode "grasp" with the shake on
+    traj: dict | None  # record=True: the frames so far (lists, see TrialRunner._packed)
+    timing: dict  # per phase: wall time (s); also the runner's last_timing
+    phase_steps: dict  # per phase: physics steps; also the runner's last_steps
+    steps: int = 0  # physics steps run so far
+    target_end: np.ndarray | None = None  # (D,) where the close targets end (held after the close)
+    rel_closed: tuple | None = None  # the object relative to the flange at the end of the close
+    closing: dict = field(default_factory=dict)  # motion_closing_* of the result
+    T0: np.ndarray | None = None  # (4, 4) the object in the gripper frame at the end of the close
+    z0: float = 0.0  # the object's height there (m)
+    stop: object = None  # drop_early_exit: the check after each chunk of lift, hold and shake
+    free_chunks: int = 0  # chunks in a row with the object away from the hand
+    left_at: float | None = None  # sim time the object left the hand (drop_early_exit)
+    shaking: dict = field(default_factory=dict)  # motion_shaking_* of the result
+
+
 class TrialRunner:
     """Runs trials on one compiled model (one ``mjData``, reset per trial)."""
 
@@ -187,6 +214,11 @@ class TrialRunner:
         self.data.qpos[self.idx.mount_qpos] = q
         self.data.ctrl[self.idx.mount_act] = q
 
+    def _robot_object(self, g1: np.ndarray, g2: np.ndarray) -> np.ndarray:
+        """Which of the contacts between geoms ``g1[i]`` and ``g2[i]`` (``mjData.contact``'s
+        geom1/geom2) are between a robot geom and an object geom, either way round."""
+        return (self._robot[g1] & self._object[g2]) | (self._robot[g2] & self._object[g1])
+
     def _contacts(self):
         """(deepest robot-object penetration, deepest robot-floor penetration, touching fingers)."""
         d = self.data
@@ -196,7 +228,7 @@ class TrialRunner:
         g1 = d.contact.geom1[:n]
         g2 = d.contact.geom2[:n]
         dist = d.contact.dist[:n]
-        robot_obj = (self._robot[g1] & self._object[g2]) | (self._robot[g2] & self._object[g1])
+        robot_obj = self._robot_object(g1, g2)
         floor = self.idx.floor_geom
         robot_floor = (self._robot[g1] & (g2 == floor)) | (self._robot[g2] & (g1 == floor))
         pen_obj = float(max(0.0, -dist[robot_obj].min())) if robot_obj.any() else 0.0
@@ -221,7 +253,7 @@ class TrialRunner:
         traj["links"].append(self._world_pose(d.xpos[self._links], d.xquat[self._links]))
         n = d.ncon
         g1, g2 = d.contact.geom1[:n], d.contact.geom2[:n]
-        sel = np.nonzero((self._robot[g1] & self._object[g2]) | (self._robot[g2] & self._object[g1]))[0]
+        sel = np.nonzero(self._robot_object(g1, g2))[0]
         f6 = np.zeros(6)
         for i in sel:
             mujoco.mj_contactForce(self.model, d, int(i), f6)
@@ -245,7 +277,7 @@ class TrialRunner:
             return set(), False
         g1 = d.contact.geom1[:n]
         g2 = d.contact.geom2[:n]
-        robot_obj = (self._robot[g1] & self._object[g2]) | (self._robot[g2] & self._object[g1])
+        robot_obj = self._robot_object(g1, g2)
         if not robot_obj.any():
             return set(), False
         fingers = set(np.maximum(self._finger_of[g1[robot_obj]], self._finger_of[g2[robot_obj]]).tolist())
@@ -324,7 +356,27 @@ class TrialRunner:
         mount's roll-pitch-yaw joints lock at grasp z = ±x, where the shake about the closing axis
         would need huge joint motions; floor and gravity are the same after the turn); what it
         records is turned back, and what it measures (heights, motions relative to the gripper,
-        contacts) does not change under the turn."""
+        contacts) does not change under the turn.
+
+        The phases, in order: :meth:`_set_up`, :meth:`_approach`, :meth:`_close` (with
+        :meth:`_closed`), :meth:`_lift_and_hold`, :meth:`_shake`, :meth:`_judge`; what they
+        share is one :class:`_Trial`."""
+        st = self._set_up(pose, open_length, record)
+        out = self._approach(st)
+        if out is None:
+            out = self._close(st)
+        if out is not None:
+            return out
+        ok, stopped = self._lift_and_hold(st)
+        if ok and not stopped and self.cfg.shake:
+            ok, stopped = self._shake(st)
+        return self._judge(st, ok)
+
+    def _set_up(self, pose: np.ndarray, open_length: float, record: bool) -> _Trial:
+        """Reset ``mjData`` and put the object where it rests (both turned for a grasp-shake
+        trial near world ±x, see :meth:`run`), the jaws at ``open_length + margin`` and the
+        mount's joint values of the grasp (moved back for a linkage whose pad middle at
+        ``open_length`` lies elsewhere).  The mount itself is placed by :meth:`_approach`."""
         t_wall = time.perf_counter()
         m, d, cfg, idx = self.model, self.data, self.cfg, self.idx
         timing, phase_steps = {}, {}
@@ -335,21 +387,8 @@ class TrialRunner:
         grasp_shake = cfg.shake and cfg.shake_mode == "grasp"
         self._turned = self._turned_quat = None
         if grasp_shake and abs(pose[0, 2]) > _TURN_ABOVE:
-            # the mount's Euler joints lock at grasp z = world ±x; gravity and the floor do not
-            # change under a turn about the vertical, so the trial runs turned by 90° about world z
-            # (grasp z then near ±y) and records in the caller's world
-            turn = np.eye(4)
-            turn[:3, :3] = _TURN
-            pose, op = turn @ pose, turn @ op
-            self._turned = _TURN.T.copy()
-            self._turned_quat = np.zeros(4)
-            mujoco.mju_mat2Quat(self._turned_quat, self._turned.reshape(9))
-        d.qpos[idx.object_qpos: idx.object_qpos + 3] = op[:3, 3]
-        quat = np.zeros(4)
-        mujoco.mju_mat2Quat(quat, op[:3, :3].reshape(9))
-        d.qpos[idx.object_qpos + 3: idx.object_qpos + 7] = quat
-        if idx.weightless:  # support "free": floats, weightless, where it starts until the fingers have closed
-            self.model.body_gravcomp[idx.object_body] = 1.0
+            pose, op = self._turn(pose, op)
+        self._place_object(op)
         lo, hi = self.opening_range
         # the jaws open the margin wider than the contacts, clipped to the gripper's range (the box
         # model's w); GraspEvaluator.check_grasps refused open lengths outside [0, hi]
@@ -366,237 +405,282 @@ class TrialRunner:
         # angles (to 1e-15) from the cheaper closed form
         q_grasp = mount_joint_path(pose, np.zeros(6)) if grasp_shake else mount_joint_values(pose)
         traj = {k: [] for k in TRAJECTORY_KEYS if k != "link_names"} if record else None
-        chunk = cfg.chunk_steps
+        return _Trial(t_wall=t_wall, pose=pose, opening=opening, qf=qf, shift=shift, q_grasp=q_grasp,
+                      grasp_shake=grasp_shake, traj=traj, timing=timing, phase_steps=phase_steps)
 
-        def packed():
-            out = {k: np.asarray(v, dtype=np.float64) for k, v in traj.items()}
-            for k in ("phase", "fingers", "contact_count", "contact_finger"):
-                out[k] = out[k].astype(np.int64)
-            out["links"] = out["links"].reshape(-1, len(self._links), 7)
-            out["contact_pos"] = out["contact_pos"].reshape(-1, 3)
-            out["contact_force"] = out["contact_force"].reshape(-1, 3)
-            out["link_names"] = self._link_names.copy()
-            return out
+    def _turn(self, pose: np.ndarray, op: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``pose`` and the object pose ``op`` turned by 90° about world z (see :meth:`run`)."""
+        # the mount's Euler joints lock at grasp z = world ±x; gravity and the floor do not
+        # change under a turn about the vertical, so the trial runs turned by 90° about world z
+        # (grasp z then near ±y) and records in the caller's world
+        turn = np.eye(4)
+        turn[:3, :3] = _TURN
+        self._turned = _TURN.T.copy()
+        self._turned_quat = np.zeros(4)
+        mujoco.mju_mat2Quat(self._turned_quat, self._turned.reshape(9))
+        return turn @ pose, turn @ op
 
-        def result(outcome, **kw):
-            kw.setdefault("sim_time", d.time)
-            if traj is not None and "trajectory" not in kw:
-                kw["trajectory"] = packed()
-            timing["total"] = time.perf_counter() - t_wall
-            return TrialResult(outcome=outcome, success=outcome == "success", wall_time=timing["total"], **kw)
+    def _place_object(self, op: np.ndarray) -> None:
+        """The object's free joint at pose ``op`` (4, 4); weightless where it starts for support "free"."""
+        d, idx = self.data, self.idx
+        d.qpos[idx.object_qpos: idx.object_qpos + 3] = op[:3, 3]
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, op[:3, :3].reshape(9))
+        d.qpos[idx.object_qpos + 3: idx.object_qpos + 7] = quat
+        if idx.weightless:  # support "free": floats, weightless, where it starts until the fingers have closed
+            self.model.body_gravcomp[idx.object_body] = 1.0
 
-        # kinematic sweep of the approach: pre-grasp → grasp (recorded at t < 0, one chunk per pose);
-        # the poses differ by a translation only, so they share the grasp's joint angles
+    def _packed(self, traj: dict) -> dict:
+        """The recorded frames ``traj`` (lists) as the arrays of :data:`TRAJECTORY_KEYS`."""
+        out = {k: np.asarray(v, dtype=np.float64) for k, v in traj.items()}
+        for k in ("phase", "fingers", "contact_count", "contact_finger"):
+            out[k] = out[k].astype(np.int64)
+        out["links"] = out["links"].reshape(-1, len(self._links), 7)
+        out["contact_pos"] = out["contact_pos"].reshape(-1, 3)
+        out["contact_force"] = out["contact_force"].reshape(-1, 3)
+        out["link_names"] = self._link_names.copy()
+        return out
+
+    def _result(self, st: _Trial, outcome: str, **kw) -> TrialResult:
+        """The trial's result: ``kw`` plus the simulated time, the trajectory (recorded) and the wall time."""
+        kw.setdefault("sim_time", self.data.time)
+        if st.traj is not None and "trajectory" not in kw:
+            kw["trajectory"] = self._packed(st.traj)
+        st.timing["total"] = time.perf_counter() - st.t_wall
+        return TrialResult(outcome=outcome, success=outcome == "success", wall_time=st.timing["total"], **kw)
+
+    def _approach(self, st: _Trial) -> TrialResult | None:
+        """Kinematic sweep of the approach: pre-grasp → grasp (recorded at t < 0, one chunk per
+        pose); ``collision_at_start`` past ``penetration_tolerance``, else None with the mount at
+        the grasp.  The poses differ by a translation only, so they share the grasp's joint angles."""
+        m, d, cfg, pose = self.model, self.data, self.cfg, st.pose
         worst = 0.0
         sweep = np.linspace(cfg.pregrasp_distance, 0.0, cfg.approach_checks)
-        q = q_grasp.copy()
+        q = st.q_grasp.copy()
         for j, s in enumerate(sweep):
             q[:3] = pose[:3, 3] - s * pose[:3, 2]
             self._set_mount(q)
             mujoco.mj_forward(m, d)
             pen_obj, pen_floor, _ = self._contacts()
             worst = max(worst, pen_obj, pen_floor)
-            if traj is not None:
-                self._record(traj, 0, -(len(sweep) - 1 - j) * chunk * cfg.timestep)
+            if st.traj is not None:
+                self._record(st.traj, 0, -(len(sweep) - 1 - j) * cfg.chunk_steps * cfg.timestep)
         if worst > cfg.penetration_tolerance:
-            timing["approach"] = time.perf_counter() - t_wall
-            return result("collision_at_start", start_penetration=worst, detail=f"penetration {worst * 1000:.1f} mm on the approach")
-        self._set_mount(q_grasp)
+            st.timing["approach"] = time.perf_counter() - st.t_wall
+            return self._result(st, "collision_at_start", start_penetration=worst,
+                                detail=f"penetration {worst * 1000:.1f} mm on the approach")
+        self._set_mount(st.q_grasp)
         mujoco.mj_forward(m, d)
-        timing["approach"] = time.perf_counter() - t_wall
+        st.timing["approach"] = time.perf_counter() - st.t_wall
+        return None
 
-        steps = 0
-        every_step = cfg.control_every_step
-
-        def advance(name, duration, phase, targets=None, acts=None, stop=None):
-            """Run ``duration`` s in whole chunks.  ``targets(fracs) -> (len(fracs), len(acts))``
-            control values of actuators ``acts`` at the ends of the steps (``control_every_step``)
-            or chunks (else), given as fractions of the phase; ``stop()`` ends the phase early
-            when it returns True (checked after every chunk).  Returns (stable, stopped)."""
-            nonlocal steps
-            t0 = time.perf_counter()
-            n_chunks = max(1, int(round(duration / (cfg.timestep * chunk))))
-            n_ctrl = n_chunks * chunk if every_step else n_chunks
-            table = None if targets is None else targets(np.arange(1, n_ctrl + 1) / n_ctrl)
-            ok, stopped, k = True, False, 0
-            ctrl = d.ctrl
-            if acts is not None and len(acts) and np.array_equal(acts, np.arange(acts[0], acts[0] + len(acts))):
-                acts = slice(int(acts[0]), int(acts[0]) + len(acts))  # contiguous: a slice is cheaper
-            for c in range(n_chunks):
-                if table is not None and not every_step:
-                    ctrl[acts] = table[c]
-                if table is not None and every_step:
-                    for _ in range(chunk - 1):
-                        ctrl[acts] = table[k]
-                        mujoco.mj_step(m, d)
-                        k += 1
+    def _advance(self, st: _Trial, name: str, duration: float, phase: int, targets=None, acts=None, stop=None):
+        """Run ``duration`` s in whole chunks.  ``targets(fracs) -> (len(fracs), len(acts))``
+        control values of actuators ``acts`` at the ends of the steps (``control_every_step``)
+        or chunks (else), given as fractions of the phase; ``stop()`` ends the phase early
+        when it returns True (checked after every chunk).  Returns (stable, stopped)."""
+        m, d, cfg, traj = self.model, self.data, self.cfg, st.traj
+        chunk, every_step = cfg.chunk_steps, cfg.control_every_step
+        t0 = time.perf_counter()
+        n_chunks = max(1, int(round(duration / (cfg.timestep * chunk))))
+        n_ctrl = n_chunks * chunk if every_step else n_chunks
+        table = None if targets is None else targets(np.arange(1, n_ctrl + 1) / n_ctrl)
+        ok, stopped, k = True, False, 0
+        ctrl = d.ctrl
+        if acts is not None and len(acts) and np.array_equal(acts, np.arange(acts[0], acts[0] + len(acts))):
+            acts = slice(int(acts[0]), int(acts[0]) + len(acts))  # contiguous: a slice is cheaper
+        for c in range(n_chunks):
+            if table is not None and not every_step:
+                ctrl[acts] = table[c]
+            if table is not None and every_step:
+                for _ in range(chunk - 1):
                     ctrl[acts] = table[k]
+                    mujoco.mj_step(m, d)
                     k += 1
-                    last = 1
-                else:
-                    last = chunk
-                if traj is None:
-                    mujoco.mj_step(m, d, nstep=last)
-                else:  # the same steps; the last one split to record one consistent state
-                    if last > 1:
-                        mujoco.mj_step(m, d, nstep=last - 1)
-                    mujoco.mj_step1(m, d)  # poses and contacts of the state recorded
-                    state = (d.time, self._opening())
-                    mujoco.mj_step2(m, d)  # its contact forces, then the integration
-                steps += chunk
-                if not self._stable():
-                    ok = False
-                    break
-                if traj is not None:
-                    self._record(traj, phase, *state)
-                if stop is not None and stop():
-                    stopped = True
-                    break
-            timing[name] = timing.get(name, 0.0) + time.perf_counter() - t0
-            phase_steps[name] = phase_steps.get(name, 0) + (c + 1) * chunk
-            return ok, stopped
+                ctrl[acts] = table[k]
+                k += 1
+                last = 1
+            else:
+                last = chunk
+            if traj is None:
+                mujoco.mj_step(m, d, nstep=last)
+            else:  # the same steps; the last one split to record one consistent state
+                if last > 1:
+                    mujoco.mj_step(m, d, nstep=last - 1)
+                mujoco.mj_step1(m, d)  # poses and contacts of the state recorded
+                state = (d.time, self._opening())
+                mujoco.mj_step2(m, d)  # its contact forces, then the integration
+            st.steps += chunk
+            if not self._stable():
+                ok = False
+                break
+            if traj is not None:
+                self._record(traj, phase, *state)
+            if stop is not None and stop():
+                stopped = True
+                break
+        st.timing[name] = st.timing.get(name, 0.0) + time.perf_counter() - t0
+        st.phase_steps[name] = st.phase_steps.get(name, 0) + (c + 1) * chunk
+        return ok, stopped
 
+    def _close_targets(self, st: _Trial, times: np.ndarray) -> np.ndarray:
+        """Driven joint targets ``(len(times), D)`` at ``times`` s into the close: from the open
+        values towards closing at the gripper's speed, capped at ``st.target_end``."""
+        close_dir = self.idx.closing_sign
+        moved = st.qf + close_dir * self.finger_speed * np.asarray(times)[:, None]
+        return np.where(close_dir < 0, np.maximum(moved, st.target_end), np.minimum(moved, st.target_end))
+
+    def _close_settled(self) -> bool:
+        """The close has settled: every finger servo at its force limit, jaws and object slower
+        than ``close_stall_speed`` and every finger touching the object."""
+        d, idx, stall = self.data, self.idx, self.cfg.close_stall_speed
+        if (np.abs(d.actuator_force[idx.finger_act]) < 0.99 * self._finger_limit).any():
+            return False
+        if (np.abs(d.qvel[idx.finger_dof]) * idx.jaw_ratio).max() > stall:
+            return False
+        v = d.qvel[self._object_dof: self._object_dof + 6]
+        if v[:3] @ v[:3] > stall ** 2 or v[3:] @ v[3:] > (stall / 0.05) ** 2:
+            return False
+        return len(self._touching()[0]) == len(idx.finger_geoms)
+
+    def _close(self, st: _Trial) -> TrialResult | None:
+        """Close the fingers (phase 1); ``unstable`` or ``missed`` ends the trial here, else
+        None with the object gripped (:meth:`_closed`)."""
+        cfg, idx = self.cfg, self.idx
+        lo = self.opening_range[0]
         # close: each driven joint's target ramps towards closing (the table's direction) at the
         # gripper's speed (joint units per s), to 5 cm / jaw_ratio past its fully closed value: each
         # joint's own share, so the targets together aim D x 5 cm of opening past closed (10 cm for
         # the Franka's two fingers, 5 cm for a one-joint linkage); force-limited servo
-        close_dir = idx.closing_sign
-        rate = self.finger_speed
-        target_end = idx.table_q[0] + close_dir * 0.05 / idx.jaw_ratio
-        n_fingers = len(idx.finger_geoms)
-
-        def close_at(times):
-            moved = qf + close_dir * rate * np.asarray(times)[:, None]
-            return np.where(close_dir < 0, np.maximum(moved, target_end), np.minimum(moved, target_end))
-
-        def close(fracs):
-            return close_at(fracs * cfg.close_duration)
-
-        stall = cfg.close_stall_speed
-
-        def close_settled():
-            if (np.abs(d.actuator_force[idx.finger_act]) < 0.99 * self._finger_limit).any():
-                return False
-            if (np.abs(d.qvel[idx.finger_dof]) * idx.jaw_ratio).max() > stall:
-                return False
-            v = d.qvel[self._object_dof: self._object_dof + 6]
-            if v[:3] @ v[:3] > stall ** 2 or v[3:] @ v[3:] > (stall / 0.05) ** 2:
-                return False
-            return len(self._touching()[0]) == n_fingers
-
+        st.target_end = idx.table_q[0] + idx.closing_sign * 0.05 / idx.jaw_ratio
         rel_start = self._relative()
-        ok, settled = advance("close", cfg.close_duration, 1, close, idx.finger_act, close_settled if cfg.close_early_exit else None)
+        ok, settled = self._advance(st, "close", cfg.close_duration, 1,
+                                    lambda fracs: self._close_targets(st, fracs * cfg.close_duration), idx.finger_act,
+                                    self._close_settled if cfg.close_early_exit else None)
         closed_at = lo + 1e-3  # m of opening: the jaws have closed fully (on nothing, or on something thinner)
-        if ok and not settled and not close_settled() and self._opening() > closed_at:
+        if ok and not settled and not self._close_settled() and self._opening() > closed_at:
             # not settled yet (a wide opening still travelling): go on until the jaws settle on the
             # object or close fully, at most their full travel time at the gripper's speed + settling
-            travel = max(0.0, opening - lo) / max(rate * float(np.max(idx.jaw_ratio)), 1e-9)
+            travel = max(0.0, st.opening - lo) / max(self.finger_speed * float(np.max(idx.jaw_ratio)), 1e-9)
             extra = travel + cfg.close_settle_duration - cfg.close_duration
             if extra > 0:
                 t_close = cfg.close_duration
-
-                def close_more(fracs):
-                    return close_at(t_close + fracs * extra)
-
-                ok, _ = advance("close", extra, 1, close_more, idx.finger_act,
-                                lambda: close_settled() or self._opening() <= closed_at)
+                ok, _ = self._advance(st, "close", extra, 1, lambda fracs: self._close_targets(st, t_close + fracs * extra),
+                                      idx.finger_act, lambda: self._close_settled() or self._opening() <= closed_at)
         if not ok:
-            return result("unstable", steps=steps, detail="simulation diverged while closing")
+            return self._result(st, "unstable", steps=st.steps, detail="simulation diverged while closing")
+        return self._closed(st, rel_start)
+
+    def _closed(self, st: _Trial, rel_start) -> TrialResult | None:
+        """After the close: the object under gravity, its motion while closing measured
+        (``rel_start``: its pose relative to the flange before), ``missed`` unless every finger
+        touches it, else None with the grip recorded (``st.T0``, ``st.z0``) and held."""
+        d, idx = self.data, self.idx
         if idx.weightless:
             self.model.body_gravcomp[idx.object_body] = 0.0  # under gravity from here on: lift, hold, shake
         _, _, fingers = self._contacts()
-        rel_closed = self._relative()
-        mc_lin, mc_ang = self._motion(rel_start, rel_closed)
-        closing = dict(motion_closing_linear=mc_lin, motion_closing_angular=mc_ang, closing_measured=True)
-        if len(fingers) < n_fingers:
-            return result("missed", steps=steps, left_contact=0 in fingers, right_contact=1 in fingers,
-                          detail="not every finger touches the object after closing", **closing)
-        T0 = self._object_in_gripper()
-        z0 = float(d.xpos[idx.object_body][2])
-        d.ctrl[idx.finger_act] = target_end
+        st.rel_closed = self._relative()
+        mc_lin, mc_ang = self._motion(rel_start, st.rel_closed)
+        st.closing = dict(motion_closing_linear=mc_lin, motion_closing_angular=mc_ang, closing_measured=True)
+        if len(fingers) < len(idx.finger_geoms):
+            return self._result(st, "missed", steps=st.steps, left_contact=0 in fingers, right_contact=1 in fingers,
+                                detail="not every finger touches the object after closing", **st.closing)
+        st.T0 = self._object_in_gripper()
+        st.z0 = float(d.xpos[idx.object_body][2])
+        d.ctrl[idx.finger_act] = st.target_end
+        st.stop = (lambda: self._lost(st)) if self.cfg.drop_early_exit else None
+        return None
 
-        left = {}  # set when the object leaves the hand early (drop_early_exit)
+    def _lost(self, st: _Trial) -> bool:
+        """``drop_early_exit``'s test after a chunk: the object has been away from the hand (moved
+        more than ``max_drift_position`` in the flange frame since the close, touching no gripper
+        link) for ``_DROP_CHUNKS`` chunks in a row; sets ``st.left_at``."""
+        d, idx = self.data, self.idx
+        fb, ob = idx.flange_body, idx.object_body
+        dp = (d.xpos[ob] - d.xpos[fb]) @ d.xmat[fb].reshape(3, 3) - st.rel_closed[0]  # object drift in the flange frame
+        if dp @ dp <= self.cfg.max_drift_position ** 2 or self._touching()[1]:
+            st.free_chunks = 0
+            return False
+        st.free_chunks += 1
+        if st.free_chunks < _DROP_CHUNKS:
+            return False
+        st.left_at = d.time
+        return True
 
-        xpos, xmat, fb, ob = d.xpos, d.xmat, idx.flange_body, idx.object_body
-        p0, lim2 = rel_closed[0], cfg.max_drift_position ** 2
-
-        free = [0]  # chunks in a row with the object away from the hand
-
-        def lost():
-            dp = (xpos[ob] - xpos[fb]) @ xmat[fb].reshape(3, 3) - p0  # object drift in the flange frame
-            if dp @ dp <= lim2 or self._touching()[1]:
-                free[0] = 0
-                return False
-            free[0] += 1
-            if free[0] < _DROP_CHUNKS:
-                return False
-            left["t"] = d.time
-            return True
-
-        stop = lost if cfg.drop_early_exit else None
-
-        # lift along world +z (cosine ramp), hold, optional shake
-        z_grasp = q_grasp[2]
-        h = cfg.lift_height
+    def _lift_and_hold(self, st: _Trial) -> tuple[bool, bool]:
+        """Lift along world +z (cosine ramp, phase 2), then hold (phase 3).  Returns (stable, stopped)."""
+        cfg = self.cfg
+        z_grasp, h = st.q_grasp[2], cfg.lift_height
 
         def lift(fracs):
             return np.array([[z_grasp + h * 0.5 * (1 - math.cos(math.pi * f))] for f in fracs.tolist()])
 
-        z_act = idx.mount_act[2:3]
-        ok, stopped = advance("lift", cfg.lift_duration, 2, lift, z_act, stop)
+        ok, stopped = self._advance(st, "lift", cfg.lift_duration, 2, lift, self.idx.mount_act[2:3], st.stop)
         if ok and not stopped:
-            ok, stopped = advance("hold", cfg.hold_duration, 3, stop=stop)
-        shaking = {}
-        if ok and not stopped and cfg.shake:
-            rel_shake = self._relative()
-            held = len(self._touching()[0]) == n_fingers  # an object already out of the hand is not shaken
-            q_hold = q_grasp.copy()
-            q_hold[2] = z_grasp + h  # where the lift ended
-            if grasp_shake:
-                ok, stopped = self._grasp_shake(advance, q_hold, shift, stop)
-            else:
-                x0 = q_grasp[0]
-                amp, freq, dur = cfg.shake_amplitude, cfg.shake_frequency, cfg.shake_duration
+            ok, stopped = self._advance(st, "hold", cfg.hold_duration, 3, stop=st.stop)
+        return ok, stopped
 
-                def shake(fracs):
-                    return np.array([[x0 + amp * math.sin(2 * math.pi * freq * (f * dur))] for f in fracs.tolist()])
+    def _shake(self, st: _Trial) -> tuple[bool, bool]:
+        """The shake (phase 4: ``shake_mode``'s, then ``shake_settle_duration`` at rest); the
+        object's motion in the hand over it goes to ``st.shaking`` when it was held at the start.
+        Returns (stable, stopped)."""
+        cfg, idx, q_grasp = self.cfg, self.idx, st.q_grasp
+        rel_shake = self._relative()
+        held = len(self._touching()[0]) == len(idx.finger_geoms)  # an object already out of the hand is not shaken
+        q_hold = q_grasp.copy()
+        q_hold[2] = q_grasp[2] + cfg.lift_height  # where the lift ended
+        if st.grasp_shake:
+            ok, stopped = self._grasp_shake(st, q_hold)
+        else:
+            x0 = q_grasp[0]
+            amp, freq, dur = cfg.shake_amplitude, cfg.shake_frequency, cfg.shake_duration
 
-                ok, stopped = advance("shake", dur, 4, shake, idx.mount_act[0:1], stop)
-            if ok and not stopped and cfg.shake_settle_duration > 0:  # at rest (grasp shake: its last target)
-                back = None if grasp_shake else (lambda f: np.full((len(f), 1), q_grasp[0]))
-                ok, stopped = advance("shake", cfg.shake_settle_duration, 4, back, idx.mount_act[0:1], stop)
-            if ok and held:
-                ms_lin, ms_ang = self._motion(rel_shake, self._relative())
-                shaking = dict(motion_shaking_linear=ms_lin, motion_shaking_angular=ms_ang, shaking_measured=True)
+            def shake(fracs):
+                return np.array([[x0 + amp * math.sin(2 * math.pi * freq * (f * dur))] for f in fracs.tolist()])
+
+            ok, stopped = self._advance(st, "shake", dur, 4, shake, idx.mount_act[0:1], st.stop)
+        if ok and not stopped and cfg.shake_settle_duration > 0:  # at rest (grasp shake: its last target)
+            back = None if st.grasp_shake else (lambda f: np.full((len(f), 1), q_grasp[0]))
+            ok, stopped = self._advance(st, "shake", cfg.shake_settle_duration, 4, back, idx.mount_act[0:1], st.stop)
+        if ok and held:
+            ms_lin, ms_ang = self._motion(rel_shake, self._relative())
+            st.shaking = dict(motion_shaking_linear=ms_lin, motion_shaking_angular=ms_ang, shaking_measured=True)
+        return ok, stopped
+
+    def _judge(self, st: _Trial, ok: bool) -> TrialResult:
+        """The outcome at the end of the trial (``ok``: lift, hold and shake stayed stable):
+        ``unstable``, ``dropped``, ``slipped`` or ``success`` from the object's rise and its
+        drift in the hand since the close."""
+        cfg, d, idx = self.cfg, self.data, self.idx
         if not ok:
-            return result("unstable", steps=steps, detail="simulation diverged while lifting", **closing)
-        mujoco.mj_forward(m, d)
-        fingers, _ = self._touching() if not left else (set(), False)
-        T1 = self._object_in_gripper()
-        lift_h = float(d.xpos[idx.object_body][2]) - z0
+            return self._result(st, "unstable", steps=st.steps, detail="simulation diverged while lifting", **st.closing)
+        mujoco.mj_forward(self.model, d)
+        fingers, _ = self._touching() if st.left_at is None else (set(), False)
+        T0, T1 = st.T0, self._object_in_gripper()
+        lift_h = float(d.xpos[idx.object_body][2]) - st.z0
         drift_p = float(np.linalg.norm(T1[:3, 3] - T0[:3, 3]))
         dR = T0[:3, :3].T @ T1[:3, :3]
         drift_a = float(np.arccos(np.clip((np.trace(dR) - 1) / 2, -1.0, 1.0)))
         kw = dict(lift_height=lift_h, drift_position=drift_p, drift_angle=drift_a, left_contact=0 in fingers,
-                  right_contact=1 in fingers, object_in_gripper=len(fingers) == n_fingers, steps=steps,
-                  **closing, **shaking)
-        if traj is not None:
-            kw["trajectory"] = packed()
-        if left:
-            return result("dropped", detail=f"object left the hand at t = {left['t']:.2f} s (trial ended there)", **kw)
+                  right_contact=1 in fingers, object_in_gripper=len(fingers) == len(idx.finger_geoms), steps=st.steps,
+                  **st.closing, **st.shaking)
+        if st.traj is not None:
+            kw["trajectory"] = self._packed(st.traj)
+        if st.left_at is not None:
+            return self._result(st, "dropped", detail=f"object left the hand at t = {st.left_at:.2f} s (trial ended there)", **kw)
         if lift_h < cfg.lift_fraction * cfg.lift_height:
             outcome = "dropped" if not fingers else "slipped"
-            return result(outcome, detail=f"object rose {lift_h * 100:.1f} cm of {cfg.lift_height * 100:.0f}", **kw)
+            return self._result(st, outcome, detail=f"object rose {lift_h * 100:.1f} cm of {cfg.lift_height * 100:.0f}", **kw)
         if drift_p > cfg.max_drift_position or drift_a > cfg.max_drift_angle:
-            return result("slipped", detail=f"object moved {drift_p * 1000:.0f} mm / {math.degrees(drift_a):.0f} deg in the hand", **kw)
-        return result("success", **kw)
+            return self._result(st, "slipped", detail=f"object moved {drift_p * 1000:.0f} mm / {math.degrees(drift_a):.0f} deg in the hand", **kw)
+        return self._result(st, "success", **kw)
 
-    def _grasp_shake(self, advance, q_hold: np.ndarray, shift: np.ndarray, stop):
+    def _grasp_shake(self, st: _Trial, q_hold: np.ndarray):
         """The dataset shake (``shake_mode="grasp"``) from the held pose ``q_hold`` (mount joints):
         along the grasp's approach axis (z) and about its closing axis (x) through the pad middle
-        (``shift`` from the flange, grasp frame), the angular one ``shake_angular_delay`` after
-        the linear one starts.  Returns advance's (stable, stopped)."""
-        cfg, idx = self.cfg, self.idx
+        (``st.shift`` from the flange, grasp frame), the angular one ``shake_angular_delay`` after
+        the linear one starts.  Returns :meth:`_advance`'s (stable, stopped)."""
+        cfg, idx, shift = self.cfg, self.idx, st.shift
         T = _mount_pose(q_hold)
         R = T[:3, :3]
         approach = R[:, 2]
@@ -619,4 +703,4 @@ class TrialRunner:
             poses[:, :3, 3] = pos
             return mount_joint_path(poses, q_hold)
 
-        return advance("shake", total, 4, shake, idx.mount_act, stop)
+        return self._advance(st, "shake", total, 4, shake, idx.mount_act, st.stop)

@@ -194,24 +194,8 @@ def _complete(out: Path, name: str, key: str) -> dict | None:
     return rec
 
 
-def run_dataset(objects: Sequence, out: str | os.PathLike, *, gripper: str = "franka_hand", cfg=None, trial_cfg=None,
-                workers: int = 1, backend: str = "local", timeout: float | None = None, resume: bool = False,
-                progress: bool | None = None, object_root: str | os.PathLike | None = None,
-                schedule: str = "trials") -> DatasetResult:
-    """Build the dataset of ``objects`` (:class:`sim_eval.batch.inputs.BatchObject`) into ``out``.
-    Never raises for one bad object: it is recorded with its error and left out of the files.
-    ``schedule``: ``"trials"`` (plans, then chunks of trials any worker takes) or ``"objects"``
-    (one task per object, as before; the benchmark's baseline).  The files are the same."""
-    from graspkit.gripper import load_gripper
-
-    from sim_eval.batch.schedule import BACKENDS, run_jobs
-    from sim_eval.batch.store import object_dir, object_digest
-    from sim_eval.batch.outlock import out_lock
-    from sim_eval.physics.config import GraspTrialCfg
-    from sim_eval.physics.scene import check_gripper
-    from sim_eval.dataset.build import DatasetCfg
-    from sim_eval.dataset.io import write_graspgen_json, write_object_h5
-    from sim_eval.dataset.summary import write_summary
+def _check_dataset_args(objects, workers, backend: str, schedule: str) -> None:
+    from sim_eval.batch.schedule import BACKENDS
 
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise InputError(f"workers must be an integer >= 1, got {workers!r}")
@@ -221,11 +205,181 @@ def run_dataset(objects: Sequence, out: str | os.PathLike, *, gripper: str = "fr
         raise InputError("the dataset has no object")
     if schedule not in ("trials", "objects"):
         raise InputError(f"schedule must be 'trials' or 'objects', got {schedule!r}")
+
+
+class _DatasetRun:
+    """The driver's side of one ``run_dataset``: the jobs, what each finished task means for its
+    object (a plan gives chunks, the last chunk finishes the object), the files, the totals."""
+
+    def __init__(self, objects, out: Path, object_root: Path, grip, cfg, trial_cfg, workers: int, schedule: str,
+                 progress):
+        self.objects, self.out, self.object_root, self.grip = objects, out, object_root, grip
+        self.cfg, self.trial_cfg, self.schedule = cfg, trial_cfg, schedule
+        # chunks of one object's trials run side by side too; one task per object: at most one each
+        self.procs = workers if schedule == "trials" else min(workers, len(objects))
+        self.trial_workers = 1 if schedule == "trials" else max(1, workers // self.procs)
+        self.records: list[dict | None] = [None] * len(objects)
+        self.state: dict[int, dict] = {}  # per object: its plan, the parts of its trials, the first error
+        self.show = progress is None or bool(progress)
+        self.stats = {"done": 0, "trials": 0, "t": time.perf_counter()}
+
+    def say(self, msg: str) -> None:
+        if self.show:
+            print(msg, file=sys.stderr, flush=True)
+
+    def jobs(self, resume: bool) -> list:
+        """The first task of every object not complete already (``--resume``)."""
+        from sim_eval.batch.store import object_dir, object_digest
+
+        cfg, grip = self.cfg, self.grip
+        settings = {"task": "dataset", "gripper": str(grip.source), "gripper_name": grip.name, "gripper_sha256": grip.digest,
+                    "dataset_cfg": cfg.to_dict(), "trial_cfg": self.trial_cfg.to_dict(), "object_root": str(self.object_root),
+                    "trial_workers": self.trial_workers, "torch_threads": max(1, (os.cpu_count() or 1) // self.procs),
+                    "cache_dir": os.environ.get("GRASPKIT_CACHE_DIR"), "log_level": logging.getLogger().getEffectiveLevel(),
+                    # the batch task's fields, unused by the dataset task
+                    "approach": [0.0, 0.0, -1.0], "top_k": cfg.grasps_per_object, "n_sample": cfg.n_sample}
+        pending = []
+        for i, obj in enumerate(self.objects):
+            try:
+                digest = object_digest(obj.path)
+            except OSError as exc:
+                digest = f"unreadable: {exc}"
+            job = {"mesh": obj.path, "scale": obj.scale, "name": obj.name, "object_sha256": digest, **settings}
+            job["key"] = _key(job)
+            rec = _complete(self.out, obj.name, job["key"]) if resume else None
+            if rec is not None:
+                self.records[i] = rec
+            elif self.schedule == "objects":
+                pending.append((i, dict(job, stage="object", work=dataset_task), object_dir(self.out, obj.name)))
+            else:  # its plan first; its chunks of trials once the plan says how many grasps
+                pending.append((i, dict(job, stage="plan", work=dataset_plan_task, priority=(1, i)),
+                                object_dir(self.out, obj.name)))
+        self.stats["done"] = len(self.objects) - len(pending)
+        if self.stats["done"]:
+            self.say(f"resume: {self.stats['done']} object(s) already complete, skipped")
+        return pending
+
+    def on_start(self, idx, job) -> None:
+        log.info("dataset: %s %s started", job["name"], job["stage"])
+
+    def on_done(self, idx, job, obj_dir, outcome):
+        """A task ended: a plan returns its object's chunks; the object's last task finishes it."""
+        st = self.state.setdefault(idx, {"parts": [], "error": None, "left": 0})
+        if outcome[0] != "ok":
+            st["error"] = st["error"] or outcome
+        elif job["stage"] == "object":
+            st["whole"] = outcome[1:]
+        elif job["stage"] == "plan":
+            info = outcome[1]
+            st.update(plan_file=info["plan_file"], scale=info["scale"])
+            size = chunk_size(info["grasps"], self.cfg.robustness, self.procs)
+            chunks = [(s, min(s + size, info["grasps"])) for s in range(0, info["grasps"], size)]
+            st["left"] = len(chunks)
+            if chunks:
+                return [(idx, dict(job, stage="chunk", work=dataset_chunk_task, plan_file=info["plan_file"],
+                                   start=a, stop=b, trial_workers=1, priority=(0, idx, c)), obj_dir)
+                        for c, (a, b) in enumerate(chunks)]
+        else:
+            st["parts"].append(outcome[1])
+        if job["stage"] == "chunk":
+            st["left"] -= 1
+        if st["left"] <= 0:
+            self.finish_object(idx, job, st)
+        return None
+
+    def finish_object(self, idx, job, st) -> None:
+        import pickle
+
+        from sim_eval.dataset.build import finish_object_dataset
+
+        obj = self.objects[idx]
+        try:
+            if st["error"] is None and "whole" in st:
+                rec, arrays = st["whole"]
+            elif st["error"] is None:
+                saved = pickle.loads(Path(st["plan_file"]).read_bytes())
+                rec, arrays = finish_object_dataset(saved["plan"], st["parts"], saved["physics"])
+                rec.update(_object_fields(job, st["scale"]))
+            if st["error"] is None:
+                self.write_object(idx, rec, arrays)
+        except Exception as exc:  # recorded like a worker's error; the other objects go on
+            st["error"] = ("error", type(exc).__name__, str(exc), None)
+        finally:
+            if st.get("plan_file"):
+                Path(st["plan_file"]).unlink(missing_ok=True)
+        if st["error"] is not None:
+            _, kind, message, _tb = st["error"]
+            self.records[idx] = {"object": obj.name, "mesh": obj.path, "status": "error",
+                                 "error": {"type": kind, "message": message}}
+        self.report(idx)
+
+    def write_object(self, idx: int, rec: dict, arrays: dict) -> None:
+        from sim_eval.dataset.io import write_graspgen_json, write_object_h5
+
+        obj = self.objects[idx]
+        info = {"path": obj.path, "scale": rec["scale"]}
+        write_object_h5(self.out / f"{obj.name}.h5", self.object_root, info, rec, arrays, self.grip)
+        write_graspgen_json(self.out / f"{obj.name}.json", self.object_root, info, arrays, self.grip)
+        self.records[idx] = rec
+        self.stats["trials"] += rec["trials"]
+
+    def report(self, idx: int) -> None:
+        st, obj, r = self.stats, self.objects[idx], self.records[idx]
+        st["done"] += 1
+        dt = time.perf_counter() - st["t"]
+        detail = (f"{r['grasps']} grasps ({r['positives']} positives), {r.get('trials_per_s') or 0:.1f} trials/s"
+                  if r.get("status") == "ok" else f"failed: {r['error']['type']}: {r['error']['message']}")
+        self.say(f"[{st['done']}/{len(self.objects)}] {obj.name}: {detail}; {st['done'] / max(dt, 1e-9) * 60:.1f} objects/min, "
+                 f"{st['trials'] / max(dt, 1e-9):.1f} trials/s overall")
+
+    def totals(self, wall: float, idle: float) -> dict:
+        ok = [r for r in self.records if r and r.get("status") == "ok"]
+        return {"objects": len(self.objects), "ok": len(ok), "failed": len(self.objects) - len(ok),
+                "grasps": sum(r["grasps"] for r in ok), "positives": sum(r["positives"] for r in ok),
+                "negatives": sum(r["negatives"] for r in ok), "trials": sum(r["trials"] for r in ok),
+                "marginal": sum(r.get("marginal", 0) for r in ok),
+                "objects_with_positives": sum(1 for r in ok if r["positives"] > 0),
+                "objects_without_candidates": [r["object"] for r in ok if r["n_candidates"] == 0],
+                "wall_s": round(wall, 2), "workers": self.procs, "worker_idle_s": idle}
+
+    def write_index(self, totals: dict) -> None:
+        from sim_eval.dataset.summary import write_summary
+
+        grip = self.grip
+        atomic_write_json(self.out / "dataset.json", {
+            "version": DATASET_VERSION, "gripper": grip.name, "gripper_file": str(grip.source),
+            "object_root": str(self.object_root), "file_frame": grip.files.convention,
+            "gripper_sha256": grip.digest, "dataset_cfg": self.cfg.to_dict(), "trial_cfg": self.trial_cfg.to_dict(),
+            "objects": [{"name": o.name, "path": o.path, "scale": o.scale if np.isscalar(o.scale) else list(o.scale),
+                         "status": (r or {}).get("status"), "error": (r or {}).get("error"),
+                         "file": f"{o.name}.h5" if (r or {}).get("status") == "ok" else None}
+                        for o, r in zip(self.objects, self.records)],
+            "totals": totals})
+        write_summary(self.out, [r for r in self.records if r], totals)
+
+
+def run_dataset(objects: Sequence, out: str | os.PathLike, *, gripper: str = "franka_hand", cfg=None, trial_cfg=None,
+                workers: int = 1, backend: str = "local", timeout: float | None = None, resume: bool = False,
+                progress: bool | None = None, object_root: str | os.PathLike | None = None,
+                schedule: str = "trials") -> DatasetResult:
+    """Build the dataset of ``objects`` (:class:`sim_eval.batch.inputs.BatchObject`) into ``out``.
+    Never raises for one bad object: it is recorded with its error and left out of the files.
+    ``schedule``: ``"trials"`` (plans, then chunks of trials any worker takes) or ``"objects"``
+    (one task per object, as before; the benchmark's baseline).  The files are the same.
+    ``gripper``: a shipped name, a gripper.yaml path or a loaded ``GripperDescription``."""
+    from graspkit.gripper import GripperDescription, load_gripper
+
+    from sim_eval.batch.outlock import out_lock
+    from sim_eval.batch.schedule import run_jobs
+    from sim_eval.dataset.build import DatasetCfg
+    from sim_eval.physics.config import GraspTrialCfg
+    from sim_eval.physics.scene import check_gripper
+
+    _check_dataset_args(objects, workers, backend, schedule)
     cfg = DatasetCfg() if cfg is None else cfg
-    if trial_cfg is None:
-        trial_cfg = GraspTrialCfg.dataset() if hasattr(GraspTrialCfg, "dataset") else GraspTrialCfg(shake=True)
+    trial_cfg = GraspTrialCfg.dataset() if trial_cfg is None else trial_cfg
     out = check_out_dir(out)
-    grip = load_gripper(gripper)
+    grip = gripper if isinstance(gripper, GripperDescription) else load_gripper(gripper)  # resolved once, here
     check_gripper(grip)
     # object/file of every file is relative to this folder (the inputs' common folder unless given),
     # never to the output folder: the dataset can move, a reader joins it to its own object root
@@ -235,129 +389,13 @@ def run_dataset(objects: Sequence, out: str | os.PathLike, *, gripper: str = "fr
     out.mkdir(parents=True, exist_ok=True)
     with out_lock(out, "graspkit dataset"):  # one run at a time in --out
         t0 = time.perf_counter()
-        # chunks of one object's trials run side by side too; one task per object: at most one each
-        procs = workers if schedule == "trials" else min(workers, len(objects))
-        settings = {"task": "dataset", "gripper": str(grip.source), "gripper_name": grip.name, "gripper_sha256": grip.digest,
-                    "dataset_cfg": cfg.to_dict(), "trial_cfg": trial_cfg.to_dict(), "object_root": str(object_root),
-                    "trial_workers": 1 if schedule == "trials" else max(1, workers // procs),
-                    "torch_threads": max(1, (os.cpu_count() or 1) // procs),
-                    "cache_dir": os.environ.get("GRASPKIT_CACHE_DIR"), "log_level": logging.getLogger().getEffectiveLevel(),
-                    # the batch task's fields, unused by the dataset task
-                    "approach": [0.0, 0.0, -1.0], "top_k": cfg.grasps_per_object, "n_sample": cfg.n_sample}
-        records: list[dict | None] = [None] * len(objects)
-        pending = []
-        for i, obj in enumerate(objects):
-            try:
-                digest = object_digest(obj.path)
-            except OSError as exc:
-                digest = f"unreadable: {exc}"
-            job = {"mesh": obj.path, "scale": obj.scale, "name": obj.name, "object_sha256": digest, **settings}
-            job["key"] = _key(job)
-            rec = _complete(out, obj.name, job["key"]) if resume else None
-            if rec is not None:
-                records[i] = rec
-            elif schedule == "objects":
-                pending.append((i, dict(job, stage="object", work=dataset_task), object_dir(out, obj.name)))
-            else:  # its plan first; its chunks of trials once the plan says how many grasps
-                pending.append((i, dict(job, stage="plan", work=dataset_plan_task, priority=(1, i)),
-                                object_dir(out, obj.name)))
-        skipped = len(objects) - len(pending)
-        show = progress is None or bool(progress)
-
-        def say(msg: str) -> None:
-            if show:
-                print(msg, file=sys.stderr, flush=True)
-
-        if skipped:
-            say(f"resume: {skipped} object(s) already complete, skipped")
-        stats = {"done": skipped, "trials": 0, "t": time.perf_counter()}
-
-        def on_start(idx, job):
-            log.info("dataset: %s started", job["name"])
-
-        state: dict[int, dict] = {}  # per object: its plan, the parts of its trials, the first error
-
-        def on_done(idx, job, obj_dir, outcome):
-            st = state.setdefault(idx, {"parts": [], "error": None, "left": 0})
-            if outcome[0] != "ok":
-                st["error"] = st["error"] or outcome
-            elif job["stage"] == "object":
-                st["whole"] = outcome[1:]
-            elif job["stage"] == "plan":
-                info = outcome[1]
-                st.update(plan_file=info["plan_file"], scale=info["scale"])
-                size = chunk_size(info["grasps"], cfg.robustness, procs)
-                chunks = [(s, min(s + size, info["grasps"])) for s in range(0, info["grasps"], size)]
-                st["left"] = len(chunks)
-                if chunks:
-                    return [(idx, dict(job, stage="chunk", work=dataset_chunk_task, plan_file=info["plan_file"],
-                                       start=a, stop=b, trial_workers=1, priority=(0, idx, c)), obj_dir)
-                            for c, (a, b) in enumerate(chunks)]
-            else:
-                st["parts"].append(outcome[1])
-            if job["stage"] == "chunk":
-                st["left"] -= 1
-            if st["left"] > 0:
-                return None
-            finish_object(idx, job, st)
-            return None
-
-        def finish_object(idx, job, st):
-            import pickle
-
-            from sim_eval.dataset.build import finish_object_dataset
-
-            obj = objects[idx]
-            try:
-                if st["error"] is None and "whole" in st:
-                    rec, arrays = st["whole"]
-                elif st["error"] is None:
-                    saved = pickle.loads(Path(st["plan_file"]).read_bytes())
-                    rec, arrays = finish_object_dataset(saved["plan"], st["parts"], saved["physics"])
-                    rec.update(_object_fields(job, st["scale"]))
-                if st["error"] is None:
-                    info = {"path": obj.path, "scale": rec["scale"]}
-                    write_object_h5(out / f"{obj.name}.h5", object_root, info, rec, arrays, grip)
-                    write_graspgen_json(out / f"{obj.name}.json", object_root, info, arrays, grip)
-                    records[idx] = rec
-                    stats["trials"] += rec["trials"]
-            except Exception as exc:  # recorded like a worker's error; the other objects go on
-                st["error"] = ("error", type(exc).__name__, str(exc), None)
-            finally:
-                if st.get("plan_file"):
-                    Path(st["plan_file"]).unlink(missing_ok=True)
-            if st["error"] is not None:
-                _, kind, message, _tb = st["error"]
-                records[idx] = {"object": obj.name, "mesh": obj.path, "status": "error",
-                                "error": {"type": kind, "message": message}}
-            stats["done"] += 1
-            dt = time.perf_counter() - stats["t"]
-            r = records[idx]
-            detail = (f"{r['grasps']} grasps ({r['positives']} positives), {r.get('trials_per_s') or 0:.1f} trials/s"
-                      if r.get("status") == "ok" else f"failed: {r['error']['type']}: {r['error']['message']}")
-            say(f"[{stats['done']}/{len(objects)}] {obj.name}: {detail}; {stats['done'] / max(dt, 1e-9) * 60:.1f} objects/min, "
-                f"{stats['trials'] / max(dt, 1e-9):.1f} trials/s overall")
-
-        schedule = {"wall_s": 0.0, "idle_s": 0.0}
+        run = _DatasetRun(objects, out, object_root, grip, cfg, trial_cfg, workers, schedule, progress)
+        pending = run.jobs(resume)
+        sched = {"wall_s": 0.0, "idle_s": 0.0}
         if pending:
-            schedule = run_jobs(pending, backend, procs, timeout, False, on_start, on_done, scratch=True)
-        wall = time.perf_counter() - t0
-        ok = [r for r in records if r and r.get("status") == "ok"]
-        totals = {"objects": len(objects), "ok": len(ok), "failed": len(objects) - len(ok),
-                  "grasps": sum(r["grasps"] for r in ok), "positives": sum(r["positives"] for r in ok),
-                  "negatives": sum(r["negatives"] for r in ok), "trials": sum(r["trials"] for r in ok),
-                  "marginal": sum(r.get("marginal", 0) for r in ok),
-                  "objects_with_positives": sum(1 for r in ok if r["positives"] > 0),
-                  "objects_without_candidates": [r["object"] for r in ok if r["n_candidates"] == 0],
-                  "wall_s": round(wall, 2), "workers": procs, "worker_idle_s": schedule["idle_s"]}
-        atomic_write_json(out / "dataset.json", {
-            "version": DATASET_VERSION, "gripper": grip.name, "gripper_file": str(grip.source),
-            "object_root": str(object_root), "file_frame": grip.files.convention,
-            "gripper_sha256": grip.digest, "dataset_cfg": cfg.to_dict(), "trial_cfg": trial_cfg.to_dict(),
-            "objects": [{"name": o.name, "path": o.path, "scale": o.scale if np.isscalar(o.scale) else list(o.scale),
-                         "status": (r or {}).get("status"), "error": (r or {}).get("error"),
-                         "file": f"{o.name}.h5" if (r or {}).get("status") == "ok" else None}
-                        for o, r in zip(objects, records)],
-            "totals": totals})
-        write_summary(out, [r for r in records if r], totals)
-        return DatasetResult(records=records, totals=totals, failed=[r["object"] for r in records if r and r.get("status") != "ok"])
+            sched = run_jobs(pending, backend, run.procs, timeout, False, run.on_start, run.on_done, scratch=True)
+        totals = run.totals(time.perf_counter() - t0, sched["idle_s"])
+        run.write_index(totals)
+        records = run.records
+        return DatasetResult(records=records, totals=totals,
+                             failed=[r["object"] for r in records if r and r.get("status") != "ok"])

@@ -28,6 +28,12 @@ agree: whether the labels move with an upstream release.
 
 ``--ablation`` also runs the reference with each fast setting alone, and with the speed changes
 left out of the preset (``REJECTED``), and reports how often each keeps the reference's label.
+
+``--variant KEY=VALUE`` (repeatable; issue N, section 2) runs, per gripper (``--grippers``,
+default every shipped one), the reference, the fast preset and the fast preset with the change,
+and reports per gripper each one's success agreement with the reference, microseconds per
+physics step and steps per trial (1 worker, interleaved in this process):
+    python benchmarks/bench_trials.py --variant multiccd=False --grippers all --per-set 6
 """
 from __future__ import annotations
 
@@ -46,6 +52,7 @@ from benchmarks.bench_common import emit, machine  # noqa: E402
 
 OBJECTS = ("box", "mug", "bottle", "cylinder", "bowl", "l_bracket", "pb_mug")
 GRIPPERS = ("franka_hand", "robotiq_2f_85")
+ALL_GRIPPERS = ("franka_hand", "robotiq_2f_85", "parallel_jaw", "schunk_egk40")  # every shipped one
 APPROACHES = {
     "top": (0.0, 0.0, -1.0),
     "side_y": (0.0, 1.0, 0.0),
@@ -67,6 +74,7 @@ REJECTED = [
     {"timestep": 0.004, "chunk_steps": 5},  # contacts then 8 ms (scene.py: at least 2 x timestep)
     {"chunk_steps": 20},
     {"control_every_step": False},  # the original per-chunk targets (not a speed setting: its effect)
+    {"multiccd": False},  # one contact point per mesh pair: 79-92 % per shipped gripper (--variant)
 ]
 AGREEMENT_TARGET = 0.97
 TRIALS_PER_S_TARGET = 100.0  # fast preset, 2 workers, this 2-core machine
@@ -300,6 +308,55 @@ def counts(results) -> dict:
     return dict(sorted(c.items()))
 
 
+def _parse_change(text: str) -> dict:
+    import json
+
+    key, _, value = text.partition("=")
+    try:
+        v = json.loads(value.lower() if value in ("True", "False") else value)
+    except ValueError:
+        v = value
+    return {key.strip(): v}
+
+
+def run_variants(sets, grippers, changes, objects, approaches, per_set) -> dict:
+    """Per gripper: reference, fast, fast + each change (1 worker each, in this order)."""
+    from sim_eval import GraspTrialCfg
+
+    change = {}
+    for c in changes:
+        change.update(_parse_change(c))
+    label = ", ".join(f"{k}={v}" for k, v in change.items())
+    per = {}
+    for g in grippers:
+        gs = [s for s in sets if s["gripper"] == g]
+        if not gs:
+            continue
+        row = {"grasps": sum(len(s["widths"]) for s in gs)}
+        for cname, extra in CONDITIONS.items():
+            log(f"[bench_trials] {g} {cname}: reference, fast, fast + {label} ...")
+            ref, _ = run_config(gs, GraspTrialCfg.dataset(fast=False, **extra), "reference", two_workers=False)
+            fast, frec = run_config(gs, GraspTrialCfg.dataset(**extra), "fast", two_workers=False)
+            var, vrec = run_config(gs, GraspTrialCfg.dataset(**{**extra, **change}), label, two_workers=False)
+            a_fast, a_var = agreement(gs, ref, fast), agreement(gs, ref, var)
+            row[cname] = {
+                "fast": {"success_agreement_with_reference": round(a_fast["success_agreement"], 4),
+                         "us_per_step": round(frec["us_per_step_in_trials"], 1),
+                         "steps_per_trial": round(frec["steps_per_trial"], 1),
+                         "ms_per_trial": round(frec["ms_per_trial_workers1"], 2)},
+                "variant": {"success_agreement_with_reference": round(a_var["success_agreement"], 4),
+                            "success_agreement_with_fast": round(agreement(gs, fast, var)["success_agreement"], 4),
+                            "us_per_step": round(vrec["us_per_step_in_trials"], 1),
+                            "steps_per_trial": round(vrec["steps_per_trial"], 1),
+                            "ms_per_trial": round(vrec["ms_per_trial_workers1"], 2)},
+                "trial_time_ratio": round(vrec["ms_per_trial_workers1"] / frec["ms_per_trial_workers1"], 3),
+                "variant_disagreements": a_var["success_disagreements"][:12],
+            }
+        per[g] = row
+    return {"benchmark": "bench_trials --variant", "change": change, "objects": list(objects),
+            "approaches": list(approaches), "grasps_per_approach": per_set, "per_gripper": per, "machine": machine()}
+
+
 def main(argv=None) -> dict:
     import logging
 
@@ -315,6 +372,10 @@ def main(argv=None) -> dict:
     ap.add_argument("--against", type=Path, default=None,
                     help="a --verdicts file of another run (say, another MuJoCo release): judge its very grasps "
                          "and report the agreement of the outcomes (same flags otherwise)")
+    ap.add_argument("--variant", action="append", default=[], metavar="KEY=VALUE",
+                    help="a GraspTrialCfg change on top of the fast preset, judged per gripper against the reference")
+    ap.add_argument("--grippers", default=None, help="comma-separated shipped grippers, or 'all' (default: "
+                                                     f"{','.join(GRIPPERS)}; with --variant: all)")
     args = ap.parse_args(argv)
     logging.disable(logging.WARNING)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -326,8 +387,12 @@ def main(argv=None) -> dict:
     approaches = QUICK_APPROACHES if args.quick else tuple(APPROACHES)
     per_set = args.per_set or (QUICK_PER_SET if args.quick else PER_SET)
     t_start = time.perf_counter()
+    grippers = (ALL_GRIPPERS if args.grippers == "all" or (args.grippers is None and args.variant)
+                else tuple(args.grippers.split(",")) if args.grippers else GRIPPERS)
     log("[bench_trials] generating grasps ...")
-    sets = grasp_sets(objects, GRIPPERS, approaches, per_set)
+    sets = grasp_sets(objects, grippers, approaches, per_set)
+    if args.variant:
+        return emit(run_variants(sets, grippers, args.variant, objects, approaches, per_set), args.out)
     t_gen = time.perf_counter() - t_start
     other = load_verdicts(args.against, sets) if args.against else None
     verdicts: dict = {}
@@ -375,7 +440,7 @@ def main(argv=None) -> dict:
     report = {
         "benchmark": "bench_trials",
         "quick": bool(args.quick),
-        "objects": list(objects), "grippers": list(GRIPPERS),
+        "objects": list(objects), "grippers": list(grippers),
         "approaches": {k: list(APPROACHES[k]) for k in approaches},
         "grasps_per_approach": per_set,
         "n_grasps": n_grasps,

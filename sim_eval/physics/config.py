@@ -51,6 +51,11 @@ class GraspTrialCfg:
     """Frictional-to-normal impedance ratio: makes held objects stick instead of creeping."""
     noslip_iterations: int = 5
     """Post-solver no-slip passes: removes the residual slip of soft contacts under load."""
+    multiccd: bool = True
+    """MuJoCo's multi-point convex collision (several contact points per mesh-mesh pair, e.g. a
+    flat pad on a flat face) instead of one point per pair (``mjDSBL_MULTICCD`` when off).  Off
+    is 6-29 % faster per trial but keeps only 79-92 % of the reference's labels on the shipped
+    grippers (``bench_trials.py --variant multiccd=False``): a pad held at one point pivots."""
     condim: int = 4
     """Contact dimension on finger pads and object: 4 adds torsional friction (objects held
     off-centre do not spin between the pads)."""
@@ -275,6 +280,9 @@ DATASET_FAST = {
     # the shake and settle that follow (0.6 s) catch what slips slowly: 99.4 % / 99.7 %
     "hold_duration": 0.1,
 }
+# Left out, measured per shipped gripper with ``bench_trials.py --variant multiccd=False``: one
+# contact point per mesh pair (multiccd off): x0.71-0.94 trial time, but 79.3-91.8 % success
+# agreement with the reference as a dataset runs the grasps (parallel_jaw 79 %, franka 90 %).
 # Left out, same measurement: no noslip passes (98.2 % / 98.8 % alone on the generator's grasps,
 # and 17 % faster, but a dataset moves half its grasps back to the fingertips, and there the
 # reference holds them 1-2 mm firm where without noslip they slide out: 92.8 % on 180 such grasps

@@ -313,6 +313,8 @@ def _robot_spec(urdf: Path, cfg) -> mujoco.MjSpec:
     opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC if cfg.cone == "elliptic" else mujoco.mjtCone.mjCONE_PYRAMIDAL
     opt.impratio = cfg.impratio
     opt.noslip_iterations = cfg.noslip_iterations
+    if not cfg.multiccd:
+        opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_MULTICCD)
     opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     for body in spec.bodies:  # the floating robot is weightless: the servos only carry the object
         if body.name not in ("world",):

@@ -460,3 +460,19 @@ def test_offset_and_negative_gains_open_and_close_like_the_original(box, tmp_pat
         assert r.trajectory["opening"][0] == pytest.approx(0.05 + 0.01, abs=1e-9)  # open length + margin
     a, b = results["parallel_jaw"], results["parallel_jaw_q0_open"]
     assert b.trajectory["opening"][-1] == pytest.approx(a.trajectory["opening"][-1], abs=1e-3)  # same grip
+
+
+def test_multiccd_off_gives_one_contact_per_pad_and_face(box):
+    """``GraspTrialCfg.multiccd``: MuJoCo's multi-point convex collision on (default: a flat pad on
+    the box's flat face touches at several points) or off (``mjDSBL_MULTICCD``: one point per geom
+    pair: the parallel jaw's pads then pivot on one point each and this grasp slips, which is why
+    it stays on)."""
+    counts, outcomes = {}, {}
+    for on in (True, False):
+        ev = GraspEvaluator(*box, gripper="parallel_jaw", trial_cfg=GraspTrialCfg(multiccd=on))
+        assert bool(ev.model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_MULTICCD) is (not on)
+        r = ev.evaluate(grasp([0, 0, 0.1])[None], [0.05], record=True)[0]
+        outcomes[on] = r.outcome
+        counts[on] = int(np.max(r.trajectory["contact_count"][np.asarray(r.trajectory["phase"]) == 1]))
+    assert counts[True] >= 2 * counts[False] >= 4, counts  # while closing: measured 8 points vs 3 (one per geom pair)
+    assert outcomes == {True: "success", False: "slipped"}

@@ -1,10 +1,16 @@
-"""Completing ``<inertial>`` elements that give a mass but no ``<inertia>``.
+"""Completing ``<inertial>`` elements that give a mass but no ``<inertia>``, and giving massless
+moving links a small mass.
 
 URDF requires ``<inertia>``; yourdfpy tolerates its absence, MuJoCo refuses the file
 ("missing element: 'inertia'").  The assembly writes one computed from the link's collision
 geometry (boxes, cylinders, spheres and meshes, at the given mass, uniform density), expressed
 in the ``<inertial>`` frame, and says so with a warning; a link without collision geometry gets
 the inertia of a 1 cm sphere of that mass.
+
+A link a moving joint drives must have mass in MuJoCo ("mass and inertia of moving bodies must be
+larger than mjMINVAL"): MuJoCo fuses the links fixed to it into its body, so where that whole
+group has no mass (the EGK40's finger mounts), :func:`complete_moving_masses` gives the driven
+link :data:`MOVING_LINK_MASS` with the inertia of its collision geometry, and warns naming it.
 """
 from __future__ import annotations
 
@@ -19,9 +25,10 @@ from assembly.transforms import matrix_from_xyz_rpy
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["complete_inertials", "collision_inertia"]
+__all__ = ["complete_inertials", "complete_moving_masses", "collision_inertia", "MOVING_LINK_MASS"]
 
 FALLBACK_RADIUS = 0.01  # m: the sphere used for a link without collision geometry
+MOVING_LINK_MASS = 0.01  # kg given to a massless moving link: a small finger mount's order of magnitude
 
 
 def _origin(el: etree._Element | None) -> np.ndarray:
@@ -108,4 +115,59 @@ def complete_inertials(robot: etree._Element, mesh_source: Callable[[str], Path 
     if done:
         logger.warning("%s: link(s) %s give a mass but no <inertia>; wrote one computed from their collision "
                        "geometry at that mass (MuJoCo needs it)", source, done)
+    return done
+
+
+def _mass(link: etree._Element) -> float:
+    mass_el = link.find("inertial/mass")
+    try:
+        m = float(mass_el.get("value")) if mass_el is not None else 0.0
+    except (TypeError, ValueError):
+        return 0.0
+    return m if np.isfinite(m) and m > 0 else 0.0
+
+
+def complete_moving_masses(robot: etree._Element, mesh_source: Callable[[str], Path | None], source: str,
+                           mass: float = MOVING_LINK_MASS) -> list[str]:
+    """Give every link driven by a moving (non-fixed) joint whose group (the link and the links
+    fixed to it, which MuJoCo fuses into one body) has no mass an ``<inertial>`` of ``mass`` with
+    its collision geometry's inertia; returns those links (one warning names them)."""
+    links = {str(l.get("name")): l for l in robot.findall("link")}
+    fixed_children: dict[str, list[str]] = {}
+    driven = []
+    for j in robot.findall("joint"):
+        parent, child = j.find("parent"), j.find("child")
+        if parent is None or child is None:
+            continue
+        if j.get("type", "fixed") == "fixed":
+            fixed_children.setdefault(str(parent.get("link")), []).append(str(child.get("link")))
+        else:
+            driven.append(str(child.get("link")))
+
+    def group_mass(name: str, seen: set) -> float:
+        if name in seen or name not in links:
+            return 0.0
+        seen.add(name)
+        return _mass(links[name]) + sum(group_mass(c, seen) for c in fixed_children.get(name, ()))
+
+    done = []
+    for name in dict.fromkeys(driven):
+        if name not in links or group_mass(name, set()) > 0:
+            continue
+        link = links[name]
+        inertial = link.find("inertial")
+        if inertial is None:
+            inertial = etree.Element("inertial")
+            link.insert(0, inertial)
+        for tag in ("mass", "inertia"):
+            for el in inertial.findall(tag):
+                inertial.remove(el)
+        etree.SubElement(inertial, "mass", {"value": f"{mass:.9g}"})
+        I = collision_inertia(link, mass, mesh_source)
+        etree.SubElement(inertial, "inertia", {k: f"{v:.9g}" for k, v in zip(
+            ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"), (I[0, 0], I[0, 1], I[0, 2], I[1, 1], I[1, 2], I[2, 2]))})
+        done.append(name)
+    if done:
+        logger.warning("%s: moving link(s) %s have no mass (nor do the links fixed to them); gave each %g kg with the "
+                       "inertia of its collision geometry (MuJoCo needs mass on every moving body)", source, done, mass)
     return done

@@ -157,3 +157,45 @@ def test_a_spec_names_a_package_file_as_a_gripper_yaml_does(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "'no_such_package_xyz', which is not installed" in err and "pip install no-such-package-xyz" in err
     assert not (tmp_path / "c").exists()
+
+
+def test_a_ur5e_with_the_bare_egk40_loads_in_mujoco_its_massless_mounts_given_a_small_mass(tmp_path, caplog):
+    """airo-models' UR5e with its bare Schunk EGK40 (finger mounts without mass or geometry):
+    MuJoCo refuses massless moving bodies; the merge gives each such link 0.01 kg (the inertia of
+    its collision geometry, a 1 cm sphere where it has none) and says so, naming the links."""
+    from lxml import etree
+
+    from assembly.inertia import MOVING_LINK_MASS
+
+    spec = tmp_path / "ur5e_egk40.yaml"
+    spec.write_text(yaml.safe_dump({"robot_name": "ur5e_egk40", "output": "ur5e_egk40.urdf", "components": [
+        {"type": "arm", "urdf": "pkg://airo_models/arms/ur5e/ur5e.urdf", "params": {"attach_link": "tool0"}},
+        {"type": "hand", "urdf": "pkg://airo_models/grippers/schunk_egk40/urdf/schunk_egk40.urdf",
+         "params": {"root_link": "base_link"}}]}))
+    with caplog.at_level("WARNING"):
+        assert assemble(spec, "--out", tmp_path / "out") == 0
+    urdf = tmp_path / "out" / "ur5e_egk40.urdf"
+    model = mujoco.MjModel.from_xml_path(str(urdf))  # raised "mass and inertia of moving bodies ..." before
+    for name in ("left_finger_mount", "right_finger_mount"):
+        assert model.body_mass[model.body(name).id] == pytest.approx(MOVING_LINK_MASS)
+        assert model.body_inertia[model.body(name).id] == pytest.approx([0.4 * MOVING_LINK_MASS * 0.01 ** 2] * 3)
+    assert "moving link(s) ['right_finger_mount', 'left_finger_mount'] have no mass" in caplog.text
+    tree = etree.parse(str(urdf))
+    assert tree.find("link[@name='wrist_3_link']/inertial/mass").get("value") == "0.1879"  # the arm's own, untouched
+
+
+def test_a_massless_moving_link_whose_fixed_child_has_mass_is_left_as_it_is():
+    """MuJoCo accepts a massless moving body when a body fixed to it has mass: nothing to repair."""
+    from lxml import etree
+
+    from assembly.inertia import complete_moving_masses
+
+    robot = etree.fromstring("""<robot name="t">
+      <link name="base"><inertial><mass value="1"/></inertial></link><link name="mount"/>
+      <link name="finger"><inertial><mass value="0.1"/></inertial></link><link name="idle"/>
+      <joint name="j" type="prismatic"><parent link="base"/><child link="mount"/></joint>
+      <joint name="f" type="fixed"><parent link="mount"/><child link="finger"/></joint>
+      <joint name="k" type="revolute"><parent link="base"/><child link="idle"/></joint></robot>""")
+    assert complete_moving_masses(robot, lambda f: None, "t.urdf") == ["idle"]
+    assert robot.find("link[@name='mount']/inertial") is None
+    assert robot.find("link[@name='idle']/inertial/mass").get("value") == "0.01"

@@ -814,10 +814,30 @@ def _urdf_reference(urdf: Path, out_dir: Path) -> str:
         return str(urdf)
 
 
+def _unusable_measurement(m: MeasuredGripper, exc: Exception) -> str:
+    """Why a measured description fails its own checks, in the URDF's terms, and what to do."""
+    a, b = m.pads
+    opening = float(m.table_opening[0]) if len(m.table_opening) else float("nan")
+    if not opening > 0:
+        cause = (f"the pads {a!r} and {b!r} measure {opening * 1000:.1f} mm apart at the widest opening: they do not "
+                 f"face each other across the closing axis as {m.drive} open (one fixed jaw and one moving jaw, or "
+                 "tip frames that are not the pads?)")
+    elif float(m.box.get("finger_extension", 0.0)) < 0:
+        cause = (f"the geometry between the pads {a!r} and {b!r} reaches past their tips, so the finger boxes "
+                 "cannot be bounded below the fingertips")
+    else:
+        cause = "a measured value is out of range"
+    return (f"{m.urdf}: gripper init measured a description that does not describe a gripper: {cause} ({exc}). "
+            f"Give --root-link of the hand if the subtree holds more, or write gripper.yaml by hand from "
+            f"data/grippers/README.md; nothing was written")
+
+
 def write_description(m: MeasuredGripper, out_dir: str | os.PathLike, force: bool = False,
                       progress: Progress | None = None) -> Path:
     """Write ``out_dir/gripper.yaml`` (nothing else); refuses to overwrite unless ``force``.
-    The written file is read back (its coverage added to the report) before it is kept;
+    The file is read back (its coverage added to the report) before it is kept; a measurement
+    that fails the description's own checks is a :class:`GripperInitError` naming the
+    measurement and the URDF's links, and nothing is written;
     ``progress`` as for :func:`measure_gripper`."""
     from graspkit.fileio import atomic_write_text
     from graspkit.gripper import gripper_from_copy
@@ -828,7 +848,10 @@ def write_description(m: MeasuredGripper, out_dir: str | os.PathLike, force: boo
         raise GripperInitError(f"{path} exists; pass --force to replace it")
     text = description_yaml(m, out)
     _stage(progress, "reading the description back and checking the box model's coverage")
-    g = gripper_from_copy(text, path)  # the file as a user will load it
+    try:
+        g = gripper_from_copy(text, path)  # the file as a user will load it
+    except GripperError as exc:  # our own measurement is off: say what it measured, write nothing
+        raise GripperInitError(_unusable_measurement(m, exc)) from None
     cov = box_model_coverage(g)
     line = (f"measured: the box model covers {cov['fraction'] * 100:.1f} % of the collision hulls (points 4 mm apart) over the "
             f"{cov['rows']} table rows (worst: {cov['worst_link']!r}, {cov['worst_outside'] * 1000:.1f} mm outside)")

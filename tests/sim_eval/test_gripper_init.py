@@ -174,3 +174,26 @@ def test_a_gripper_body_without_fingertips_is_told_so():
     urdf = Path(airo_models.get_urdf_path("robotiq_2f_85")).parents[2] / "schunk_egk40" / "urdf" / "schunk_egk40.urdf"
     with pytest.raises(GripperInitError, match=r"'right_finger_mount'.*no collision geometry.*without fingertips"):
         measure_gripper(urdf)
+
+
+@pytest.mark.parametrize("bad, says", [
+    ({"opening": -0.032033}, "measure -32.0 mm apart at the widest opening"),
+    ({"finger_extension": -0.004}, "reaches past their tips"),
+])
+def test_a_measurement_that_fails_its_own_checks_is_refused_naming_it_and_nothing_is_written(tmp_path, bad, says):
+    """init never exits 2 on an internal check of a file it wrote itself: a measured description the
+    loader would reject (a negative opening: the jaws found do not face each other; finger boxes that
+    cannot be bounded) is a GripperInitError that names the URDF, the pads and the measurement."""
+    from sim_eval.grippers.init import write_description
+
+    m = measure_gripper(load_gripper("parallel_jaw").urdf_path)
+    if "opening" in bad:
+        m.table_opening = m.table_opening - m.table_opening[0] + bad["opening"]
+        m.box["max_open_length"] = bad["opening"]
+    else:
+        m.box["finger_extension"] = bad["finger_extension"]
+    with pytest.raises(GripperInitError) as err:
+        write_description(m, tmp_path / "g")
+    msg = str(err.value)
+    assert says in msg and str(m.urdf) in msg and "'left_finger'" in msg and "nothing was written" in msg
+    assert not (tmp_path / "g" / "gripper.yaml").exists()

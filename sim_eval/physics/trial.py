@@ -398,7 +398,12 @@ class TrialRunner:
         apply_couplings(d.qpos, idx.couplings)  # mimic joints where their leaders put them
         d.ctrl[idx.finger_act] = qf
         shift = self._hand_offset(open_length)
-        if np.abs(shift).max() > 0:  # a linkage: its pad middle at open_length lies elsewhere
+        # along the closing axis (one fixed jaw, one moving: the pad middle slides as they close)
+        # the hand is centred on the jaws as they start, each margin / 2 clear of its contact as the
+        # box model checked it; the moving jaw then pushes the object onto the fixed one.  Along the
+        # approach (a linkage) the pads must reach the contacts' depth when they close on them.
+        shift[0] = self._hand_offset(opening)[0]
+        if np.abs(shift).max() > 0:  # a linkage or a moving jaw: its pad middle at open_length lies elsewhere
             pose = pose.copy()
             pose[:3, 3] -= pose[:3, :3] @ shift
         # the original trial keeps scipy's angles (bit for bit); a grasp-shake trial takes the same

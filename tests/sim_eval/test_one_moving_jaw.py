@@ -1,0 +1,82 @@
+"""One-moving-jaw grippers (issue K, section 1): a fixed jaw and one jaw driven toward it, sliding
+(prismatic) or rotating (revolute, as on the low-cost arms' grippers), go through
+``gripper init`` -> ``gripper check`` -> ``evaluate`` to a confirmed grasp.  The URDFs are written
+here from their dimensions, so the pad middle's path is known independently of the code: for
+the sliding jaw the fixed pad's face is at x = 40 mm and the moving pad's at 40 mm - opening."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from graspkit.gripper import load_gripper
+from graspkit_cli.main import main
+
+ROOT = Path(__file__).resolve().parents[2]
+
+_INERTIAL = '<inertial><mass value="{m}"/><inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/></inertial>'
+_BOX = '<collision><origin xyz="{o}"/><geometry><box size="{s}"/></geometry></collision>'
+
+
+def _link(name, mass, origin, size):
+    return f'<link name="{name}">{_INERTIAL.format(m=mass)}{_BOX.format(o=origin, s=size)}</link>'
+
+
+SLIDE = f"""<robot name="slide_jaw">
+  {_link("palm", 0.3, "0 0 0.02", "0.12 0.04 0.04")}
+  {_link("fixed_jaw", 0.05, "0 0 0.03", "0.01 0.02 0.06")}
+  {_link("moving_jaw", 0.05, "0 0 0.03", "0.01 0.02 0.06")}
+  <joint name="fixed" type="fixed"><parent link="palm"/><child link="fixed_jaw"/><origin xyz="0.045 0 0.04"/></joint>
+  <joint name="slide" type="prismatic"><parent link="palm"/><child link="moving_jaw"/><origin xyz="0.035 0 0.04"/>
+    <axis xyz="-1 0 0"/><limit lower="0" upper="0.07" effort="40" velocity="0.05"/></joint>
+</robot>"""
+
+HINGE = f"""<robot name="hinge_jaw">
+  {_link("palm", 0.3, "0 0 0.02", "0.08 0.04 0.04")}
+  {_link("fixed_jaw", 0.05, "0 0 0.035", "0.01 0.02 0.07")}
+  {_link("moving_jaw", 0.05, "0 0 0.035", "0.01 0.02 0.07")}
+  <joint name="fixed" type="fixed"><parent link="palm"/><child link="fixed_jaw"/><origin xyz="0.03 0 0.04"/></joint>
+  <joint name="hinge" type="revolute"><parent link="palm"/><child link="moving_jaw"/><origin xyz="-0.025 0 0.04"/>
+    <axis xyz="0 1 0"/><limit lower="-0.3" upper="0.55" effort="2" velocity="3"/></joint>
+</robot>"""
+
+
+def _described(tmp_path, text: str):
+    urdf = tmp_path / "jaw.urdf"
+    urdf.write_text(text)
+    out = tmp_path / "g"
+    assert main(["gripper", "init", str(urdf), "--out", str(out), "-q"]) == 0
+    return load_gripper(out / "gripper.yaml")
+
+
+def _evaluate(tmp_path, g, objects) -> dict:
+    out = tmp_path / "ev"
+    main(["evaluate", *map(str, objects), "--gripper", str(g.source), "--top-k", "5", "--out", str(out), "-q"])
+    return {o.stem: json.loads((out / "objects" / o.stem / "results.json").read_text()) for o in objects}
+
+
+def test_a_sliding_jaw_against_a_fixed_one_is_measured_checked_and_confirms_grasps(tmp_path):
+    g = _described(tmp_path, SLIDE)
+    assert g.drive_joints == ("slide",) and g.opening_range == pytest.approx((0.0, 0.07), abs=1e-6)
+    x = g.tcp[:3, 0] * np.sign(g.tcp[0, 0])  # the closing axis, pointing to the fixed jaw (+x in the palm)
+    for w in (0.07, 0.05, 0.02):  # the pad middle slides with the moving jaw: x = 40 mm - w / 2
+        T = g.tcp_at(w)
+        assert T[:3, 3] @ x == pytest.approx(0.04 - w / 2, abs=1e-3), w
+        assert T[2, 3] == pytest.approx(g.tcp_at(0.07)[2, 3], abs=1e-6)  # not along the approach
+    assert main(["gripper", "check", str(g.source), "-q"]) == 0  # its self-test holds the box
+    res = _evaluate(tmp_path, g, [ROOT / "data" / "objects" / "box.obj", ROOT / "data" / "objects" / "bottle.obj"])
+    for name, rec in res.items():
+        outcomes = [t["outcome"] for t in rec["trials"]]
+        assert outcomes and outcomes[0] == "success", (name, outcomes)
+        assert "collision_at_start" not in outcomes  # each jaw starts margin / 2 clear of its contact
+
+
+def test_a_rotating_jaw_against_a_fixed_one_is_measured_checked_and_confirms_a_grasp(tmp_path):
+    g = _described(tmp_path, HINGE)
+    assert g.drive_joints == ("hinge",) and g.actuation.force == pytest.approx(2.0)  # N m: the URDF effort
+    assert main(["gripper", "check", str(g.source), "-q"]) == 0
+    res = _evaluate(tmp_path, g, [ROOT / "data" / "objects" / "l_bracket.obj"])
+    outcomes = [t["outcome"] for t in res["l_bracket"]["trials"]]
+    assert outcomes and outcomes[0] == "success", outcomes

@@ -90,7 +90,7 @@ def run_init(args) -> int:
         import sys
 
         print(f"graspkit gripper init: {exc}", file=sys.stderr)
-        return 1
+        return 2  # a URDF init cannot describe (the message says why and what to do) is a bad input
     if not getattr(args, "quiet", False):
         for line in m.report:
             print(line)

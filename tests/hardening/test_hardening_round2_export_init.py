@@ -424,7 +424,7 @@ def test_two_hands_are_an_explained_error_asking_for_root_link(tmp_path, capsys)
                                                r"\['h0_palm', 'h1_palm'\]; give --root-link"):
         measure_gripper(robot)
     assert measure_gripper(robot, root_link="h1_palm").pads == ("h1_left_finger", "h1_right_finger")
-    assert _init_cli(robot, tmp_path / "g") == 1
+    assert _init_cli(robot, tmp_path / "g") == 2
     err = capsys.readouterr().err
     assert "give --root-link of the one to describe" in err and "Traceback" not in err
     assert not (tmp_path / "g" / "gripper.yaml").exists()

@@ -147,7 +147,7 @@ def test_init_refuses_to_overwrite_and_bad_inputs(tmp_path, capsys):
     path = _init(tmp_path, ROOT / "data" / "grippers" / "parallel_jaw" / "parallel_jaw.urdf")
     before = path.read_text()
     assert main(["gripper", "init", str(ROOT / "data" / "grippers" / "parallel_jaw" / "parallel_jaw.urdf"),
-                 "--out", str(path.parent)]) == 1
+                 "--out", str(path.parent)]) == 2
     assert "--force" in capsys.readouterr().err and path.read_text() == before
     assert main(["gripper", "init", str(tmp_path / "none.urdf"), "--out", str(tmp_path / "x")]) == 2
     with pytest.raises(GripperInitError, match="no link 'nope'"):
@@ -181,8 +181,8 @@ def test_a_gripper_body_without_fingertips_is_told_so():
     ({"finger_extension": -0.004}, "reaches past their tips"),
 ])
 def test_a_measurement_that_fails_its_own_checks_is_refused_naming_it_and_nothing_is_written(tmp_path, bad, says):
-    """init never exits 2 on an internal check of a file it wrote itself: a measured description the
-    loader would reject (a negative opening: the jaws found do not face each other; finger boxes that
+    """init's refusal (exit 2) names what it measured, never the loader's check of the file it wrote
+    itself: a measured description the loader would reject (a negative opening: the jaws found do not face each other; finger boxes that
     cannot be bounded) is a GripperInitError that names the URDF, the pads and the measurement."""
     from sim_eval.grippers.init import write_description
 

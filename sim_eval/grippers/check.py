@@ -14,7 +14,7 @@ import numpy as np
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Check", "check_gripper_description", "self_test_box"]
+__all__ = ["Check", "check_gripper_description", "self_test_box", "self_test_cause"]
 
 
 @dataclass
@@ -202,4 +202,41 @@ def check_gripper_description(name_or_path, sim_trials: int = 10) -> list[Check]
              "grasps from above)" if len(results) < sim_trials else "")
     msg = (f"{held}/{len(results)} grasps of the self-test box ({np.ptp(v, axis=0).round(3).tolist()} m) held{fewer}"
            + (f"; others: {outcomes} ({results[[r.success for r in results].index(False)].detail})" if held < len(results) else ""))
+    if held < len(results):
+        msg += "; " + self_test_cause(g, outcomes, ev)
     return checks + [Check("self_test", held == len(results), msg)]
+
+
+def self_test_cause(g, outcomes, ev) -> str:
+    """The likely cause of failed self-test grasps, by outcome, and what to edit in the yaml."""
+    from sim_eval.grippers.init import box_model_coverage
+
+    causes = []
+    if "collision_at_start" in outcomes:
+        cov = box_model_coverage(g)
+        if cov["worst_outside"] > 1e-3:
+            causes.append(f"likely cause: the box model: link {cov['worst_link']!r} sticks out of it by "
+                          f"{cov['worst_outside'] * 1000:.1f} mm, so grasps the generator calls free hit the box; "
+                          "enlarge box_model (x_thickness, y_thickness, root_x_width, root_y_thickness, root_z_width) "
+                          "or re-run gripper init")
+        else:
+            causes.append("likely cause: the box model or the TCP depth: the fingers reach the box on the approach "
+                          "though the box model covers them; check tcp's z (the pad middle) and finger_length")
+    if "missed" in outcomes:
+        causes.append("likely cause: the TCP / pad depth: the pads close beside or above the box where the generator "
+                      "puts the grasp point; check tcp (or kinematics.tcp) against the pads, and max_open_length")
+    if {"dropped", "slipped"} & set(outcomes):
+        weight = 9.81 * ev.index.object_mass
+        hold = 2 * ev.trial_cfg.friction * g.actuation.max_finger_force  # two pads' friction at full force
+        if hold < 5 * weight:
+            causes.append(f"likely cause: the grip: {g.actuation.max_finger_force:g} N at the jaws (drive.force) "
+                          f"hold {hold:.0f} N by friction against the {weight:.1f} N box; raise drive.force if the "
+                          "datasheet allows")
+        else:
+            causes.append(f"likely cause: not the force ({g.actuation.max_finger_force:g} N at the jaws against a "
+                          f"{weight:.1f} N box): the pads meet the box at an edge, or one pad only; check the pad "
+                          "middle per opening (kinematics.tcp) against the pads' faces")
+    if "unstable" in outcomes:
+        causes.append("likely cause: masses or drive gains: a moving link with a tiny mass or inertia, or a drive "
+                      "force the joint's mass cannot follow")
+    return "; ".join(causes) if causes else "see the outcomes above"

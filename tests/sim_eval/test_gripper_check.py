@@ -184,3 +184,22 @@ def test_the_shipped_linkage_passes_the_file_checks_pad_middles_included():
     assert [c.name for c in checks if not c.ok] == []
     kin = next(c for c in checks if c.name == "kinematics")
     assert "and its pad middles within 0.00 mm over 21 rows" in kin.message
+
+
+def test_a_failed_self_test_names_the_likely_cause_per_outcome():
+    """Each failed outcome points at the measurement to edit: collisions at the box model (or the
+    TCP depth where the box model covers the hulls), misses at the TCP / pad depth, drops at the
+    force only when two pads' friction cannot carry 5x the box's weight."""
+    from graspkit.gripper import load_gripper
+    from sim_eval import GraspEvaluator, GraspTrialCfg
+    from sim_eval.grippers.check import self_test_cause
+
+    g = load_gripper("parallel_jaw")  # box model covers its hulls fully
+    v, f = self_test_box(g)
+    light = GraspEvaluator(v, f, gripper=g)
+    heavy = GraspEvaluator(v, f, gripper=g, trial_cfg=GraspTrialCfg(object_mass=20.0))
+    assert "the box model or the TCP depth" in self_test_cause(g, ["collision_at_start"], light)
+    assert "likely cause: the TCP / pad depth" in self_test_cause(g, ["missed"], light)
+    assert "not the force (60 N at the jaws" in self_test_cause(g, ["dropped"], light)
+    assert "likely cause: the grip: 60 N at the jaws (drive.force) hold 96 N by friction against the 196.2 N box" \
+        in self_test_cause(g, ["slipped"], heavy)

@@ -16,31 +16,7 @@ from graspkit_cli.main import main
 
 ROOT = Path(__file__).resolve().parents[2]
 
-_INERTIAL = '<inertial><mass value="{m}"/><inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/></inertial>'
-_BOX = '<collision><origin xyz="{o}"/><geometry><box size="{s}"/></geometry></collision>'
-
-
-def _link(name, mass, origin, size):
-    return f'<link name="{name}">{_INERTIAL.format(m=mass)}{_BOX.format(o=origin, s=size)}</link>'
-
-
-SLIDE = f"""<robot name="slide_jaw">
-  {_link("palm", 0.3, "0 0 0.02", "0.12 0.04 0.04")}
-  {_link("fixed_jaw", 0.05, "0 0 0.03", "0.01 0.02 0.06")}
-  {_link("moving_jaw", 0.05, "0 0 0.03", "0.01 0.02 0.06")}
-  <joint name="fixed" type="fixed"><parent link="palm"/><child link="fixed_jaw"/><origin xyz="0.045 0 0.04"/></joint>
-  <joint name="slide" type="prismatic"><parent link="palm"/><child link="moving_jaw"/><origin xyz="0.035 0 0.04"/>
-    <axis xyz="-1 0 0"/><limit lower="0" upper="0.07" effort="40" velocity="0.05"/></joint>
-</robot>"""
-
-HINGE = f"""<robot name="hinge_jaw">
-  {_link("palm", 0.3, "0 0 0.02", "0.08 0.04 0.04")}
-  {_link("fixed_jaw", 0.05, "0 0 0.035", "0.01 0.02 0.07")}
-  {_link("moving_jaw", 0.05, "0 0 0.035", "0.01 0.02 0.07")}
-  <joint name="fixed" type="fixed"><parent link="palm"/><child link="fixed_jaw"/><origin xyz="0.03 0 0.04"/></joint>
-  <joint name="hinge" type="revolute"><parent link="palm"/><child link="moving_jaw"/><origin xyz="-0.025 0 0.04"/>
-    <axis xyz="0 1 0"/><limit lower="-0.3" upper="0.55" effort="2" velocity="3"/></joint>
-</robot>"""
+from zoo import HINGE, SLIDE  # the URDFs, written from their dimensions
 
 
 def _described(tmp_path, text: str):

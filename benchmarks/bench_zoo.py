@@ -1,0 +1,57 @@
+"""The gripper zoo's table (issue K, section 3): every gripper of ``tests/sim_eval/zoo.py`` through
+``gripper init`` -> ``gripper check`` -> ``evaluate --top-k 5`` on the project's six objects, each
+command run as a user runs it.  Prints JSON and, with ``--markdown``, the README's table: gripper,
+source, kind, init/check, objects with a confirmed grasp, trials/s (simulation, one process).
+
+    python benchmarks/bench_zoo.py [--markdown] [--out FILE]
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests" / "sim_eval"))
+from benchmarks.bench_common import emit, machine  # noqa: E402
+from zoo import PROJECT_OBJECTS, run_entry, zoo  # noqa: E402
+
+
+def markdown(rows) -> str:
+    lines = ["| gripper | from | kind | init / check | confirmed grasp on | trials/s |", "|---|---|---|---|---|---:|"]
+    for r in rows:
+        if r["init"] != 0:
+            status, objs = "refused by init", r["message"].replace("graspkit gripper init: ", "")[:160]
+        elif r["check"] != 0:
+            status, objs = "check fails", r["message"][:160]
+        else:
+            status = "ok / ok"
+            objs = f"{len(r['confirmed'])} of {len(r['tried'])}: {', '.join(r['confirmed'])}"
+        lines.append(f"| {r['name']} | {r['source']} | {r['kind']} | {status} | {objs} | {r['trials_per_s'] or '-'} |")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--markdown", action="store_true", help="also print the README table")
+    ap.add_argument("--out", type=Path, default=None)
+    a = ap.parse_args()
+    t0 = time.perf_counter()
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="graspkit-zoo-") as tmp:
+        for entry in zoo():
+            print(f"[bench_zoo] {entry['name']} ...", file=sys.stderr, flush=True)
+            rows.append(run_entry(entry, Path(tmp) / entry["name"].replace(" ", "_"), entry.get("objects") or PROJECT_OBJECTS))
+    rep = {"benchmark": "bench_zoo", "objects": list(PROJECT_OBJECTS), "rows": rows,
+           "working": sum(r["init"] == 0 and r["check"] == 0 and bool(r["confirmed"]) for r in rows),
+           "grippers": len(rows), "wall_s": round(time.perf_counter() - t0, 1), "machine": machine()}
+    emit(rep, a.out)
+    if a.markdown:
+        print(markdown(rows))
+
+
+if __name__ == "__main__":
+    main()

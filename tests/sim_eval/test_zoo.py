@@ -1,0 +1,26 @@
+"""The gripper zoo (issue K, section 3): every gripper of the installed packages and of each kind
+goes ``gripper init`` -> ``gripper check`` -> ``evaluate`` to a confirmed grasp on the project's
+box or bottle (the hinge jaw, 36 mm open, on the L bracket), each command as a user runs it, or is
+refused by init with exit 2 and a message that names the cause, or (the PR2 gripper) fails
+``gripper check`` with the likely cause named (``tests/sim_eval/zoo.py``)."""
+from __future__ import annotations
+
+import pytest
+
+from zoo import run_entry, zoo
+
+ENTRIES = zoo()
+
+
+@pytest.mark.parametrize("entry", ENTRIES, ids=[e["name"] for e in ENTRIES])
+def test_every_gripper_of_the_zoo_works_or_is_refused_with_its_cause(entry, tmp_path):
+    objects = entry.get("objects") or ("box", "bottle")
+    row = run_entry(entry, tmp_path, objects)
+    if entry["expect"] == "refused":
+        assert row["init"] == 2 and entry["reason"] in row["message"] and "Traceback" not in row["message"], row
+        return
+    if entry["expect"] == "check fails":  # not handled yet: check says why and what to edit
+        assert row["init"] == 0 and row["check"] == 1 and entry["reason"] in row["message"], row
+        return
+    assert row["init"] == 0 and row["check"] == 0, row
+    assert row["confirmed"], row  # a grasp that held on one of the objects

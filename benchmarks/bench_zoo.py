@@ -44,7 +44,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="graspkit-zoo-") as tmp:
         for entry in zoo():
             print(f"[bench_zoo] {entry['name']} ...", file=sys.stderr, flush=True)
-            rows.append(run_entry(entry, Path(tmp) / entry["name"].replace(" ", "_"), entry.get("objects") or PROJECT_OBJECTS))
+            rows.append(run_entry(entry, Path(tmp) / entry["name"].replace(" ", "_"), PROJECT_OBJECTS))
     rep = {"benchmark": "bench_zoo", "objects": list(PROJECT_OBJECTS), "rows": rows,
            "working": sum(r["init"] == 0 and r["check"] == 0 and bool(r["confirmed"]) for r in rows),
            "grippers": len(rows), "wall_s": round(time.perf_counter() - t0, 1), "machine": machine()}

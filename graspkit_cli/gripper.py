@@ -38,8 +38,8 @@ def run(args) -> int:
     checks = check_gripper_description(args.gripper, sim_trials=args.trials)
     quiet = getattr(args, "quiet", False)
     for c in checks:
-        if not c.ok or not quiet:
-            print(f"{'ok  ' if c.ok else 'FAIL'} {c.name:<14} {c.message}")
+        if not c.ok or c.warn or not quiet:
+            print(f"{'FAIL' if not c.ok else 'warn' if c.warn else 'ok  '} {c.name:<14} {c.message}")
     bad = [c for c in checks if not c.ok]
     if not quiet:
         print("all checks passed" if not bad else f"{len(bad)} check(s) failed")

@@ -22,6 +22,10 @@ class Check:
     name: str
     ok: bool
     message: str
+    warn: bool = False  # passed, with a warning the user should read
+
+
+GRIP_MARGIN = 2.0  # x the test box's weight two pads' friction must carry: lift and shake accelerate it (~1.6 g)
 
 
 def self_test_box(gripper) -> tuple[np.ndarray, np.ndarray]:
@@ -188,6 +192,7 @@ def check_gripper_description(name_or_path, sim_trials: int = 10) -> list[Check]
         return checks
     v, f = self_test_box(g)
     ev = GraspEvaluator(v, f, gripper=g)
+    checks.append(_grip_check(g, ev))
     gen = GraspGenerator(v, f, gripper_collision_cfg=g.collision_cfg(), hulls=ev.hulls, use_cache=False)
     gen.generate()
     ok, P, W, _ = gen.get_valid_grasp_poses(ev.object_pose, [0, 0, -1])
@@ -205,6 +210,18 @@ def check_gripper_description(name_or_path, sim_trials: int = 10) -> list[Check]
     if held < len(results):
         msg += "; " + self_test_cause(g, outcomes, ev)
     return checks + [Check("self_test", held == len(results), msg)]
+
+
+def _grip_check(g, ev) -> Check:
+    """Whether two pads' friction at the gripper's force carries the self-test box with margin."""
+    weight = 9.81 * ev.index.object_mass
+    hold = 2 * ev.trial_cfg.friction * g.actuation.max_finger_force
+    msg = (f"{g.actuation.max_finger_force:g} N at the jaws hold {hold:.1f} N by friction ({ev.trial_cfg.friction:g}), "
+           f"{hold / weight:.1f}x the self-test box's {weight:.2f} N")
+    if hold >= GRIP_MARGIN * weight:
+        return Check("grip", True, msg)
+    return Check("grip", True, f"{msg}: less than {GRIP_MARGIN:g}x, so lifting and shaking it may drop it; check "
+                               "drive.force (a URDF effort of 0 or none gives init's guess)", warn=True)
 
 
 def self_test_cause(g, outcomes, ev) -> str:

@@ -203,3 +203,19 @@ def test_a_failed_self_test_names_the_likely_cause_per_outcome():
     assert "not the force (60 N at the jaws" in self_test_cause(g, ["dropped"], light)
     assert "likely cause: the grip: 60 N at the jaws (drive.force) hold 96 N by friction against the 196.2 N box" \
         in self_test_cause(g, ["slipped"], heavy)
+
+
+def test_check_warns_when_the_grip_cannot_carry_the_test_box_with_margin(tmp_path, capsys):
+    """The 0.94 N self-test box (parallel jaw) against two pads' friction (0.8) at 0.5 N each:
+    0.8 N, less than twice its weight: a warning line (not a failure of its own); at 60 N: ok."""
+    from sim_eval.grippers.check import check_gripper_description
+
+    weak = _variant(tmp_path, yaml_edit=lambda t: t.replace("max_finger_force: 60.0", "max_finger_force: 0.5"))
+    grip = {c.name: c for c in check_gripper_description(weak, sim_trials=2)}["grip"]
+    assert grip.ok and grip.warn and "hold 0.8 N by friction (0.8), 0.8x the self-test box's 0.94 N: less than 2x" in grip.message
+    main(["gripper", "check", str(weak), "--trials", "2"])
+    assert "warn grip" in capsys.readouterr().out
+    strong = {c.name: c for c in check_gripper_description("parallel_jaw", sim_trials=0)}
+    assert "grip" not in strong  # only with the self-test (sim_trials > 0)
+    ok = {c.name: c for c in check_gripper_description("parallel_jaw", sim_trials=1)}["grip"]
+    assert ok.ok and not ok.warn and "101.9x" in ok.message

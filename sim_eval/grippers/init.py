@@ -53,6 +53,7 @@ __all__ = ["GripperInitError", "MeasuredGripper", "measure_gripper", "descriptio
 SAMPLES = 21  # rows of the kinematics table
 TIE = 0.002  # m: pad pairs approaching within this of the best are told apart by their gap
 PATCH = 0.002  # m: pad vertices this close to the facing surface make the contact patch
+PAIR_CONE_DEG = 15.0  # the generator's default antipodal cone (AntipodalSamplerCfg.max_angle)
 MAX_JAW_FORCE = 1000.0  # N: an effort giving more than this at the jaws is not a real limit
 GUESS_JAW_FORCE = 100.0  # N
 GUESS_JAW_SPEED = 0.05  # m/s
@@ -627,7 +628,9 @@ def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, 
     lo_open = float(max(openings[-1], 0.0))
     _report_measured(report, found, openings, ptcp, tcp, z)
     _stage(progress, "sizing the box model over the table (collision hulls)")
-    box = _box_model(hand.points, [hand.world(r, hull=True) for r in rows], ptcp, R, a, b, openings, report)
+    hull_worlds = [hand.world(r, hull=True) for r in rows]
+    box = _box_model(hand.points, hull_worlds, ptcp, R, a, b, openings, report)
+    _report_pad_angles(report, hull_worlds, a, b, found.x, openings)
     force, speed, jaw_force, ratio, units = _drive_limits(robot, found, openings, report)
     q_table = np.array([[r[n] for n in driven] for r in rows])
     return MeasuredGripper(
@@ -636,6 +639,47 @@ def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, 
         opening_range=(math.ceil(round(lo_open, 7) * 1e6) / 1e6, math.floor(round(hi_open, 7) * 1e6) / 1e6), tcp=tcp, box=box, force=round(float(force), 6),
         speed=round(float(speed), 6), jaw_force=round(float(jaw_force), 3),
         jaw_speed=round(float(speed * ratio.min()), 6), pads=(a, b), units=units, report=report)
+
+
+def pad_face_angles(worlds: list[dict], a: str, b: str, x: np.ndarray) -> np.ndarray:
+    """Per table row, the angle (rad) between the two pads' facing surfaces: each pad's hull points
+    within ``PATCH`` of its extreme along the closing axis ``x`` (towards the other pad), the
+    normal of their best-fit plane; 0 where the faces are parallel, NaN where a face is a line."""
+    out = []
+    for w in worlds:
+        normals = []
+        for link, sign in ((a, 1.0), (b, -1.0)):
+            p = np.asarray(w[link], np.float64)
+            s = sign * (p @ x)
+            face = p[s > s.max() - PATCH]
+            if len(face) < 3:
+                normals.append(None)
+                continue
+            _, sv, vt = np.linalg.svd(face - face.mean(0), full_matrices=False)
+            normals.append(vt[-1] if sv[1] > 1e-6 else None)  # a line of points has no plane
+        na, nb = normals
+        out.append(np.nan if na is None or nb is None else float(np.arccos(min(1.0, abs(float(na @ nb))))))
+    return np.array(out)
+
+
+def _report_pad_angles(report: list[str], worlds, a: str, b: str, x: np.ndarray, openings: np.ndarray) -> None:
+    """Says where the pads' faces are parallel: a rotating jaw's are at one angle only, and the
+    jaws make an antipodal pair only while the angle is within the generator's pair cone."""
+    ang = np.degrees(pad_face_angles(worlds, a, b, x))
+    if not np.isfinite(ang).any():
+        return
+    if np.nanmax(ang) <= 1.0:
+        report.append(f"measured: the pads' faces stay parallel (within {np.nanmax(ang):.1f} deg) over the table")
+        return
+    k = int(np.nanargmin(ang))
+    ok = openings[np.isfinite(ang) & (ang <= 2 * PAIR_CONE_DEG)]
+    within = (f"within twice the generator's {PAIR_CONE_DEG:g} deg pair cone (AntipodalSamplerCfg.max_angle) at "
+              f"openings {ok.min() * 1000:.1f}-{ok.max() * 1000:.1f} mm" if len(ok) else
+              f"never within twice the generator's {PAIR_CONE_DEG:g} deg pair cone")
+    report.append(f"measured: the pads' faces are not parallel everywhere: {ang[0]:.1f} deg apart at the widest opening "
+                  f"({openings[0] * 1000:.1f} mm), {ang[-1]:.1f} deg at the narrowest ({openings[-1] * 1000:.1f} mm), "
+                  f"most nearly parallel ({ang[k]:.1f} deg) at {openings[k] * 1000:.1f} mm; {within}, where the jaws "
+                  "make an antipodal pair")
 
 
 def _box_model(points, worlds, ptcp, R, a, b, openings, report) -> dict:

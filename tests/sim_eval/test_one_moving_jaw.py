@@ -56,3 +56,31 @@ def test_a_rotating_jaw_against_a_fixed_one_is_measured_checked_and_confirms_a_g
     res = _evaluate(tmp_path, g, [ROOT / "data" / "objects" / "l_bracket.obj"])
     outcomes = [t["outcome"] for t in res["l_bracket"]["trials"]]
     assert outcomes and outcomes[0] == "success", outcomes
+
+
+def test_pad_face_angles_are_measured_from_the_faces_that_face_each_other():
+    """Two 1 x 2 x 6 cm jaw faces, one turned by 10 deg about the approach-normal axis: 10 deg
+    apart (to 0.1 deg); parallel ones: 0; a line of points has no plane (NaN)."""
+    from scipy.spatial.transform import Rotation
+
+    from sim_eval.grippers.init import pad_face_angles
+
+    g = np.stack(np.meshgrid(np.linspace(-0.005, 0.005, 3), np.linspace(-0.01, 0.01, 5), np.linspace(0, 0.06, 13)), -1)
+    jaw = g.reshape(-1, 3)
+    left = jaw - [0.03, 0, 0]
+    x = np.array([1.0, 0.0, 0.0])
+    for deg in (0.0, 10.0):
+        right = Rotation.from_euler("y", deg, degrees=True).apply(jaw) + [0.03, 0, 0]
+        got = np.degrees(pad_face_angles([{"l": left, "r": right}], "l", "r", x))[0]
+        assert got == pytest.approx(deg, abs=0.1)
+    line = np.column_stack([np.zeros(5), np.zeros(5), np.linspace(0, 0.05, 5)])
+    assert np.isnan(pad_face_angles([{"l": left, "r": line + [0.03, 0, 0]}], "l", "r", x)[0])
+
+
+def test_init_says_where_a_rotating_jaw_makes_an_antipodal_pair(tmp_path):
+    g = _described(tmp_path, HINGE)
+    header = Path(g.source).read_text()
+    assert "the pads' faces are not parallel everywhere" in header and "where the jaws make an antipodal pair" in header
+    (tmp_path / "s").mkdir()
+    slide = _described(tmp_path / "s", SLIDE)
+    assert "the pads' faces stay parallel (within 0.0 deg)" in Path(slide.source).read_text()

@@ -101,13 +101,33 @@ def zoo() -> list[dict]:
              urdf=None, text=HINGE, root_link=None, expect="works", objects=("l_bracket",)),
         dict(name="franka_pads_only", kind="pads-only fingers", source="written from the Franka's dimensions",
              urdf=None, text=PADS_ONLY, root_link="panda_hand", expect="works"),
+        dict(name="ur5e_egk40_merged", kind="hand under an arm, merged by graspkit assemble",
+             source="airo-models UR5e + schunk_egk40_magneto", urdf=None, spec=UR5E_EGK40, root_link=None,
+             expect="works"),
     ]
 
 
+#: an arm with the hand merged by ``graspkit assemble`` (the hand is found under the arm)
+UR5E_EGK40 = {"robot_name": "ur5e_egk40", "output": "ur5e_egk40.urdf", "components": [
+    {"type": "arm", "urdf": "pkg://airo_models/arms/ur5e/ur5e.urdf", "params": {"attach_link": "tool0"}},
+    {"type": "hand", "urdf": "pkg://airo_models/grippers/schunk_egk40_magneto/schunk_egk40_magneto.urdf",
+     "params": {"root_link": "base_link"}}]}
+
+
 def urdf_of(entry: dict, folder: Path) -> Path:
-    """The entry's URDF (written into ``folder`` when it is given as text)."""
+    """The entry's URDF (written into ``folder`` when it is given as text; merged there by
+    ``graspkit assemble`` when it is given as a spec)."""
     if entry["urdf"] is not None:
         return Path(entry["urdf"])
+    if entry.get("spec"):
+        import yaml
+
+        spec = Path(folder) / "spec.yaml"
+        spec.write_text(yaml.safe_dump(entry["spec"]))
+        rc, out = _cli("assemble", spec, "--out", Path(folder) / "robot", "-q")
+        if rc != 0:
+            raise RuntimeError(f"graspkit assemble failed for {entry['name']}: {out}")
+        return Path(folder) / "robot" / entry["spec"]["output"]
     path = Path(folder) / f"{entry['name']}.urdf"
     path.write_text(entry["text"])
     return path

@@ -20,12 +20,6 @@ def object_task(job: dict, obj_dir: str, rerun: bool) -> tuple[dict, dict]:
     (``record["timings"]["logging"]`` is its time).  Raises what run_object raises."""
     from sim_eval.batch.pipeline import ObjectJob, run_object
 
-    if job.get("cache_dir"):  # the driver's cache (a forkserver or Ray worker may have started with another)
-        os.environ["GRASPKIT_CACHE_DIR"] = job["cache_dir"]
-    if job.get("torch_threads"):  # objects run side by side: do not oversubscribe the cores
-        import torch
-
-        torch.set_num_threads(int(job["torch_threads"]))
     oj = ObjectJob(mesh=job["mesh"], scale=job["scale"], gripper=job["gripper"], top_k=job["top_k"],
                    workers=job.get("trial_workers", 1), approach=tuple(job["approach"]), n_sample=job["n_sample"],
                    name=job["name"], record=rerun)
@@ -67,10 +61,23 @@ def _setup_worker_logging(job: dict) -> None:
     root.setLevel(level)
 
 
+def _setup_worker_env(job: dict) -> None:
+    """The driver's cache folder (a forkserver or Ray worker may have started with another) and the
+    job's torch thread count (tasks run side by side: do not oversubscribe the cores), for every
+    work function."""
+    if job.get("cache_dir"):
+        os.environ["GRASPKIT_CACHE_DIR"] = job["cache_dir"]
+    if job.get("torch_threads"):
+        import torch
+
+        torch.set_num_threads(int(job["torch_threads"]))
+
+
 def child_main(conn, work, job: dict, obj_dir: str, rerun: bool) -> None:  # pragma: no cover - runs in a child
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     _setup_worker_logging(job)
     try:
+        _setup_worker_env(job)
         record, arrays = work(job, obj_dir, rerun)
         conn.send(("ok", record, arrays))
     except BaseException as exc:  # report everything to the parent, which records it
@@ -82,6 +89,7 @@ def child_main(conn, work, job: dict, obj_dir: str, rerun: bool) -> None:  # pra
 def ray_task(work, job: dict, obj_dir: str, rerun: bool):  # pragma: no cover - runs in a Ray worker
     _setup_worker_logging(job)
     try:
+        _setup_worker_env(job)
         record, arrays = work(job, obj_dir, rerun)
         return ("ok", record, arrays)
     except Exception as exc:

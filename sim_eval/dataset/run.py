@@ -49,15 +49,6 @@ DATASET_VERSION = 3  # 2: wide pair cone for objects short of candidates, depth 
 # 3: NaN where a motion was not measured, MuJoCo's mass properties, repeats over every group, welded STL
 
 
-def _worker_setup(job: dict) -> None:
-    if job.get("cache_dir"):
-        os.environ["GRASPKIT_CACHE_DIR"] = job["cache_dir"]
-    if job.get("torch_threads"):
-        import torch
-
-        torch.set_num_threads(int(job["torch_threads"]))
-
-
 def _configs(job: dict):
     from sim_eval.dataset.build import DatasetCfg
     from sim_eval.physics.config import GraspTrialCfg
@@ -79,7 +70,6 @@ def dataset_task(job: dict, obj_dir: str, rerun: bool = False) -> tuple[dict, di
     from sim_eval.batch.pipeline import load_object
     from sim_eval.dataset.build import build_object_dataset
 
-    _worker_setup(job)
     v, f, scale = load_object(job["mesh"], job["scale"])
     cfg, trial = _configs(job)
     record, arrays = build_object_dataset(v, f, load_gripper(job["gripper"]), cfg, trial_cfg=trial,
@@ -99,7 +89,6 @@ def dataset_plan_task(job: dict, obj_dir: str, rerun: bool = False) -> tuple[dic
     from sim_eval.batch.pipeline import load_object
     from sim_eval.dataset.build import object_physics, plan_evaluator, plan_object_dataset
 
-    _worker_setup(job)
     t0 = time.perf_counter()
     v, f, scale = load_object(job["mesh"], job["scale"])
     cfg, trial = _configs(job)
@@ -116,7 +105,6 @@ def dataset_chunk_task(job: dict, obj_dir: str, rerun: bool = False) -> tuple[di
 
     from sim_eval.dataset.build import run_dataset_trials
 
-    _worker_setup(job)
     plan = pickle.loads(Path(job["plan_file"]).read_bytes())["plan"]
     return run_dataset_trials(plan, range(int(job["start"]), int(job["stop"]))), {}
 

@@ -63,8 +63,6 @@ def label_task(job: dict, obj_dir: str, rerun: bool = False) -> tuple[dict, dict
     from sim_eval.label.files import read_grasp_file
     from sim_eval.physics.trial import label_margins
 
-    if job.get("cache_dir"):
-        os.environ["GRASPKIT_CACHE_DIR"] = job["cache_dir"]
     t0 = time.perf_counter()
     gs = read_grasp_file(job["input"], mesh=job["mesh"], scale=job["scale"])
     grip = load_gripper(job["gripper"])

@@ -93,6 +93,12 @@ def collision_inertia(link: etree._Element, mass: float, mesh_source: Callable[[
     return 0.5 * (I + I.T)
 
 
+def _add_inertia(inertial: etree._Element, I: np.ndarray) -> None:
+    """Append ``<inertia>`` with the tensor ``I (3, 3)`` to ``inertial``."""
+    etree.SubElement(inertial, "inertia", {k: f"{v:.9g}" for k, v in zip(
+        ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"), (I[0, 0], I[0, 1], I[0, 2], I[1, 1], I[1, 2], I[2, 2]))})
+
+
 def complete_inertials(robot: etree._Element, mesh_source: Callable[[str], Path | None], source: str) -> list[str]:
     """Add the missing ``<inertia>`` of every link whose ``<inertial>`` has a ``<mass>``; returns
     the links completed (one warning lists them)."""
@@ -108,9 +114,7 @@ def complete_inertials(robot: etree._Element, mesh_source: Callable[[str], Path 
             mass = None
         if mass is None or not mass > 0:
             continue
-        I = collision_inertia(link, mass, mesh_source)
-        etree.SubElement(inertial, "inertia", {k: f"{v:.9g}" for k, v in zip(
-            ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"), (I[0, 0], I[0, 1], I[0, 2], I[1, 1], I[1, 2], I[2, 2]))})
+        _add_inertia(inertial, collision_inertia(link, mass, mesh_source))
         done.append(str(link.get("name")))
     if done:
         logger.warning("%s: link(s) %s give a mass but no <inertia>; wrote one computed from their collision "
@@ -163,9 +167,7 @@ def complete_moving_masses(robot: etree._Element, mesh_source: Callable[[str], P
             for el in inertial.findall(tag):
                 inertial.remove(el)
         etree.SubElement(inertial, "mass", {"value": f"{mass:.9g}"})
-        I = collision_inertia(link, mass, mesh_source)
-        etree.SubElement(inertial, "inertia", {k: f"{v:.9g}" for k, v in zip(
-            ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"), (I[0, 0], I[0, 1], I[0, 2], I[1, 1], I[1, 2], I[2, 2]))})
+        _add_inertia(inertial, collision_inertia(link, mass, mesh_source))
         done.append(name)
     if done:
         logger.warning("%s: moving link(s) %s have no mass (nor do the links fixed to them); gave each %g kg with the "

@@ -212,10 +212,15 @@ def check_gripper_description(name_or_path, sim_trials: int = 10) -> list[Check]
     return checks + [Check("self_test", held == len(results), msg)]
 
 
+def _grip(g, ev) -> tuple[float, float]:
+    """``(hold, weight)`` in N: two pads' friction at the gripper's full force, and the weight of
+    the evaluator's object."""
+    return 2 * ev.trial_cfg.friction * g.actuation.max_finger_force, 9.81 * ev.index.object_mass
+
+
 def _grip_check(g, ev) -> Check:
     """Whether two pads' friction at the gripper's force carries the self-test box with margin."""
-    weight = 9.81 * ev.index.object_mass
-    hold = 2 * ev.trial_cfg.friction * g.actuation.max_finger_force
+    hold, weight = _grip(g, ev)
     msg = (f"{g.actuation.max_finger_force:g} N at the jaws hold {hold:.1f} N by friction ({ev.trial_cfg.friction:g}), "
            f"{hold / weight:.1f}x the self-test box's {weight:.2f} N")
     if hold >= GRIP_MARGIN * weight:
@@ -243,8 +248,7 @@ def self_test_cause(g, outcomes, ev) -> str:
         causes.append("likely cause: the TCP / pad depth: the pads close beside or above the box where the generator "
                       "puts the grasp point; check tcp (or kinematics.tcp) against the pads, and max_open_length")
     if {"dropped", "slipped"} & set(outcomes):
-        weight = 9.81 * ev.index.object_mass
-        hold = 2 * ev.trial_cfg.friction * g.actuation.max_finger_force  # two pads' friction at full force
+        hold, weight = _grip(g, ev)
         if hold < 5 * weight:
             causes.append(f"likely cause: the grip: {g.actuation.max_finger_force:g} N at the jaws (drive.force) "
                           f"hold {hold:.0f} N by friction against the {weight:.1f} N box; raise drive.force if the "

@@ -18,6 +18,8 @@ link) and the simulator (drive joints, opening table, TCP, actuation).
       jaw_force: 100.0                # N, the equivalent squeeze of the pads (reported)
       coupled: true                   # several driven joints move together (default); false: independent jaws
     pads: [left_inner_finger_pad, right_inner_finger_pad]   # links that touch the object
+    pad_faces:                        # optional: each pad's facing surface (link frame, m; init measures it)
+      left_inner_finger_pad: {box: [[-0.011, -0.001, -0.019], [0.011, 0.004, 0.019]], normal: [0, 1, 0]}
     kinematics:                       # forward kinematics, rows from open to closed
       q: [[0.0], [0.04], ...]         # drive joint values (one column per driven joint)
       opening: [0.0857, ...]          # m between the pads' contact surfaces
@@ -86,7 +88,7 @@ _PKG = "pkg://"
 
 #: Top-level keys a gripper.yaml may have (any version, then per version); others are warned about.
 _COMMON_KEYS = ("version", "name", "urdf", "root_link", "tcp", "box_model", "file_frame")
-_VERSION_KEYS = {1: ("fingers", "actuation"), 2: ("axes", "drive", "pads", "kinematics", "opening_range")}
+_VERSION_KEYS = {1: ("fingers", "actuation"), 2: ("axes", "drive", "pads", "pad_faces", "kinematics", "opening_range")}
 
 #: A gripper.yaml is a few levels deep; deeper nesting (or a YAML alias that contains itself) is refused,
 #: and so is a document whose aliases expand to more values than any description needs.
@@ -178,6 +180,8 @@ class GripperDescription:
     table_opening: np.ndarray | None = None  # (S,) m, strictly increasing
     table_tcp: np.ndarray | None = None  # (S, 3) pad middle in the root link
     pads: tuple[str, ...] = ()  # links that touch the object ((): the driven joints' child links)
+    #: pad link -> {"box": (2, 3), "normal": (3,)}: its facing surface, link frame (None: the whole links)
+    pad_faces: dict | None = None
     mimics: tuple[str, ...] = ()
     coupled: bool = False  # several driven joints move together (one motor): the sim couples them
     file_frame: FileFrame | None = None  # the frame grasp files use (None: built from the tcp, see FileFrame)
@@ -685,6 +689,7 @@ def _parse_v2(data: Mapping[str, Any], path: Path, box_model: GripperBoxModel, t
     force = _number(drive, "force", where + ": drive", positive=True)
     speed = _number(drive, "speed", where + ": drive", positive=True)
     pads = _names(data.get("pads"), "pads", where, count=2)
+    pad_faces = _pad_faces(data.get("pad_faces"), pads, where)
     kin = _section(data, "kinematics", path)
     q = _matrix(kin.get("q"), "kinematics.q", where, cols=len(joints))
     opening = _matrix(kin.get("opening"), "kinematics.opening", where, cols=1)[:, 0]
@@ -725,7 +730,32 @@ def _parse_v2(data: Mapping[str, Any], path: Path, box_model: GripperBoxModel, t
         opening_offset=0.0, opening_range=(lo, hi),
         actuation=GripperActuation(max_finger_force=jaw_force, speed=speed, force=force,
                                    jaw_speed=float(speed * share.min())),
-        table_q=q, table_opening=opening, table_tcp=ptcp, pads=pads, mimics=mimics, coupled=coupled)
+        table_q=q, table_opening=opening, table_tcp=ptcp, pads=pads, pad_faces=pad_faces, mimics=mimics,
+        coupled=coupled)
+
+
+def _pad_faces(raw, pads: tuple[str, ...], where: str) -> dict | None:
+    """``pad_faces: {LINK: {box: [[lo x, y, z], [hi x, y, z]], normal: [x, y, z]}}`` (m, the pad
+    link's frame): each pad's facing surface as ``gripper init`` measured it, the box around it
+    and its mean normal (None when absent)."""
+    if raw is None:
+        return None
+    if not isinstance(raw, Mapping) or set(map(str, raw)) - set(pads):
+        raise GripperError(f"{where}: 'pad_faces' must map the pad links {list(pads)} to {{box: [[lo x, y, z], "
+                           f"[hi x, y, z]], normal: [x, y, z]}} in the link's frame, got {raw!r:.200}.")
+    out = {}
+    for ln, face in raw.items():
+        if not isinstance(face, Mapping) or set(face) != {"box", "normal"}:
+            raise GripperError(f"{where}: 'pad_faces.{ln}' must have 'box' and 'normal', got {face!r:.200}.")
+        b = _matrix(face["box"], f"pad_faces.{ln}.box", where, cols=3)
+        if b.shape != (2, 3) or not np.all(b[0] <= b[1]):
+            raise GripperError(f"{where}: 'pad_faces.{ln}.box' must be [[lo x, y, z], [hi x, y, z]] with lo <= hi, "
+                               f"got {b.tolist()}.")
+        n = _vector3(face["normal"], f"pad_faces.{ln}.normal", where)
+        if not abs(np.linalg.norm(n) - 1.0) < 1e-3:
+            raise GripperError(f"{where}: 'pad_faces.{ln}.normal' must be a unit vector, got {n.tolist()}.")
+        out[str(ln)] = {"box": b, "normal": n / np.linalg.norm(n)}
+    return out
 
 
 def _digest(yaml_bytes: bytes, urdf: Path) -> str:

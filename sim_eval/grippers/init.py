@@ -53,6 +53,7 @@ __all__ = ["GripperInitError", "MeasuredGripper", "measure_gripper", "descriptio
 SAMPLES = 21  # rows of the kinematics table
 TIE = 0.002  # m: pad pairs approaching within this of the best are told apart by their gap
 PATCH = 0.002  # m: pad vertices this close to the facing surface make the contact patch
+FACE_PATCH = 0.0002  # m: the same for the facing surfaces' dense points (a finger slanted by 3 deg behind its pad is not the pad)
 PAIR_CONE_DEG = 15.0  # the generator's default antipodal cone (AntipodalSamplerCfg.max_angle)
 MAX_JAW_FORCE = 1000.0  # N: an effort giving more than this at the jaws is not a real limit
 GUESS_JAW_FORCE = 100.0  # N
@@ -88,23 +89,20 @@ class MeasuredGripper:
     pads: tuple[str, str]
     units: str
     report: list[str] = field(default_factory=list)
+    pad_faces: dict = field(default_factory=dict)  # pad link -> {"box", "normal"}: its facing surface, link frame
 
 
 HULL_EDGE = 0.004  # m: spacing of the points on each collision geom's convex hull
 
 
-def _link_points(robot, link, urdf_dir: Path, hull: bool = False) -> np.ndarray | None:
-    """Collision geometry of a link in the link frame (None: none): its vertices, or with
-    ``hull`` points covering it as MuJoCo collides it: each geom's convex hull (MuJoCo collides
-    a mesh through its hull, which spans a bent knuckle's concave side too), its faces
-    subdivided to ``HULL_EDGE``.  The pads' surfaces and the TCP come from the vertices (the
-    real contact surfaces), the box model and its coverage from the hulls."""
+def _link_meshes(robot, link, urdf_dir: Path) -> list:
+    """Each collision geometry of a link as a trimesh in the link frame (primitives meshed)."""
     import trimesh
 
     from assembly.meshes import resolve_mesh_path
     from sim_eval.assets import urdf_primitive_mesh
 
-    pts = []
+    out = []
     for col in robot.link_map[link].collisions:
         g = col.geometry
         m = urdf_primitive_mesh(g)
@@ -117,7 +115,22 @@ def _link_points(robot, link, urdf_dir: Path, hull: bool = False) -> np.ndarray 
                 m.apply_scale(np.broadcast_to(np.asarray(g.mesh.scale, float), (3,)))
         if m is None or not len(m.vertices):
             continue
-        T = col.origin if col.origin is not None else np.eye(4)
+        m = m.copy()
+        m.apply_transform(col.origin if col.origin is not None else np.eye(4))
+        out.append(m)
+    return out
+
+
+def _link_points(robot, link, urdf_dir: Path, hull: bool = False) -> np.ndarray | None:
+    """Collision geometry of a link in the link frame (None: none): its vertices, or with
+    ``hull`` points covering it as MuJoCo collides it: each geom's convex hull (MuJoCo collides
+    a mesh through its hull, which spans a bent knuckle's concave side too), its faces
+    subdivided to ``HULL_EDGE``.  The pads' surfaces and the TCP come from the vertices (the
+    real contact surfaces, :mod:`sim_eval.grippers.pads`), the box model and its coverage from the hulls."""
+    import trimesh
+
+    pts = []
+    for m in _link_meshes(robot, link, urdf_dir):
         verts = np.asarray(m.vertices, dtype=np.float64)
         if hull:
             try:
@@ -125,7 +138,7 @@ def _link_points(robot, link, urdf_dir: Path, hull: bool = False) -> np.ndarray 
                 verts, _ = trimesh.remesh.subdivide_to_size(h.vertices, h.faces, max_edge=HULL_EDGE)
             except Exception:  # flat or degenerate geometry (qhull refuses it): its vertices
                 pass
-        pts.append(np.asarray(verts) @ T[:3, :3].T + T[:3, 3])
+        pts.append(np.asarray(verts))
     return np.concatenate(pts) if pts else None
 
 
@@ -236,6 +249,7 @@ class _Hand:
         self._centre = np.array([p.mean(0) for p in self.points.values()]).reshape(-1, 3)  # link frames
         self._hull: dict[str, np.ndarray] | None = None
         self._motions: dict[tuple[str, float], np.ndarray] = {}  # (joint, value) -> its motion
+        self._faces: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # link -> subdivided (V, F)
 
     def _motion(self, joint, value: float) -> np.ndarray:
         key = (joint.name, value)  # a sweep moves one joint: the others' motions are reused
@@ -264,6 +278,33 @@ class _Hand:
         M = np.stack([T[ln] for ln in self.points]) if self.points else np.zeros((0, 4, 4))
         return np.einsum("lij,lj->li", M[:, :3, :3], self._centre) + M[:, :3, 3]
 
+    def face_mesh(self, link: str) -> tuple[np.ndarray, np.ndarray]:
+        """``(V, F)``: the link's collision geometry subdivided to the facing-surface spacing (link frame)."""
+        from sim_eval.grippers.pads import subdivided
+
+        m = self._faces.get(link)
+        if m is None:
+            m = self._faces[link] = subdivided(_link_meshes(self.robot, link, self.urdf.parent))
+        return m
+
+    def pad_world(self, q: dict[str, float], links, boxes: dict | None) -> dict[str, np.ndarray]:
+        """The pads' contact points in the root frame at ``q``: per link, its facing surface
+        (``boxes``: link -> ``{"box", "normal"}`` in the link frame, :func:`~sim_eval.grippers.pads.face_points`),
+        or all its vertices where ``boxes`` names none (descriptions written before faces were measured)."""
+        from sim_eval.grippers.pads import face_points
+
+        T = self.transforms(q)
+        out = {}
+        for ln in links:
+            if boxes and ln in boxes:
+                p = face_points(*self.face_mesh(ln), boxes[ln])
+            else:
+                p = self.points.get(ln)
+            if p is None or not len(p):
+                continue
+            out[ln] = p @ T[ln][:3, :3].T + T[ln][:3, 3]
+        return out
+
     @property
     def hull_points(self) -> dict[str, np.ndarray]:
         if self._hull is None:
@@ -281,9 +322,12 @@ def _gap(pa: np.ndarray, pb: np.ndarray, x: np.ndarray) -> float:
     return float((pb @ x).min() - (pa @ x).max())
 
 
-def _pad_middle(pa: np.ndarray, pb: np.ndarray, x: np.ndarray, y: np.ndarray, z: np.ndarray) -> np.ndarray:
+def _pad_middle(pa: np.ndarray, pb: np.ndarray, x: np.ndarray, y: np.ndarray, z: np.ndarray,
+                tol: float = PATCH) -> np.ndarray:
+    """The middle between the pads' contact patches: the points within ``tol`` of each pad's
+    surface nearest the other along ``x``."""
     ax, bx = pa @ x, pb @ x
-    patch = np.concatenate([pa[ax > ax.max() - PATCH], pb[bx < bx.min() + PATCH]])
+    patch = np.concatenate([pa[ax > ax.max() - tol], pb[bx < bx.min() + tol]])
     mx = 0.5 * (ax.max() + bx.min())
     my = 0.5 * ((patch @ y).min() + (patch @ y).max())
     mz = 0.5 * ((patch @ z).min() + (patch @ z).max())
@@ -382,6 +426,71 @@ class _Found:
     a: str
     b: str
     x: np.ndarray
+    faces: dict = field(default_factory=dict)  # pad link -> (2, 3) face box in its frame (pads.py)
+
+    def pads_at(self, q: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
+        """The two pads' facing-surface points in the root frame at ``q``."""
+        w = self.hand.pad_world(q, (self.a, self.b), self.faces)
+        return w[self.a], w[self.b]
+
+
+def _pose_gaps(hand: _Hand, a: str, b: str, x: np.ndarray, q: dict, hits: bool = False) -> tuple:
+    from sim_eval.grippers.pads import facing_gaps
+
+    (Va, Fa), (Vb, Fb) = hand.face_mesh(a), hand.face_mesh(b)
+    T = hand.transforms(q)
+    return facing_gaps(Va @ T[a][:3, :3].T + T[a][:3, 3], Fa, Vb @ T[b][:3, :3].T + T[b][:3, 3], Fb, x, hits)
+
+
+def _measure_faces(hand: _Hand, a: str, b: str, x: np.ndarray, open_q: dict, closed_q: dict) -> dict:
+    """Each pad's facing surface (:mod:`sim_eval.grippers.pads`): ``{link: {"box", "normal"},
+    "rates": {link: per-triangle closing rate}}``; {} when none is found (the whole links)."""
+    from sim_eval.grippers.pads import FACE_ROWS, closing_rate, face_box
+
+    (Va, Fa), (Vb, Fb) = hand.face_mesh(a), hand.face_mesh(b)
+    if not len(Fa) or not len(Fb):
+        return {}
+    ga, gb = [], []
+    for t in FACE_ROWS:
+        g = _pose_gaps(hand, a, b, x, {n: open_q[n] + t * (closed_q[n] - open_q[n]) for n in open_q})
+        ga.append(g[0])
+        gb.append(g[1])
+    rates = {a: closing_rate(np.array(FACE_ROWS), ga), b: closing_rate(np.array(FACE_ROWS), gb)}
+    boxes = {a: face_box(Va, Fa, rates[a]), b: face_box(Vb, Fb, rates[b])}
+    if any(v is None for v in boxes.values()):
+        return {}
+    return {**boxes, "rates": rates}
+
+
+def _nearest_faces(hand: _Hand, a: str, b: str, x: np.ndarray, open_q: dict, closed_q: dict,
+                   faces: dict) -> dict:
+    """The faces again, at the drive pose where ``faces`` are most nearly parallel (the open end
+    on a tie): the closing triangles nearest the other pad (:func:`~sim_eval.grippers.pads.nearest_face`)."""
+    from sim_eval.grippers.pads import face_angle, nearest_faces
+
+    rows = [{n: open_q[n] + t * (closed_q[n] - open_q[n]) for n in open_q} for t in np.linspace(0, 1, SAMPLES)]
+    ang = []
+    for r in rows:
+        T = hand.transforms(r)
+        ang.append(face_angle(T[a][:3, :3], faces[a], T[b][:3, :3], faces[b]))
+    q = rows[int(np.argmin(np.round(np.degrees(ang), 1)))]
+    near = nearest_faces(*hand.face_mesh(a), *hand.face_mesh(b), _pose_gaps(hand, a, b, x, q, hits=True),
+                         faces["rates"][a], faces["rates"][b])
+    return {a: faces[a], b: faces[b]} if near is None else dict(zip((a, b), near))
+
+
+def _fixed_jaw_axis(hand: _Hand, a: str, b: str, x: np.ndarray, open_q: dict, closed_q: dict,
+                    faces: dict) -> np.ndarray | None:
+    """For one fixed jaw and one moving jaw: the closing axis along the fixed pad's facing
+    surface (its mean normal, toward the moving pad), so grasps put the fixed pad flat on its
+    contact; None when both pads move."""
+    To, Tc = hand.transforms(open_q), hand.transforms(closed_q)
+    still = [ln for ln in (a, b) if np.allclose(To[ln], Tc[ln], atol=1e-9)]
+    if len(still) != 1 or not faces:
+        return None
+    ln = still[0]
+    n = To[ln][:3, :3] @ np.asarray(faces[ln]["normal"], np.float64)
+    return n if ln == a else -n
 
 
 def _search(robot, root: str, urdf: Path, progress: Progress | None) -> _Found:
@@ -459,7 +568,14 @@ def _search(robot, root: str, urdf: Path, progress: Progress | None) -> _Found:
     _, a, b, x = best
     if x[int(np.argmax(np.abs(x)))] < 0:  # deterministic: the closing axis along the root's positive axis
         a, b, x = b, a, -x
-    return _Found(root, sub, driven, mimics, lims, hand, open_q, closed_q, a, b, x)
+    faces = _measure_faces(hand, a, b, x, open_q, closed_q)
+    if faces:  # one moving jaw: close along the fixed pad's normal, before and after the faces are refined
+        fixed_x = _fixed_jaw_axis(hand, a, b, x, open_q, closed_q, faces)
+        x = x if fixed_x is None else fixed_x
+        faces = _nearest_faces(hand, a, b, x, open_q, closed_q, faces)
+        fixed_x = _fixed_jaw_axis(hand, a, b, x, open_q, closed_q, faces)
+        x = x if fixed_x is None else fixed_x
+    return _Found(root, sub, driven, mimics, lims, hand, open_q, closed_q, a, b, x, faces)
 
 
 def _find_hand(robot, urdf: Path, progress: Progress | None) -> tuple[_Found, list[str]]:
@@ -518,15 +634,15 @@ def _hand_of(robot, urdf: Path, root_link: str | None, progress: Progress | None
 
 
 def _opening_table(found: _Found, urdf: Path, report: list[str],
-                   progress: Progress | None) -> tuple[list[dict], list[dict], np.ndarray]:
-    """Step 4: the joint values, the links' world points and the opening of each row from open
-    to closed, ending where the opening stops falling (said in ``report``)."""
+                   progress: Progress | None) -> tuple[list[dict], list[tuple], np.ndarray]:
+    """Step 4: the joint values, the pads' facing-surface points (root frame) and the opening of
+    each row from open to closed, ending where the opening stops falling (said in ``report``)."""
     driven, open_q, closed_q, a, b, x = found.driven, found.open_q, found.closed_q, found.a, found.b, found.x
     _stage(progress, f"tabulating the opening over {SAMPLES} rows between pads {a!r} and {b!r}")
-    ts = np.linspace(0.0, 1.0, SAMPLES)
+    ts = _antipodal_window(found, urdf, report)
     rows = [{n: open_q[n] + t * (closed_q[n] - open_q[n]) for n in driven} for t in ts]
-    worlds = [found.hand.world(r) for r in rows]
-    openings = np.array([_gap(w[a], w[b], x) for w in worlds])
+    worlds = [found.pads_at(r) for r in rows]
+    openings = np.array([_gap(pa, pb, x) for pa, pb in worlds])
     step = np.diff(openings)
     if not np.all(step < 0):
         k = int(np.argmax(step >= 0))  # first row after which the opening stops falling
@@ -539,18 +655,67 @@ def _opening_table(found: _Found, urdf: Path, report: list[str],
     return rows, worlds, openings
 
 
-def _grasp_axes(found: _Found, worlds: list[dict],
+def _face_angles(found: _Found, rows: list[dict]) -> np.ndarray:
+    """Per row, the angle (rad) between the pads' facing surfaces (their mean normals)."""
+    from sim_eval.grippers.pads import face_angle
+
+    a, b = found.a, found.b
+    out = []
+    for r in rows:
+        T = found.hand.transforms(r)
+        out.append(face_angle(T[a][:3, :3], found.faces[a], T[b][:3, :3], found.faces[b]))
+    return np.array(out)
+
+
+def _antipodal_window(found: _Found, urdf: Path, report: list[str]) -> np.ndarray:
+    """The table's drive fractions (0 open, 1 closed): the whole drive, or where the pads' facing
+    surfaces turn (a rotating jaw), the part of it around the most nearly parallel pose where
+    they stay within twice the generator's pair cone: a jaw swung wide open makes no antipodal
+    pair, and a box model sized for it would cover the hand poorly (said in ``report``)."""
+    full = np.linspace(0.0, 1.0, SAMPLES)
+    if not found.faces:
+        return full
+    fine = np.linspace(0.0, 1.0, 4 * (SAMPLES - 1) + 1)
+    rows = [{n: found.open_q[n] + t * (found.closed_q[n] - found.open_q[n]) for n in found.driven} for t in fine]
+    ang = np.degrees(_face_angles(found, rows))
+    limit = 2 * PAIR_CONE_DEG
+    if not np.isfinite(ang).all() or ang.max() <= limit:
+        return full
+    k = int(np.argmin(ang))
+    if ang[k] > limit:
+        raise GripperInitError(f"{urdf}: the facing surfaces of pads {found.a!r} and {found.b!r} are never within "
+                               f"{limit:g} deg of parallel as {found.driven} close (at best {ang[k]:.0f} deg): the "
+                               "jaws make no antipodal pair; give --root-link of the hand if these are not its pads")
+    lo, hi = k, k
+    while lo > 0 and ang[lo - 1] <= limit:
+        lo -= 1
+    while hi < len(fine) - 1 and ang[hi + 1] <= limit:
+        hi += 1
+    if hi == lo:
+        hi, lo = min(hi + 1, len(fine) - 1), max(lo - 1, 0)
+    q0 = {n: rows[lo][n] for n in found.driven}
+    q1 = {n: rows[hi][n] for n in found.driven}
+    report.append(f"measured: the pads' faces turn as the jaws close ({ang[0]:.0f} deg apart fully open, "
+                  f"{ang[k]:.1f} deg at best); the table covers the drive where they are within {limit:g} deg "
+                  "(twice the generator's pair cone, where the jaws make an antipodal pair): "
+                  + ", ".join(f"{n} {q0[n]:+.4g} -> {q1[n]:+.4g}" for n in found.driven))
+    return np.linspace(fine[lo], fine[hi], SAMPLES)
+
+
+def _grasp_axes(found: _Found, worlds: list[tuple],
                 urdf: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``(z, ptcp, R, tcp)``: the approach axis, each row's pad middle, the grasp frame's
-    rotation and the TCP (the pad middle when open) in the root link."""
+    rotation and the TCP (the pad middle when open) in the root link (``worlds``: each row's
+    two pads' facing-surface points)."""
     a, b, x = found.a, found.b, found.x
-    mid_open = 0.5 * (worlds[0][a].mean(0) + worlds[0][b].mean(0))
+    mid_open = 0.5 * (worlds[0][0].mean(0) + worlds[0][1].mean(0))
     z = mid_open - (mid_open @ x) * x
     if np.linalg.norm(z) < 1e-6:
         raise GripperInitError(f"{urdf}: the pads ({a!r}, {b!r}) sit at the root link's origin; cannot tell the approach axis")
     z /= np.linalg.norm(z)
     y = np.cross(z, x)
-    ptcp = np.array([_pad_middle(w[a], w[b], x, y, z) for w in worlds])
+    tol = FACE_PATCH if found.faces else PATCH
+    ptcp = np.array([_pad_middle(pa, pb, x, y, z, tol) for pa, pb in worlds])
     R = np.stack([x, y, z], axis=1)
     tcp = np.eye(4)
     tcp[:3, :3] = R
@@ -566,6 +731,15 @@ def _report_measured(report: list[str], found: _Found, openings: np.ndarray, ptc
     report.append(f"measured: pads {found.a!r} and {found.b!r}; drive {driven}"
                   + (f" with mimics {mimics}" if mimics else "") + "; closing "
                   + ", ".join(f"{n} {open_q[n]:+.4g} -> {closed_q[n]:+.4g}" for n in driven))
+    if found.faces:
+        report.append("measured: the pads' facing surfaces (the collision geometry that faces the other jaw and "
+                      "closes on it; pad_faces, boxes in each link's frame): " + "; ".join(
+                          f"{ln!r} {np.round(f['box'][1] - f['box'][0], 4).tolist()} m at "
+                          f"{np.round(f['box'].mean(0), 4).tolist()}, normal {np.round(f['normal'], 3).tolist()}"
+                          for ln, f in found.faces.items()))
+    else:
+        report.append("guessed: no facing surfaces found between the pads; the opening is measured between the "
+                      "pad links' extreme points")
     report.append(f"measured: opening {openings[0] * 1000:.1f} mm (open) .. {openings[-1] * 1000:.1f} mm (closed) over "
                   f"{len(openings)} rows; pad middle moves {np.ptp(along) * 1000:.1f} mm along the approach")
     if openings[-1] < 0:
@@ -630,7 +804,10 @@ def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, 
     _stage(progress, "sizing the box model over the table (collision hulls)")
     hull_worlds = [hand.world(r, hull=True) for r in rows]
     box = _box_model(hand.points, hull_worlds, ptcp, R, a, b, openings, report)
-    _report_pad_angles(report, hull_worlds, a, b, found.x, openings)
+    if found.faces:
+        _report_pad_angles(report, None, a, b, found.x, openings, angles=_face_angles(found, rows))
+    else:
+        _report_pad_angles(report, hull_worlds, a, b, found.x, openings)
     force, speed, jaw_force, ratio, units = _drive_limits(robot, found, openings, report)
     q_table = np.array([[r[n] for n in driven] for r in rows])
     return MeasuredGripper(
@@ -638,20 +815,23 @@ def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, 
         table_q=np.round(q_table, 7), table_opening=np.round(openings, 7), table_tcp=np.round(ptcp, 7),
         opening_range=(math.ceil(round(lo_open, 7) * 1e6) / 1e6, math.floor(round(hi_open, 7) * 1e6) / 1e6), tcp=tcp, box=box, force=round(float(force), 6),
         speed=round(float(speed), 6), jaw_force=round(float(jaw_force), 3),
-        jaw_speed=round(float(speed * ratio.min()), 6), pads=(a, b), units=units, report=report)
+        jaw_speed=round(float(speed * ratio.min()), 6), pads=(a, b), units=units, report=report,
+        pad_faces={ln: {"box": np.round(f["box"], 6), "normal": np.round(f["normal"], 6)}
+                   for ln, f in found.faces.items()})
 
 
-def pad_face_angles(worlds: list[dict], a: str, b: str, x: np.ndarray) -> np.ndarray:
-    """Per table row, the angle (rad) between the two pads' facing surfaces: each pad's hull points
-    within ``PATCH`` of its extreme along the closing axis ``x`` (towards the other pad), the
-    normal of their best-fit plane; 0 where the faces are parallel, NaN where a face is a line."""
+def pad_face_angles(worlds: list[dict], a: str, b: str, x: np.ndarray, patch: float = PATCH) -> np.ndarray:
+    """Per table row, the angle (rad) between the two pads' facing surfaces where no facing
+    surface was measured: each pad's points within ``patch`` of its extreme along the closing
+    axis ``x`` (towards the other pad), the normal of their best-fit plane; 0 where the faces
+    are parallel, NaN where a face is a line."""
     out = []
     for w in worlds:
         normals = []
         for link, sign in ((a, 1.0), (b, -1.0)):
             p = np.asarray(w[link], np.float64)
             s = sign * (p @ x)
-            face = p[s > s.max() - PATCH]
+            face = p[s > s.max() - patch]
             if len(face) < 3:
                 normals.append(None)
                 continue
@@ -662,10 +842,12 @@ def pad_face_angles(worlds: list[dict], a: str, b: str, x: np.ndarray) -> np.nda
     return np.array(out)
 
 
-def _report_pad_angles(report: list[str], worlds, a: str, b: str, x: np.ndarray, openings: np.ndarray) -> None:
+def _report_pad_angles(report: list[str], worlds, a: str, b: str, x: np.ndarray, openings: np.ndarray,
+                       angles: np.ndarray | None = None) -> None:
     """Says where the pads' faces are parallel: a rotating jaw's are at one angle only, and the
-    jaws make an antipodal pair only while the angle is within the generator's pair cone."""
-    ang = np.degrees(pad_face_angles(worlds, a, b, x))
+    jaws make an antipodal pair only while the angle is within the generator's pair cone
+    (``angles``: per row, rad, measured already; else from ``worlds`` by :func:`pad_face_angles`)."""
+    ang = np.degrees(pad_face_angles(worlds, a, b, x) if angles is None else angles)
     if not np.isfinite(ang).any():
         return
     if np.nanmax(ang) <= 1.0:
@@ -730,28 +912,34 @@ def _box_model(points, worlds, ptcp, R, a, b, openings, report) -> dict:
     box.update(point_sample_dense=0.01, max_decomposition_hulls=16, open_check_margin=0.01)
     if depth > 0:
         box.update(root_x_width=round(2 * px, 6), root_y_thickness=round(2 * py, 6))
-    box["finger_extension"] = round(float(-top - zb), 6) + 0.0
+    box["finger_extension"] = max(round(float(-top - zb), 6), 0.0) + 0.0  # nothing below the fingers: none
     report.append(f"measured: box model covering the hand over the table: {box}")
     return box
 
 
 def fk_openings(gripper) -> tuple[np.ndarray, np.ndarray]:
     """Forward kinematics of a loaded :class:`~graspkit.gripper.GripperDescription` at each row
-    of its kinematics table: ``(openings (S,), pad middles (S, 3))`` measured between its pads
-    along its closing axis (what the table should say)."""
+    of its kinematics table: ``(openings (S,), pad middles (S, 3))`` measured between its pads'
+    facing surfaces (``pad_faces``; the whole pad links where the file has none) along its
+    closing axis (what the table should say)."""
     robot = _load(Path(gripper.urdf_path))
     hand = _Hand(robot, gripper.root_link, Path(gripper.urdf_path))
     R = gripper.tcp[:3, :3]
     a, b = _pads_of(gripper, robot)
-    w = hand.world(dict(zip(gripper.drive_joints, map(float, gripper.table_q[-1]))))  # widest: a on -x
-    if (_pad_points(w, a) @ R[:, 0]).mean() > (_pad_points(w, b) @ R[:, 0]).mean():
+    faces = dict(gripper.pad_faces or {})
+
+    def pads(q):
+        w = hand.pad_world(dict(zip(gripper.drive_joints, map(float, q))), a + b, faces)
+        return _pad_points(w, a), _pad_points(w, b)
+
+    pa, pb = pads(gripper.table_q[-1])  # widest: a on -x
+    if (pa @ R[:, 0]).mean() > (pb @ R[:, 0]).mean():
         a, b = b, a
     ops, mids = [], []
     for q in gripper.table_q:
-        w = hand.world(dict(zip(gripper.drive_joints, map(float, q))))
-        pa, pb = _pad_points(w, a), _pad_points(w, b)
+        pa, pb = pads(q)
         ops.append(_gap(pa, pb, R[:, 0]))
-        mids.append(_pad_middle(pa, pb, R[:, 0], R[:, 1], R[:, 2]))
+        mids.append(_pad_middle(pa, pb, R[:, 0], R[:, 1], R[:, 2], FACE_PATCH if faces else PATCH))
     return np.array(ops), np.array(mids)
 
 
@@ -820,6 +1008,9 @@ def description_yaml(m: MeasuredGripper, out_dir: Path) -> str:
                   "units": m.units, "jaw_force": m.jaw_force, "jaw_speed": m.jaw_speed,
                   **({"coupled": True} if len(m.drive) > 1 else {})},
         "pads": list(m.pads),
+        **({"pad_faces": {ln: {"box": [[float(v) + 0.0 for v in r] for r in f["box"]],
+                               "normal": [float(v) + 0.0 for v in f["normal"]]} for ln, f in m.pad_faces.items()}}
+           if m.pad_faces else {}),
         "kinematics": {"q": [[float(v) + 0.0 for v in r] for r in m.table_q],
                        "opening": [float(v) + 0.0 for v in m.table_opening],
                        "tcp": [[float(v) + 0.0 for v in r] for r in m.table_tcp]},

@@ -33,7 +33,7 @@ from lxml import etree
 
 from assembly.errors import AssemblyError, URDFError
 from assembly.inertia import complete_inertials, complete_moving_masses
-from assembly.meshes import MeshPlanner, PackageDirs, normalize_package_dirs, resolve_mesh_path
+from assembly.meshes import MUJOCO_UNREADABLE, MeshPlanner, PackageDirs, normalize_package_dirs, resolve_mesh_path
 from assembly.naming import NameRegistry, apply_case, normalize_name_case, validate_prefix
 from assembly.paths import resolve_input_path
 from assembly.transforms import as_rigid_transform, format_floats, xyz_rpy_from_matrix
@@ -155,6 +155,8 @@ class URDFAssemblyManager:
         self.robot_name = robot_name
         #: ``<mujoco><compiler/></mujoco>`` attributes for the output; None writes no block.
         self.mujoco_compiler: dict[str, str] | None = dict(DEFAULT_MUJOCO_COMPILER)
+        #: write meshes MuJoCo cannot read (COLLADA, PLY, GLB) as STL copies (for a simulation)
+        self.mujoco_meshes: bool = False
         self._components: dict[str, AssemblyComponent] = {}
         self._sensors: dict[str, AttachedSensor] = {}
         self._prefix: dict[str, str | None] = {
@@ -438,7 +440,7 @@ class URDFAssemblyManager:
 
     def _build(self, out_dir: Path, quiet: bool = False) -> tuple[etree._Element, MeshPlanner, list[dict[str, Any]]]:
         case = self._name_case
-        planner = MeshPlanner(out_dir)
+        planner = MeshPlanner(out_dir, convert=MUJOCO_UNREADABLE if self.mujoco_meshes else ())
         links_reg, joints_reg, misc_reg = NameRegistry(), NameRegistry(), NameRegistry()
         materials: set[str] = set()
         robot = etree.Element("robot", name=self.robot_name)
@@ -527,6 +529,7 @@ class URDFAssemblyManager:
             "robot_name": self.robot_name,
             "name_case": self._name_case,
             "mujoco_compiler": self.mujoco_compiler,
+            "mujoco_meshes": self.mujoco_meshes,
             "inputs": inputs,
             "files": files,
         }

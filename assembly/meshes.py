@@ -31,6 +31,7 @@ __all__ = [
     "resolve_mesh_path",
     "PlannedFile",
     "MeshPlanner",
+    "MUJOCO_UNREADABLE",
 ]
 
 logger = logging.getLogger(__name__)
@@ -107,7 +108,13 @@ def resolve_mesh_path(filename: str, urdf_dir: Path, package_dirs: PackageDirs =
     if filename.startswith("package://"):
         rest = filename[len("package://"):]
         pkg, _, rel = rest.partition("/")
-        if not pkg or not rel:
+        if not rel:
+            return None
+        if not pkg:  # package:///file.stl (no package name, seen in exported URDFs): beside the URDF, or above it
+            for folder in [urdf_dir, *list(urdf_dir.parents)[:2]]:
+                cand = folder / unquote(rel)
+                if cand.is_file():
+                    return cand.absolute()
             return None
         for cand in _package_candidates(pkg, unquote(rel), urdf_dir, package_dirs):
             if cand.is_file():
@@ -129,6 +136,24 @@ def resolve_mesh_path(filename: str, urdf_dir: Path, package_dirs: PackageDirs =
     if not p.is_absolute():
         p = urdf_dir / p
     return p.absolute() if p.is_file() else None
+
+
+#: mesh formats MuJoCo cannot read that trimesh can: converted to STL for a simulation (MeshPlanner's ``convert``)
+MUJOCO_UNREADABLE = (".dae", ".ply", ".glb")
+
+
+def _as_stl(source: Path) -> bytes:
+    """``source`` (any mesh format trimesh reads, every part merged, scene transforms applied)
+    as binary STL bytes; :class:`URDFError` when it holds no triangles or cannot be read."""
+    import trimesh
+
+    try:
+        mesh = trimesh.load(str(source), force="mesh", skip_materials=True)
+    except Exception as exc:
+        raise URDFError(f"mesh '{source}': cannot be read to convert it for MuJoCo ({exc}).") from exc
+    if not isinstance(mesh, trimesh.Trimesh) or not len(mesh.faces):
+        raise URDFError(f"mesh '{source}': holds no triangles; MuJoCo needs a triangle mesh.")
+    return mesh.export(file_type="stl")
 
 
 def _safe_name(name: str, default: str = "mesh") -> str:
@@ -174,8 +199,10 @@ class MeshPlanner:
     by stem, so two different ``finger.obj`` would otherwise be merged into one asset).
     """
 
-    def __init__(self, out_dir: Path) -> None:
+    def __init__(self, out_dir: Path, convert: Iterable[str] = ()) -> None:
         self.out_dir = Path(out_dir).absolute()
+        #: lower-case extensions written as binary STL instead (MuJoCo reads only STL, OBJ and MSH)
+        self.convert = frozenset(e.lower() for e in convert)
         self.files: dict[Path, PlannedFile] = {}
         self._by_key: dict[tuple[str, Path], str] = {}
         self._stems: set[str] = set()
@@ -199,7 +226,10 @@ class MeshPlanner:
         dest = self.out_dir / folder / f"{stem}{ext}"
         data = None
         lower = ext.lower()
-        if lower == ".obj":
+        if lower in self.convert:
+            dest = dest.with_suffix(".stl")
+            data = _as_stl(source)
+        elif lower == ".obj":
             data = self._plan_obj(source, dest.parent)
         elif lower == ".dae":
             data = self._plan_dae(source, dest.parent)

@@ -106,6 +106,7 @@ def _robot_manager(gripper: GripperDescription):
 
     mgr = URDFAssemblyManager(robot_name=f"floating_{gripper.name}")
     mgr.name_case = {"joint": "original", "link": "original"}
+    mgr.mujoco_meshes = True  # a gripper's COLLADA/PLY/glTF collision meshes as STL
     if not mgr.add_component("arm", MOUNT_URDF, attach_link="flange"):
         raise SimulationError(f"the mount URDF {MOUNT_URDF} was rejected (see the error log)")
     if not mgr.add_component("hand", gripper.urdf_path, transform=np.linalg.inv(gripper.tcp), root_link=gripper.root_link):

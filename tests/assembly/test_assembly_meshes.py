@@ -199,3 +199,36 @@ def test_mesh_scale_is_kept(tmp_path):
     assert mesh.get("scale") == "0.001 0.001 0.001"
     robot = load_checked(path)
     np.testing.assert_allclose(robot.scene.extents, [5e-5] * 3, rtol=1e-6)
+
+
+@pytest.mark.parametrize("ext", [".ply", ".glb"])
+def test_meshes_mujoco_cannot_read_become_stl_copies_for_a_simulation(tmp_path, ext):
+    # mani-skill's Koch ships .glb collision pieces, its SO-100 .ply: MuJoCo reads STL, OBJ and MSH only
+    src = tmp_path / "in" / f"piece{ext}"
+    src.parent.mkdir(parents=True)
+    trimesh.creation.box(extents=(0.04, 0.02, 0.01)).export(str(src))
+    urdf = robot_with_meshes(tmp_path / "in" / "hand.urdf", f"piece{ext}", f"piece{ext}")
+    as_is = merge(tmp_path / "plain", urdf)
+    assert {Path(n).suffix for n in mesh_filenames(as_is)} == {ext}  # a plain assembly keeps the file
+    mgr = URDFAssemblyManager()
+    mgr.mujoco_meshes = True
+    assert mgr.add_component("arm", MOUNT) and mgr.add_component("hand", urdf)
+    out = tmp_path / "sim" / "robot.urdf"
+    mgr.merge_urdfs(out)
+    names = mesh_filenames(out)
+    assert names and all(n.endswith(".stl") for n in names)
+    conv = trimesh.load(str(out.parent / names[-1]), force="mesh")
+    np.testing.assert_allclose(conv.extents, [0.04, 0.02, 0.01], atol=1e-6)  # the same geometry
+    assert conv.volume == pytest.approx(0.04 * 0.02 * 0.01, rel=1e-6)
+    model = mujoco.MjModel.from_xml_path(str(out))
+    assert model.nmesh >= 1
+
+
+def test_a_package_uri_without_a_package_name_resolves_beside_the_urdf(tmp_path):
+    # phosphobot's Koch: filename="package:///static_side.stl"
+    from assembly.meshes import resolve_mesh_path
+
+    mesh = write_box(tmp_path / "koch" / "static_side.stl")
+    assert resolve_mesh_path("package:///static_side.stl", tmp_path / "koch") == mesh.absolute()
+    assert resolve_mesh_path("package:///static_side.stl", tmp_path / "koch" / "urdf") == mesh.absolute()
+    assert resolve_mesh_path("package:///missing.stl", tmp_path / "koch") is None

@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 from graspkit.errors import GripperError
-from graspkit.gripper import gripper_from_copy, load_gripper
+from graspkit.gripper import gripper_from_copy
 from graspkit_cli.main import main
 from sim_eval.grippers.init import fk_openings
+from test_one_moving_jaw import _described  # init on a URDF text, the description loaded
 
 _IN = '<inertial><mass value="{m}"/><inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/></inertial>'
 
@@ -44,20 +45,11 @@ SERVO_HINGE = f"""<robot name="servo_hinge">
 </robot>"""
 
 
-def _described(tmp_path, text: str):
-    urdf = tmp_path / "jaw.urdf"
-    urdf.write_text(text)
-    out = tmp_path / "g"
-    assert main(["gripper", "init", str(urdf), "--out", str(out), "-q"]) == 0
-    return load_gripper(out / "gripper.yaml")
-
-
 def test_a_fixed_jaw_on_its_servo_is_measured_at_its_pad_face(tmp_path):
     g = _described(tmp_path, SERVO_SLIDE)
     # the opening is the slide's travel, 0-70 mm, as between the plate and the moving jaw alone
     assert g.opening_range == pytest.approx((0.0, 0.07), abs=1e-6)
-    np.testing.assert_allclose(g.table_opening, np.abs(g.table_q[:, 0] - 0.0) if g.table_q[0, 0] == 0 else
-                               g.table_q[:, 0], atol=1e-6)
+    np.testing.assert_allclose(g.table_opening, g.table_q[:, 0], atol=1e-6)  # opening = the slide's q
     x = g.tcp[:3, 0] * np.sign(g.tcp[0, 0])
     for w in (0.07, 0.03):  # the pad middle: x = 40 mm - w / 2, z = 80 mm (the faces span z 50-110 mm)
         T = g.tcp_at(w)

@@ -256,13 +256,18 @@ def test_cli_generate_says_it_uses_the_annotation(box_mesh, tmp_path, monkeypatc
     assert summary["n_pairs"] == pairs.shape[0] and summary["n_grasps"] == n_grasps > 0
 
 
-def test_cli_annotate_bad_device(capsys):
-    from graspkit_cli.main import main
+def test_cli_annotate_bad_device():
+    # in a process that sees no GPU (CUDA_VISIBLE_DEVICES=""), so it runs on CUDA machines too
+    import os
+    import subprocess
+    import sys
 
-    if torch.cuda.is_available():
-        pytest.skip("this machine has CUDA, so the 'no CUDA device' error under test cannot occur")
-    assert main(["annotate", "--mesh_path", str(BOX), "--device", "cuda"]) == 2
-    assert "torch has no CUDA device here" in capsys.readouterr().err
+    env = {**os.environ, "CUDA_VISIBLE_DEVICES": ""}
+    code = ("import sys; from graspkit_cli.main import main; "
+            f"sys.exit(main(['annotate', '--mesh_path', {str(BOX)!r}, '--device', 'cuda']))")
+    proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    assert "torch has no CUDA device here" in proc.stderr
 
 
 def test_cli_annotate_writes_the_confirmed_selection(tmp_path, monkeypatch, capsys):

@@ -115,14 +115,13 @@ def _link_meshes(robot, link, urdf_dir: Path) -> list:
                 m.apply_scale(np.broadcast_to(np.asarray(g.mesh.scale, float), (3,)))
         if m is None or not len(m.vertices):
             continue
-        m = m.copy()
         m.apply_transform(col.origin if col.origin is not None else np.eye(4))
         out.append(m)
     return out
 
 
-def _link_points(robot, link, urdf_dir: Path, hull: bool = False) -> np.ndarray | None:
-    """Collision geometry of a link in the link frame (None: none): its vertices, or with
+def _link_points(meshes: list, hull: bool = False) -> np.ndarray | None:
+    """Collision geometry of a link (``meshes``: :func:`_link_meshes`) in the link frame (None: none): its vertices, or with
     ``hull`` points covering it as MuJoCo collides it: each geom's convex hull (MuJoCo collides
     a mesh through its hull, which spans a bent knuckle's concave side too), its faces
     subdivided to ``HULL_EDGE``.  The pads' surfaces and the TCP come from the vertices (the
@@ -130,7 +129,7 @@ def _link_points(robot, link, urdf_dir: Path, hull: bool = False) -> np.ndarray 
     import trimesh
 
     pts = []
-    for m in _link_meshes(robot, link, urdf_dir):
+    for m in meshes:
         verts = np.asarray(m.vertices, dtype=np.float64)
         if hull:
             try:
@@ -245,11 +244,19 @@ class _Hand:
         #: mimic joint -> its leader's name (None: the leader is not actuated: the offset alone, as yourdfpy does)
         self._leader = {j.name: (j.mimic.joint if j.mimic.joint in actuated else None)
                         for j in self.joints if j.mimic is not None}
-        self.points = {ln: p for ln in sub if (p := _link_points(robot, ln, urdf.parent)) is not None}
+        self._meshes: dict[str, list] = {}  # link -> its collision meshes, read once
+        self.points = {ln: p for ln in sub if (p := _link_points(self.meshes(ln))) is not None}
         self._centre = np.array([p.mean(0) for p in self.points.values()]).reshape(-1, 3)  # link frames
         self._hull: dict[str, np.ndarray] | None = None
         self._motions: dict[tuple[str, float], np.ndarray] = {}  # (joint, value) -> its motion
         self._faces: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # link -> subdivided (V, F)
+
+    def meshes(self, link: str) -> list:
+        """The link's collision geometry as trimesh meshes in its frame (read from disk once)."""
+        m = self._meshes.get(link)
+        if m is None:
+            m = self._meshes[link] = _link_meshes(self.robot, link, self.urdf.parent)
+        return m
 
     def _motion(self, joint, value: float) -> np.ndarray:
         key = (joint.name, value)  # a sweep moves one joint: the others' motions are reused
@@ -284,7 +291,7 @@ class _Hand:
 
         m = self._faces.get(link)
         if m is None:
-            m = self._faces[link] = subdivided(_link_meshes(self.robot, link, self.urdf.parent))
+            m = self._faces[link] = subdivided(self.meshes(link))
         return m
 
     def pad_world(self, q: dict[str, float], links, boxes: dict | None) -> dict[str, np.ndarray]:
@@ -308,7 +315,7 @@ class _Hand:
     @property
     def hull_points(self) -> dict[str, np.ndarray]:
         if self._hull is None:
-            self._hull = {ln: _link_points(self.robot, ln, self.urdf.parent, hull=True) for ln in self.points}
+            self._hull = {ln: _link_points(self.meshes(ln), hull=True) for ln in self.points}
         return self._hull
 
     def world(self, q: dict[str, float], hull: bool = False) -> dict[str, np.ndarray]:
@@ -332,6 +339,11 @@ def _pad_middle(pa: np.ndarray, pb: np.ndarray, x: np.ndarray, y: np.ndarray, z:
     my = 0.5 * ((patch @ y).min() + (patch @ y).max())
     mz = 0.5 * ((patch @ z).min() + (patch @ z).max())
     return mx * x + my * y + mz * z
+
+
+def _patch(faces: dict | None) -> float:
+    """The contact patch's depth: :data:`FACE_PATCH` on measured facing surfaces, else :data:`PATCH`."""
+    return FACE_PATCH if faces else PATCH
 
 
 def _stage(progress: Progress | None, message: str) -> None:
@@ -426,7 +438,7 @@ class _Found:
     a: str
     b: str
     x: np.ndarray
-    faces: dict = field(default_factory=dict)  # pad link -> (2, 3) face box in its frame (pads.py)
+    faces: dict = field(default_factory=dict)  # pad link -> {"box", "normal"}: its facing surface (pads.py)
 
     def pads_at(self, q: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
         """The two pads' facing-surface points in the root frame at ``q``."""
@@ -434,7 +446,13 @@ class _Found:
         return w[self.a], w[self.b]
 
 
+def _drive_row(open_q: dict, closed_q: dict, t: float) -> dict[str, float]:
+    """The driven joints' values at drive fraction ``t`` (0 open, 1 closed)."""
+    return {n: open_q[n] + t * (closed_q[n] - open_q[n]) for n in open_q}
+
+
 def _pose_gaps(hand: _Hand, a: str, b: str, x: np.ndarray, q: dict, hits: bool = False) -> tuple:
+    """:func:`~sim_eval.grippers.pads.facing_gaps` of pads ``a`` and ``b`` posed at ``q``."""
     from sim_eval.grippers.pads import facing_gaps
 
     (Va, Fa), (Vb, Fb) = hand.face_mesh(a), hand.face_mesh(b)
@@ -442,51 +460,56 @@ def _pose_gaps(hand: _Hand, a: str, b: str, x: np.ndarray, q: dict, hits: bool =
     return facing_gaps(Va @ T[a][:3, :3].T + T[a][:3, 3], Fa, Vb @ T[b][:3, :3].T + T[b][:3, 3], Fb, x, hits)
 
 
-def _measure_faces(hand: _Hand, a: str, b: str, x: np.ndarray, open_q: dict, closed_q: dict) -> dict:
-    """Each pad's facing surface (:mod:`sim_eval.grippers.pads`): ``{link: {"box", "normal"},
-    "rates": {link: per-triangle closing rate}}``; {} when none is found (the whole links)."""
+def _face_angles(hand: _Hand, a: str, b: str, faces: dict, rows: list[dict]) -> np.ndarray:
+    """Per row, the angle (rad) between the pads' facing surfaces (their mean normals)."""
+    from sim_eval.grippers.pads import face_angle
+
+    out = []
+    for r in rows:
+        T = hand.transforms(r)
+        out.append(face_angle(T[a][:3, :3], faces[a], T[b][:3, :3], faces[b]))
+    return np.array(out)
+
+
+def _measure_faces(hand: _Hand, a: str, b: str, x: np.ndarray, open_q: dict,
+                   closed_q: dict) -> tuple[dict, dict]:
+    """Each pad's facing surface (:mod:`sim_eval.grippers.pads`), ``({link: {"box", "normal"}},
+    {link: per-triangle closing rate})``; ``({}, {})`` when none is found (the whole links)."""
     from sim_eval.grippers.pads import FACE_ROWS, closing_rate, face_box
 
     (Va, Fa), (Vb, Fb) = hand.face_mesh(a), hand.face_mesh(b)
     if not len(Fa) or not len(Fb):
-        return {}
-    ga, gb = [], []
-    for t in FACE_ROWS:
-        g = _pose_gaps(hand, a, b, x, {n: open_q[n] + t * (closed_q[n] - open_q[n]) for n in open_q})
-        ga.append(g[0])
-        gb.append(g[1])
-    rates = {a: closing_rate(np.array(FACE_ROWS), ga), b: closing_rate(np.array(FACE_ROWS), gb)}
-    boxes = {a: face_box(Va, Fa, rates[a]), b: face_box(Vb, Fb, rates[b])}
-    if any(v is None for v in boxes.values()):
-        return {}
-    return {**boxes, "rates": rates}
+        return {}, {}
+    gaps = [_pose_gaps(hand, a, b, x, _drive_row(open_q, closed_q, t)) for t in FACE_ROWS]
+    rates = {a: closing_rate(np.array(FACE_ROWS), [g[0] for g in gaps]),
+             b: closing_rate(np.array(FACE_ROWS), [g[1] for g in gaps])}
+    faces = {a: face_box(Va, Fa, rates[a]), b: face_box(Vb, Fb, rates[b])}
+    if any(v is None for v in faces.values()):
+        return {}, {}
+    return faces, rates
 
 
 def _nearest_faces(hand: _Hand, a: str, b: str, x: np.ndarray, open_q: dict, closed_q: dict,
-                   faces: dict) -> dict:
+                   faces: dict, rates: dict) -> dict:
     """The faces again, at the drive pose where ``faces`` are most nearly parallel (the open end
-    on a tie): the closing triangles nearest the other pad (:func:`~sim_eval.grippers.pads.nearest_face`)."""
-    from sim_eval.grippers.pads import face_angle, nearest_faces
+    on a tie): the closing triangles nearest the other pad (:func:`~sim_eval.grippers.pads.nearest_faces`);
+    ``faces`` where none are found."""
+    from sim_eval.grippers.pads import nearest_faces
 
-    rows = [{n: open_q[n] + t * (closed_q[n] - open_q[n]) for n in open_q} for t in np.linspace(0, 1, SAMPLES)]
-    ang = []
-    for r in rows:
-        T = hand.transforms(r)
-        ang.append(face_angle(T[a][:3, :3], faces[a], T[b][:3, :3], faces[b]))
-    q = rows[int(np.argmin(np.round(np.degrees(ang), 1)))]
+    rows = [_drive_row(open_q, closed_q, t) for t in np.linspace(0, 1, SAMPLES)]
+    q = rows[int(np.argmin(np.round(np.degrees(_face_angles(hand, a, b, faces, rows)), 1)))]
     near = nearest_faces(*hand.face_mesh(a), *hand.face_mesh(b), _pose_gaps(hand, a, b, x, q, hits=True),
-                         faces["rates"][a], faces["rates"][b])
-    return {a: faces[a], b: faces[b]} if near is None else dict(zip((a, b), near))
+                         rates[a], rates[b])
+    return faces if near is None else dict(zip((a, b), near))
 
 
-def _fixed_jaw_axis(hand: _Hand, a: str, b: str, x: np.ndarray, open_q: dict, closed_q: dict,
-                    faces: dict) -> np.ndarray | None:
+def _fixed_jaw_axis(hand: _Hand, a: str, b: str, open_q: dict, closed_q: dict, faces: dict) -> np.ndarray | None:
     """For one fixed jaw and one moving jaw: the closing axis along the fixed pad's facing
     surface (its mean normal, toward the moving pad), so grasps put the fixed pad flat on its
     contact; None when both pads move."""
     To, Tc = hand.transforms(open_q), hand.transforms(closed_q)
     still = [ln for ln in (a, b) if np.allclose(To[ln], Tc[ln], atol=1e-9)]
-    if len(still) != 1 or not faces:
+    if len(still) != 1:
         return None
     ln = still[0]
     n = To[ln][:3, :3] @ np.asarray(faces[ln]["normal"], np.float64)
@@ -568,12 +591,12 @@ def _search(robot, root: str, urdf: Path, progress: Progress | None) -> _Found:
     _, a, b, x = best
     if x[int(np.argmax(np.abs(x)))] < 0:  # deterministic: the closing axis along the root's positive axis
         a, b, x = b, a, -x
-    faces = _measure_faces(hand, a, b, x, open_q, closed_q)
+    faces, rates = _measure_faces(hand, a, b, x, open_q, closed_q)
     if faces:  # one moving jaw: close along the fixed pad's normal, before and after the faces are refined
-        fixed_x = _fixed_jaw_axis(hand, a, b, x, open_q, closed_q, faces)
+        fixed_x = _fixed_jaw_axis(hand, a, b, open_q, closed_q, faces)
         x = x if fixed_x is None else fixed_x
-        faces = _nearest_faces(hand, a, b, x, open_q, closed_q, faces)
-        fixed_x = _fixed_jaw_axis(hand, a, b, x, open_q, closed_q, faces)
+        faces = _nearest_faces(hand, a, b, x, open_q, closed_q, faces, rates)
+        fixed_x = _fixed_jaw_axis(hand, a, b, open_q, closed_q, faces)
         x = x if fixed_x is None else fixed_x
     return _Found(root, sub, driven, mimics, lims, hand, open_q, closed_q, a, b, x, faces)
 
@@ -640,7 +663,7 @@ def _opening_table(found: _Found, urdf: Path, report: list[str],
     driven, open_q, closed_q, a, b, x = found.driven, found.open_q, found.closed_q, found.a, found.b, found.x
     _stage(progress, f"tabulating the opening over {SAMPLES} rows between pads {a!r} and {b!r}")
     ts = _antipodal_window(found, urdf, report)
-    rows = [{n: open_q[n] + t * (closed_q[n] - open_q[n]) for n in driven} for t in ts]
+    rows = [_drive_row(open_q, closed_q, t) for t in ts]
     worlds = [found.pads_at(r) for r in rows]
     openings = np.array([_gap(pa, pb, x) for pa, pb in worlds])
     step = np.diff(openings)
@@ -655,18 +678,6 @@ def _opening_table(found: _Found, urdf: Path, report: list[str],
     return rows, worlds, openings
 
 
-def _face_angles(found: _Found, rows: list[dict]) -> np.ndarray:
-    """Per row, the angle (rad) between the pads' facing surfaces (their mean normals)."""
-    from sim_eval.grippers.pads import face_angle
-
-    a, b = found.a, found.b
-    out = []
-    for r in rows:
-        T = found.hand.transforms(r)
-        out.append(face_angle(T[a][:3, :3], found.faces[a], T[b][:3, :3], found.faces[b]))
-    return np.array(out)
-
-
 def _antipodal_window(found: _Found, urdf: Path, report: list[str]) -> np.ndarray:
     """The table's drive fractions (0 open, 1 closed): the whole drive, or where the pads' facing
     surfaces turn (a rotating jaw), the part of it around the most nearly parallel pose where
@@ -676,8 +687,8 @@ def _antipodal_window(found: _Found, urdf: Path, report: list[str]) -> np.ndarra
     if not found.faces:
         return full
     fine = np.linspace(0.0, 1.0, 4 * (SAMPLES - 1) + 1)
-    rows = [{n: found.open_q[n] + t * (found.closed_q[n] - found.open_q[n]) for n in found.driven} for t in fine]
-    ang = np.degrees(_face_angles(found, rows))
+    rows = [_drive_row(found.open_q, found.closed_q, t) for t in fine]
+    ang = np.degrees(_face_angles(found.hand, found.a, found.b, found.faces, rows))
     limit = 2 * PAIR_CONE_DEG
     if not np.isfinite(ang).all() or ang.max() <= limit:
         return full
@@ -714,8 +725,7 @@ def _grasp_axes(found: _Found, worlds: list[tuple],
         raise GripperInitError(f"{urdf}: the pads ({a!r}, {b!r}) sit at the root link's origin; cannot tell the approach axis")
     z /= np.linalg.norm(z)
     y = np.cross(z, x)
-    tol = FACE_PATCH if found.faces else PATCH
-    ptcp = np.array([_pad_middle(pa, pb, x, y, z, tol) for pa, pb in worlds])
+    ptcp = np.array([_pad_middle(pa, pb, x, y, z, _patch(found.faces)) for pa, pb in worlds])
     R = np.stack([x, y, z], axis=1)
     tcp = np.eye(4)
     tcp[:3, :3] = R
@@ -805,7 +815,7 @@ def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, 
     hull_worlds = [hand.world(r, hull=True) for r in rows]
     box = _box_model(hand.points, hull_worlds, ptcp, R, a, b, openings, report)
     if found.faces:
-        _report_pad_angles(report, None, a, b, found.x, openings, angles=_face_angles(found, rows))
+        _report_pad_angles(report, None, a, b, found.x, openings, angles=_face_angles(hand, a, b, found.faces, rows))
     else:
         _report_pad_angles(report, hull_worlds, a, b, found.x, openings)
     force, speed, jaw_force, ratio, units = _drive_limits(robot, found, openings, report)
@@ -820,9 +830,9 @@ def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, 
                    for ln, f in found.faces.items()})
 
 
-def pad_face_angles(worlds: list[dict], a: str, b: str, x: np.ndarray, patch: float = PATCH) -> np.ndarray:
+def pad_face_angles(worlds: list[dict], a: str, b: str, x: np.ndarray) -> np.ndarray:
     """Per table row, the angle (rad) between the two pads' facing surfaces where no facing
-    surface was measured: each pad's points within ``patch`` of its extreme along the closing
+    surface was measured: each pad's points within ``PATCH`` of its extreme along the closing
     axis ``x`` (towards the other pad), the normal of their best-fit plane; 0 where the faces
     are parallel, NaN where a face is a line."""
     out = []
@@ -831,7 +841,7 @@ def pad_face_angles(worlds: list[dict], a: str, b: str, x: np.ndarray, patch: fl
         for link, sign in ((a, 1.0), (b, -1.0)):
             p = np.asarray(w[link], np.float64)
             s = sign * (p @ x)
-            face = p[s > s.max() - patch]
+            face = p[s > s.max() - PATCH]
             if len(face) < 3:
                 normals.append(None)
                 continue
@@ -939,7 +949,7 @@ def fk_openings(gripper) -> tuple[np.ndarray, np.ndarray]:
     for q in gripper.table_q:
         pa, pb = pads(q)
         ops.append(_gap(pa, pb, R[:, 0]))
-        mids.append(_pad_middle(pa, pb, R[:, 0], R[:, 1], R[:, 2], FACE_PATCH if faces else PATCH))
+        mids.append(_pad_middle(pa, pb, R[:, 0], R[:, 1], R[:, 2], _patch(faces)))
     return np.array(ops), np.array(mids)
 
 

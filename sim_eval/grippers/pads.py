@@ -30,15 +30,14 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["FACE_EDGE", "FACING_COS", "FALL_SHARE", "FACE_ROWS", "subdivided", "facing_gaps", "closing_rate",
-           "face_box", "nearest_faces", "face_normal", "face_points", "face_angle"]
+           "face_box", "nearest_faces", "face_points", "face_angle"]
 
 FACE_EDGE = 0.003  # m: collision geometry subdivided to this edge length
 FACING_COS = 0.2  # a facing triangle's normal is within acos(0.2) = 78 deg of the closing axis
-FALL_SHARE = 0.5  # facing triangles whose gap falls by at least this share of the largest fall
+FALL_SHARE = 0.5  # the faces: triangles closing on the other pad at least this share as fast as the fastest
 FACE_MARGIN = 0.0005  # m: the face box grows by this on every side
 FACE_ROWS = (0.0, 0.25, 0.5, 0.75, 1.0)  # drive fractions (0 open, 1 closed) the faces are measured at
 FACE_NORMAL_COS = 0.5  # a facing-surface triangle's normal is within 60 deg of the face's mean normal
-NEAR_SHARE = FALL_SHARE  # the face at the parallel pose is sought among the closing triangles of the first pass
 FACE_DEPTH = 0.003  # m: at the most nearly parallel pose, the facing triangles this close to the nearest are the face
 MIN_FALL = 1e-4  # m: below this nothing closes; no facing surface is told
 
@@ -62,11 +61,12 @@ def subdivided(meshes) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate(Vs), np.concatenate(Fs)
 
 
-def _normals(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _normals(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per triangle: its centroid, unit normal (zero for a degenerate one) and area."""
     tri = V[F]
     n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     norm = np.linalg.norm(n, axis=1, keepdims=True)
-    return tri.mean(1), np.divide(n, norm, out=np.zeros_like(n), where=norm > 0)
+    return tri.mean(1), np.divide(n, norm, out=np.zeros_like(n), where=norm > 0), 0.5 * norm[:, 0]
 
 
 def facing_gaps(Va: np.ndarray, Fa: np.ndarray, Vb: np.ndarray, Fb: np.ndarray,
@@ -82,7 +82,7 @@ def facing_gaps(Va: np.ndarray, Fa: np.ndarray, Vb: np.ndarray, Fb: np.ndarray,
            for V, F in ((Va, Fa), (Vb, Fb))]
     out, hit_ids = [], []
     for (V, F), other, d in (((Va, Fa), ids[1], x), ((Vb, Fb), ids[0], -x)):
-        c, n = _normals(V, F)
+        c, n, _ = _normals(V, F)
         facing = n @ d > FACING_COS
         rays = np.concatenate([c + 1e-5 * d, np.broadcast_to(d, c.shape)], axis=1).astype(np.float32)
         hit = scene.cast_rays(o3d.core.Tensor(rays))
@@ -126,7 +126,7 @@ def face_box(V: np.ndarray, F: np.ndarray, rate: np.ndarray) -> dict | None:
 
 def nearest_faces(Va, Fa, Vb, Fb, gaps: tuple, rate_a: np.ndarray, rate_b: np.ndarray) -> tuple | None:
     """The facing surfaces at one pose (the most nearly parallel): among pad a's triangles that
-    close on b at least :data:`NEAR_SHARE` as fast as the fastest (``rate_a``,
+    close on b at least :data:`FALL_SHARE` as fast as the fastest (``rate_a``,
     :func:`closing_rate`; a servo housing beside a hub never closes), those within
     :data:`FACE_DEPTH` of the smallest gap (the pad's face, not what lies behind it); pad b's
     face is what their rays hit, and its own closing triangles whose rays hit that face, within
@@ -136,13 +136,13 @@ def nearest_faces(Va, Fa, Vb, Fb, gaps: tuple, rate_a: np.ndarray, rate_b: np.nd
     ta, tb = float(rate_a.max()), float(rate_b.max())
     if ta < MIN_FALL or tb < MIN_FALL:
         return None
-    g = np.where(rate_a >= NEAR_SHARE * ta, ga, np.inf)
+    g = np.where(rate_a >= FALL_SHARE * ta, ga, np.inf)
     if not np.isfinite(g).any():
         return None
     keep_a = g <= float(g.min()) + FACE_DEPTH
     hit = np.zeros(len(Fb), bool)
     hit[ha[keep_a & (ha >= 0)]] = True
-    back = (rate_b >= NEAR_SHARE * tb) & (hb >= 0) & keep_a[np.maximum(hb, 0)]
+    back = (rate_b >= FALL_SHARE * tb) & (hb >= 0) & keep_a[np.maximum(hb, 0)]
     if back.any():
         hit |= back & (gb <= float(gb[back].min()) + FACE_DEPTH)
     if not hit.any():
@@ -152,26 +152,13 @@ def nearest_faces(Va, Fa, Vb, Fb, gaps: tuple, rate_a: np.ndarray, rate_b: np.nd
 
 
 def _face(V: np.ndarray, F: np.ndarray, keep: np.ndarray) -> dict | None:
-    tri = V[F[keep]]
-    _, nrm = _normals(V, F[keep])
-    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    """``{"box", "normal"}`` of the triangles ``keep``: the box around them, their area-weighted mean normal."""
+    _, nrm, area = _normals(V, F[keep])
     mean = (nrm * area[:, None]).sum(0)
     if np.linalg.norm(mean) < 1e-12:
         return None
-    pts = tri.reshape(-1, 3)
+    pts = V[F[keep]].reshape(-1, 3)
     return {"box": np.stack([pts.min(0) - FACE_MARGIN, pts.max(0) + FACE_MARGIN]), "normal": mean / np.linalg.norm(mean)}
-
-
-def face_normal(points: np.ndarray, toward: np.ndarray) -> np.ndarray | None:
-    """The unit normal of the best-fit plane through ``points`` (a pad's facing surface), signed
-    along ``toward``; None for a line of points."""
-    if len(points) < 3:
-        return None
-    _, sv, vt = np.linalg.svd(points - points.mean(0), full_matrices=False)
-    if sv[1] < 1e-6:
-        return None
-    n = vt[-1]
-    return n if n @ toward >= 0 else -n
 
 
 def face_points(V: np.ndarray, F: np.ndarray, face) -> np.ndarray:
@@ -179,7 +166,7 @@ def face_points(V: np.ndarray, F: np.ndarray, face) -> np.ndarray:
     of the triangles whose centroid lies in ``face["box"]`` and whose normal is within
     ``acos(FACE_NORMAL_COS)`` of ``face["normal"]`` (the pad's own surface, not the body behind it)."""
     lo, hi = np.asarray(face["box"], np.float64)
-    c, n = _normals(V, F)
+    c, n, _ = _normals(V, F)
     keep = np.all((c >= lo) & (c <= hi), axis=1) & (n @ np.asarray(face["normal"], np.float64) >= FACE_NORMAL_COS)
     return V[np.unique(F[keep])]
 

@@ -83,7 +83,10 @@ class GripperCollisionCfg:
     """How much further (m) the finger boxes reach towards the palm than ``finger_length / 2``
     below the grasp frame; the palm box starts below them.  For fingers whose contact pads sit
     near their tips, with bare finger between the pads and the palm (the grasp frame at the pad
-    middle, the finger boxes still covering the whole finger).  0: docs/design.md's box model."""
+    middle, the finger boxes still covering the whole finger).  0: docs/design.md's box model.
+    Negative (above ``-finger_length``): the finger boxes stop short of ``-finger_length / 2`` and
+    the palm box rises between the fingers to meet them (a rotating jaw narrows toward its hinge
+    below the pads: that V is covered by the palm box)."""
     tcp_shift: tuple[tuple[float, float], ...] | None = None
     """``(open_length, dz)`` pairs, open lengths increasing: how far (m, along the approach)
     the pad middle at that opening lies beyond where it is at the widest opening.  Linkage
@@ -96,7 +99,12 @@ class GripperCollisionCfg:
         check_positive(
             self, "max_open_length", "finger_length", "y_thickness", "x_thickness", "root_z_width", "point_sample_dense"
         )
-        check_positive(self, "open_check_margin", "finger_extension", allow_zero=True)
+        check_positive(self, "open_check_margin", allow_zero=True)
+        if not (isinstance(self.finger_extension, (int, float)) and not isinstance(self.finger_extension, bool)
+                and math.isfinite(self.finger_extension) and self.finger_extension > -self.finger_length):
+            raise ConfigError("GripperCollisionCfg.finger_extension must be a finite number > -finger_length "
+                              f"({-self.finger_length}): the finger boxes must keep some length, got "
+                              f"{self.finger_extension!r}")
         check_int(self, "max_decomposition_hulls", minimum=1)
         check_int(self, "max_hull_vertices", minimum=8)
         if self.decomposition_max_faces is not None:

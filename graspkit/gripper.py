@@ -140,7 +140,7 @@ class GripperBoxModel:
     open_check_margin: float
     root_x_width: float | None = None  # palm size along the closing axis (None: docs/design.md's)
     root_y_thickness: float | None = None  # palm size across it (None: y_thickness)
-    finger_extension: float | None = None  # fingers reach this much below -finger_length/2 (None: 0)
+    finger_extension: float | None = None  # fingers reach this much below -finger_length/2 (None: 0; < 0: they stop above it)
 
 
 OPTIONAL_BOX_FIELDS = ("root_x_width", "root_y_thickness", "finger_extension")
@@ -503,9 +503,20 @@ def _box_model(data: Mapping[str, Any], path: Path) -> GripperBoxModel:
         point_sample_dense=_number(box, "point_sample_dense", where, positive=True),
         max_decomposition_hulls=hulls,
         open_check_margin=_number(box, "open_check_margin", where, minimum=0.0),
-        **{k: _number(box, k, where, positive=k != "finger_extension", minimum=0.0)
-           for k in OPTIONAL_BOX_FIELDS if box.get(k) is not None},
+        **{k: _number(box, k, where, positive=True) for k in OPTIONAL_BOX_FIELDS
+           if box.get(k) is not None and k != "finger_extension"},
+        **({"finger_extension": _finger_extension(box, where)} if box.get("finger_extension") is not None else {}),
     )
+
+
+def _finger_extension(box: Mapping[str, Any], where: str) -> float:
+    """``box_model.finger_extension``: > ``-finger_length`` (negative: the palm box rises between the fingers)."""
+    value = _number(box, "finger_extension", where)
+    length = float(box["finger_length"])
+    if not value > -length:
+        raise GripperError(f"{where}: 'finger_extension' must be > -finger_length ({-length}), got {value}: the "
+                           "finger boxes must keep some length.")
+    return value
 
 
 def _opening_range(rng: Any, where: str, key: str) -> tuple[float, float]:

@@ -329,12 +329,18 @@ def _gap(pa: np.ndarray, pb: np.ndarray, x: np.ndarray) -> float:
     return float((pb @ x).min() - (pa @ x).max())
 
 
+def _pad_patch(pa: np.ndarray, pb: np.ndarray, x: np.ndarray, tol: float) -> np.ndarray:
+    """The pads' contact patches: the points within ``tol`` of each pad's surface nearest the other along ``x``."""
+    ax, bx = pa @ x, pb @ x
+    return np.concatenate([pa[ax > ax.max() - tol], pb[bx < bx.min() + tol]])
+
+
 def _pad_middle(pa: np.ndarray, pb: np.ndarray, x: np.ndarray, y: np.ndarray, z: np.ndarray,
                 tol: float = PATCH) -> np.ndarray:
     """The middle between the pads' contact patches: the points within ``tol`` of each pad's
     surface nearest the other along ``x``."""
     ax, bx = pa @ x, pb @ x
-    patch = np.concatenate([pa[ax > ax.max() - tol], pb[bx < bx.min() + tol]])
+    patch = _pad_patch(pa, pb, x, tol)
     mx = 0.5 * (ax.max() + bx.min())
     my = 0.5 * ((patch @ y).min() + (patch @ y).max())
     mz = 0.5 * ((patch @ z).min() + (patch @ z).max())
@@ -813,7 +819,7 @@ def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, 
     _report_measured(report, found, openings, ptcp, tcp, z)
     _stage(progress, "sizing the box model over the table (collision hulls)")
     hull_worlds = [hand.world(r, hull=True) for r in rows]
-    box = _box_model(hand.points, hull_worlds, ptcp, R, a, b, openings, report)
+    box = _box_model(hand.points, hull_worlds, ptcp, R, a, b, openings, report, _pad_low(worlds, ptcp, R, found.faces))
     if found.faces:
         _report_pad_angles(report, None, a, b, found.x, openings, angles=_face_angles(hand, a, b, found.faces, rows))
     else:
@@ -874,23 +880,12 @@ def _report_pad_angles(report: list[str], worlds, a: str, b: str, x: np.ndarray,
                   "make an antipodal pair")
 
 
-def _box_model(points, worlds, ptcp, R, a, b, openings, report) -> dict:
-    """The box model, sized over the whole table: each row's collision hulls (points on them) in that row's
-    grasp frame (origin at the pad middle at that opening).  Finger boxes reach from the
-    fingertips (``finger_length / 2`` above the pad middle, docs/design.md) down to a boundary
-    fixed to the palm (``finger_extension`` below ``-finger_length / 2``); what lies below the
-    boundary (the palm, a linkage's knuckles) sizes the palm box, what lies above it the finger
-    boxes' thickness beyond the pads.  The boundary is the one giving the smallest total box
-    volume among those that leave no vertex between the finger boxes, so thin fingers standing
-    out of a wide palm get finger boxes and a linkage's knuckles between them a palm box."""
-    moving = [ln for ln in points if np.ptp([w[ln].mean(0) for w in worlds], axis=0).max() > 1e-4]
-    frames = [(np.concatenate(list(w.values())) - p) @ R for w, p in zip(worlds, ptcp)]
-    top = max(float(((np.concatenate([w[ln] for ln in moving]) - p) @ R)[:, 2].max()) for w, p in zip(worlds, ptcp))
-    top = max(top, 5e-4)
-    dz = (ptcp - ptcp[0]) @ R[:, 2]  # pad middle along the approach, relative to the widest opening
-    reach_dz = max(0.0, float(dz.max()))
-    zmin = min(float(f[:, 2].min() + s) for f, s in zip(frames, dz))  # in the widest row's frame
-    zbs = np.linspace(-top, zmin, 200)  # candidate boundaries, widest row's frame (fixed to the palm)
+def _boundaries(frames, openings, dz, zbs, top: float, reach_dz: float) -> tuple[np.ndarray, ...]:
+    """Per candidate palm/finger boundary ``zbs`` (widest row's frame): ``(points left between the
+    finger boxes, finger box x thickness beyond the pads, y half-width, palm box x and y
+    half-widths, palm depth, total box volume)`` over all rows (``frames``: each row's hull
+    points in its grasp frame; ``dz``: each row's pad middle along the approach; ``top``: the
+    fingertips above the pad middle)."""
     C = len(zbs)
     x_th, y_half = np.full(C, 1e-3), np.full(C, 1e-3)
     px, py, depth, inner = np.zeros(C), np.zeros(C), np.zeros(C), np.zeros(C)
@@ -906,9 +901,49 @@ def _box_model(points, worlds, ptcp, R, a, b, openings, report) -> dict:
         py = np.maximum(py, np.where(below, ay, 0.0).max(1))
         depth = np.maximum(depth, np.where(below, face - f[None, :, 2], 0.0).max(1))
     vol = 2 * x_th * 2 * y_half * (top - zbs + reach_dz) + 4 * px * py * depth
-    k = int(np.lexsort((vol, inner))[0])  # cover everything first, then the least volume
-    best = (None, zbs[k], float(x_th[k]), float(y_half[k]), float(px[k]), float(py[k]), float(depth[k]))
-    _, zb, x_th, y_half, px, py, depth = best
+    return inner, x_th, y_half, px, py, depth, vol
+
+
+def _pad_low(worlds: list[tuple], ptcp: np.ndarray, R: np.ndarray, faces: dict) -> float:
+    """The lowest point of the pads' contact patches along the approach, over the table, relative to
+    the pad middle at the widest opening (the palm box may rise no higher)."""
+    z = R[:, 2]
+    return min(float((_pad_patch(pa, pb, R[:, 0], _patch(faces)) @ z).min() - ptcp[0] @ z) for pa, pb in worlds)
+
+
+def _box_model(points, worlds, ptcp, R, a, b, openings, report, pad_low: float = -np.inf) -> dict:
+    """The box model, sized over the whole table: each row's collision hulls (points on them) in that row's
+    grasp frame (origin at the pad middle at that opening).  Finger boxes reach from the
+    fingertips (``finger_length / 2`` above the pad middle, docs/design.md) down to a boundary
+    fixed to the palm (``finger_extension`` below ``-finger_length / 2``); what lies below the
+    boundary (the palm, a linkage's knuckles) sizes the palm box, what lies above it the finger
+    boxes' thickness beyond the pads.  The boundary is the one giving the smallest total box
+    volume among those that leave no vertex between the finger boxes, so thin fingers standing
+    out of a wide palm get finger boxes and a linkage's knuckles between them a palm box.  Where
+    no boundary below ``-finger_length / 2`` leaves nothing between them, boundaries up to 1 mm
+    below ``pad_low`` (the pads' contact patch) are tried too: the palm box rises between the
+    fingers (``finger_extension`` < 0)."""
+    moving = [ln for ln in points if np.ptp([w[ln].mean(0) for w in worlds], axis=0).max() > 1e-4]
+    frames = [(np.concatenate(list(w.values())) - p) @ R for w, p in zip(worlds, ptcp)]
+    top = max(float(((np.concatenate([w[ln] for ln in moving]) - p) @ R)[:, 2].max()) for w, p in zip(worlds, ptcp))
+    top = max(top, 5e-4)
+    dz = (ptcp - ptcp[0]) @ R[:, 2]  # pad middle along the approach, relative to the widest opening
+    reach_dz = max(0.0, float(dz.max()))
+    zmin = min(float(f[:, 2].min() + s) for f, s in zip(frames, dz))  # in the widest row's frame
+    zbs = np.linspace(-top, zmin, 200)  # candidate boundaries, widest row's frame (fixed to the palm)
+    cand = _boundaries(frames, openings, dz, zbs, top, reach_dz)
+    k = int(np.lexsort((cand[-1], cand[0]))[0])  # cover everything first, then the least volume
+    if cand[0][k] > 0 and pad_low - 1e-3 > -top:
+        # geometry left between the finger boxes at every boundary below them (a rotating jaw's V
+        # toward its hinge): the palm box may rise between the fingers to just below the pads' patch
+        zbs = np.concatenate([np.linspace(pad_low - 1e-3, -top, 100, endpoint=False), zbs])
+        cand = _boundaries(frames, openings, dz, zbs, top, reach_dz)
+        k = int(np.lexsort((cand[-1], cand[0]))[0])
+        if zbs[k] > -top:
+            report.append(f"measured: the jaws come closer than the opening below the pads; the palm box rises between "
+                          f"the fingers to {(-zbs[k]) * 1000:.1f} mm below the pad middle (finger_extension < 0)")
+    zb = zbs[k]
+    _, x_th, y_half, px, py, depth, _ = (float(c[k]) for c in cand)
     if x_th > 0.08:
         report.append(f"guessed: the fingers reach {x_th * 1000:.0f} mm beyond the pads; finger boxes capped at 80 mm")
         x_th = 0.08
@@ -922,7 +957,7 @@ def _box_model(points, worlds, ptcp, R, a, b, openings, report) -> dict:
     box.update(point_sample_dense=0.01, max_decomposition_hulls=16, open_check_margin=0.01)
     if depth > 0:
         box.update(root_x_width=round(2 * px, 6), root_y_thickness=round(2 * py, 6))
-    box["finger_extension"] = max(round(float(-top - zb), 6), 0.0) + 0.0  # nothing below the fingers: none
+    box["finger_extension"] = round(float(-top - zb), 6) + 0.0  # < 0: the palm box meets the fingers above -top
     report.append(f"measured: box model covering the hand over the table: {box}")
     return box
 
@@ -1067,7 +1102,7 @@ def _unusable_measurement(m: MeasuredGripper, exc: Exception) -> str:
         cause = (f"the pads {a!r} and {b!r} measure {opening * 1000:.1f} mm apart at the widest opening: they do not "
                  f"face each other across the closing axis as {m.drive} open (one fixed jaw and one moving jaw, or "
                  "tip frames that are not the pads?)")
-    elif float(m.box.get("finger_extension", 0.0)) < 0:
+    elif float(m.box.get("finger_extension", 0.0)) <= -float(m.box.get("finger_length", 0.0)):
         cause = (f"the geometry between the pads {a!r} and {b!r} reaches past their tips, so the finger boxes "
                  "cannot be bounded below the fingertips")
     else:

@@ -246,7 +246,8 @@ def _write_v2(tmp_path, mutate) -> Path:
         (lambda d: d["kinematics"]["opening"].__setitem__(5, d["kinematics"]["opening"][2]), "monotonically"),
         (lambda d: d.update(opening_range=[0.0, 0.0860]), "not covered by the kinematics table"),
         (lambda d: d["axes"].update(closing=[0.0, 1.0, 0.0]), "axes.closing"),
-        (lambda d: d["box_model"].update(finger_extension=-0.01), "finger_extension"),
+        # negative is allowed (the palm box rising between the fingers), down to -finger_length
+        (lambda d: d["box_model"].update(finger_extension=-d["box_model"]["finger_length"] - 0.01), "finger_extension"),
     ],
 )
 def test_malformed_version_2_descriptions_raise_gripper_error(tmp_path, mutate, reason):

@@ -191,7 +191,7 @@ def test_a_measurement_that_fails_its_own_checks_is_refused_naming_it_and_nothin
         m.table_opening = m.table_opening - m.table_opening[0] + bad["opening"]
         m.box["max_open_length"] = bad["opening"]
     else:
-        m.box["finger_extension"] = bad["finger_extension"]
+        m.box["finger_extension"] = -m.box["finger_length"] + bad["finger_extension"]  # finger boxes of no length
     with pytest.raises(GripperInitError) as err:
         write_description(m, tmp_path / "g")
     msg = str(err.value)

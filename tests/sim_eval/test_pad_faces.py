@@ -91,3 +91,50 @@ def test_pad_faces_in_a_description_are_checked(tmp_path):
         gripper_from_copy(bad, g.source)
     with pytest.raises(GripperError, match="pad_faces"):
         gripper_from_copy(text.replace("pad_faces:", "pad_faces: 3\nx_unused:"), g.source)
+
+
+def _grid(x0, x1, y0, y1, z0, z1, n=9):
+    """Points on the surface of the box [x0, x1] x [y0, y1] x [z0, z1]."""
+    xs, ys, zs = (np.linspace(a, b, n) for a, b in ((x0, x1), (y0, y1), (z0, z1)))
+    g = np.stack(np.meshgrid(xs, ys, zs, indexing="ij"), -1).reshape(-1, 3)
+    lo, hi = np.array([x0, y0, z0]), np.array([x1, y1, z1])
+    return g[np.any(np.isclose(g, lo) | np.isclose(g, hi), axis=1)]
+
+
+def test_the_palm_box_rises_between_the_fingers_to_cover_a_v_below_the_pads():
+    """Fingers with their pads (z -10..10 mm) between a longer tip (to 30 mm) and finger body (to
+    -40 mm), and a block between the fingers at z -25..-15 mm (a rotating jaw's V toward its hinge):
+    the docs' box model (palm below -finger_length / 2 = -30 mm) cannot cover the block; the palm
+    box rises between the fingers (finger_extension < 0) to cover it, staying below the pads."""
+    import torch
+
+    from graspkit.collision import GripperCollisionCfg, gripper_boxes
+    from sim_eval.grippers.init import _box_model
+
+    def hand(o):
+        left = np.concatenate([_grid(-o / 2 - 0.01, -o / 2, -0.01, 0.01, -0.01, 0.01),          # the pad
+                               _grid(-o / 2 - 0.01, -o / 2 - 0.003, -0.01, 0.01, 0.01, 0.03),   # tip, recessed
+                               _grid(-o / 2 - 0.01, -o / 2 - 0.003, -0.01, 0.01, -0.04, -0.01)])  # body
+        return {"l": left, "r": left * [-1, 1, 1], "v": _grid(-0.008, 0.008, -0.008, 0.008, -0.025, -0.015),
+                "palm": _grid(-0.05, 0.05, -0.02, 0.02, -0.06, -0.045)}
+
+    openings = np.array([0.06, 0.04])
+    worlds = [hand(o) for o in openings]
+    ptcp, R = np.zeros((2, 3)), np.eye(3)
+    v = worlds[1]["v"]
+
+    def palm_covers(box):
+        cfg = GripperCollisionCfg(**box).replace(open_check_margin=0.0)
+        c, half = gripper_boxes(torch.tensor([0.04], dtype=torch.float64), cfg)
+        inside = np.all(np.abs(v - c[0, 2].numpy()) <= half[2].numpy() + 1e-9, axis=1)
+        return bool(inside.all()), cfg
+
+    old = _box_model(worlds[0], worlds, ptcp, R, "l", "r", openings, [])  # no pad patch given: docs' boundary
+    assert old["finger_extension"] >= 0 and not palm_covers(old)[0]
+    report = []
+    box = _box_model(worlds[0], worlds, ptcp, R, "l", "r", openings, report, pad_low=-0.01)
+    covered, cfg = palm_covers(box)
+    assert box["finger_extension"] < 0 and covered
+    palm_top = -cfg.finger_length / 2 - cfg.finger_extension
+    assert -0.015 <= palm_top <= -0.011 + 1e-9  # above the block, 1 mm below the pads
+    assert any("palm box rises" in line for line in report)

@@ -20,13 +20,21 @@ from benchmarks.bench_common import emit, machine  # noqa: E402
 from zoo import PROJECT_OBJECTS, run_entry, zoo  # noqa: E402
 
 
+def _reason(message: str) -> str:
+    """A refusal's message without the tool's name and the URDF's path (the "from" column names it)."""
+    msg = message.replace("graspkit gripper init: ", "")
+    if msg.startswith("/") and ": " in msg:
+        msg = msg.split(": ", 1)[1]
+    return msg[:160]
+
+
 def markdown(rows) -> str:
     lines = ["| gripper | from | kind | init / check | confirmed grasp on | trials/s |", "|---|---|---|---|---|---:|"]
     for r in rows:
         if r["init"] != 0:
-            status, objs = "refused by init", r["message"].replace("graspkit gripper init: ", "")[:160]
+            status, objs = "refused by init", _reason(r["message"])
         elif r["check"] != 0:
-            status, objs = "check fails", r["message"][:160]
+            status, objs = "check fails", _reason(r["message"])
         else:
             status = "ok / ok"
             objs = f"{len(r['confirmed'])} of {len(r['tried'])}: {', '.join(r['confirmed'])}"

@@ -1,8 +1,9 @@
 """The gripper zoo (issue K, section 3): every gripper of the installed packages and of each kind
 goes ``gripper init`` -> ``gripper check`` -> ``evaluate`` to a confirmed grasp on the project's
-box or bottle (the hinge jaw, 36 mm open, on the L bracket), each command as a user runs it, or is
-refused by init with exit 2 and a message that names the cause, or (the PR2 gripper) fails
-``gripper check`` with the likely cause named (``tests/sim_eval/zoo.py``)."""
+box or bottle (the hinge jaw, 36 mm open, and the Piper on the L bracket), each command as a user
+runs it, or is refused by init with exit 2 and a message that names the cause, or (grippers not
+handled yet: the Koch and SO-101 jaws) fails ``gripper check`` with the likely cause named
+(``tests/sim_eval/zoo.py``)."""
 from __future__ import annotations
 
 import pytest
@@ -14,6 +15,8 @@ ENTRIES = zoo()
 
 @pytest.mark.parametrize("entry", ENTRIES, ids=[e["name"] for e in ENTRIES])
 def test_every_gripper_of_the_zoo_works_or_is_refused_with_its_cause(entry, tmp_path):
+    if entry["urdf"] is not None:
+        assert entry["urdf"].is_file(), f"{entry['urdf']} is missing: `make setup` installs requirements/zoo.lock"
     objects = entry.get("objects") or ("box", "bottle")
     row = run_entry(entry, tmp_path, objects)
     if entry["expect"] == "refused":

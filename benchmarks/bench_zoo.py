@@ -8,6 +8,7 @@ source, kind, init/check, objects with a confirmed grasp, trials/s (simulation, 
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 import tempfile
 import time
@@ -21,8 +22,10 @@ from zoo import PROJECT_OBJECTS, run_entry, zoo  # noqa: E402
 
 
 def _reason(message: str) -> str:
-    """A refusal's message without the tool's name and the URDF's path (the "from" column names it)."""
-    msg = message.replace("graspkit gripper init: ", "")
+    """A refusal's or a failed check's message without the tool's name, the check's name and the
+    file's path (the "from" column names the URDF; the gripper.yaml was a temporary one)."""
+    msg = " ".join(message.replace("graspkit gripper init: ", "").split())
+    msg = re.sub(r"^FAIL \S+ ", "", msg)
     if msg.startswith("/") and ": " in msg:
         msg = msg.split(": ", 1)[1]
     return msg[:160]

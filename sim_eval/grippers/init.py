@@ -445,6 +445,7 @@ class _Found:
     b: str
     x: np.ndarray
     faces: dict = field(default_factory=dict)  # pad link -> {"box", "normal"}: its facing surface (pads.py)
+    held: list = field(default_factory=list)  # continuous joints beside the drive (a servo horn), held at 0
 
     def pads_at(self, q: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
         """The two pads' facing-surface points in the root frame at ``q``."""
@@ -533,6 +534,10 @@ def _search(robot, root: str, urdf: Path, progress: Progress | None) -> _Found:
     if not driven:
         raise GripperInitError(f"{urdf}: no prismatic or revolute joint below {root!r}; give --root-link of the hand")
     odd = [n for n in robot.actuated_joint_names if n in inside and n not in driven]
+    # a continuous joint beside the finger joints (Interbotix: the servo horn that drives the finger
+    # pair in the real gripper, a joint of its own in the URDF) is no finger: held at 0
+    held = [n for n in odd if robot.joint_map[n].type == "continuous"]
+    odd = [n for n in odd if n not in held]
     if odd:
         raise GripperInitError(f"{urdf}: joint(s) {odd} below {root!r} are {[robot.joint_map[n].type for n in odd]}, "
                                "not prismatic or revolute with limits; a parallel gripper's drive cannot be told")
@@ -604,7 +609,7 @@ def _search(robot, root: str, urdf: Path, progress: Progress | None) -> _Found:
         faces = _nearest_faces(hand, a, b, x, open_q, closed_q, faces, rates)
         fixed_x = _fixed_jaw_axis(hand, a, b, open_q, closed_q, faces)
         x = x if fixed_x is None else fixed_x
-    return _Found(root, sub, driven, mimics, lims, hand, open_q, closed_q, a, b, x, faces)
+    return _Found(root, sub, driven, mimics, lims, hand, open_q, closed_q, a, b, x, faces, held)
 
 
 def _find_hand(robot, urdf: Path, progress: Progress | None) -> tuple[_Found, list[str]]:
@@ -747,6 +752,9 @@ def _report_measured(report: list[str], found: _Found, openings: np.ndarray, ptc
     report.append(f"measured: pads {found.a!r} and {found.b!r}; drive {driven}"
                   + (f" with mimics {mimics}" if mimics else "") + "; closing "
                   + ", ".join(f"{n} {open_q[n]:+.4g} -> {closed_q[n]:+.4g}" for n in driven))
+    if found.held:
+        report.append(f"guessed: the continuous joint(s) {found.held} (a servo horn?) are not part of the drive; "
+                      "held at 0, the simulator leaves them unactuated")
     if found.faces:
         report.append("measured: the pads' facing surfaces (the collision geometry that faces the other jaw and "
                       "closes on it; pad_faces, boxes in each link's frame): " + "; ".join(

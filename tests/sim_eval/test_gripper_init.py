@@ -197,3 +197,22 @@ def test_a_measurement_that_fails_its_own_checks_is_refused_naming_it_and_nothin
     msg = str(err.value)
     assert says in msg and str(m.urdf) in msg and "'left_finger'" in msg and "nothing was written" in msg
     assert not (tmp_path / "g" / "gripper.yaml").exists()
+
+
+def test_a_continuous_servo_horn_beside_the_finger_joints_is_held_not_refused(tmp_path):
+    """Interbotix grippers: a continuous joint turns the servo horn, and a prismatic pair (a mimic)
+    moves the fingers.  init describes the pair and says the horn is held at 0 (it used to refuse:
+    "a parallel gripper's drive cannot be told")."""
+    from zoo import SLIDE
+
+    horn = ('<link name="horn"><inertial><mass value="0.01"/><inertia ixx="1e-6" iyy="1e-6" izz="1e-6" ixy="0" '
+            'ixz="0" iyz="0"/></inertial><collision><geometry><cylinder radius="0.01" length="0.004"/></geometry>'
+            '</collision></link><joint name="horn_joint" type="continuous"><parent link="palm"/><child link="horn"/>'
+            '<origin xyz="0 0 -0.005"/><axis xyz="0 0 1"/><limit effort="1" velocity="3"/></joint></robot>')
+    urdf = tmp_path / "horn.urdf"
+    urdf.write_text(SLIDE.replace("</robot>", horn))
+    m = measure_gripper(urdf)
+    assert m.drive == ["slide"] and m.opening_range == pytest.approx((0.0, 0.07), abs=1e-6)
+    assert any("'horn_joint'" in line and "held at 0" in line for line in m.report)
+    assert main(["gripper", "init", str(urdf), "--out", str(tmp_path / "g"), "-q"]) == 0
+    assert main(["gripper", "check", str(tmp_path / "g" / "gripper.yaml"), "-q"]) == 0  # the horn unactuated in sim

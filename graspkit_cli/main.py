@@ -10,7 +10,7 @@ from .common import EXIT_CODES_HELP, EXIT_USAGE, Formatter, UsageError, setup_lo
 __all__ = ["SUBCOMMANDS", "build_parser", "main"]
 
 #: subcommand -> module of this package (imported only to add its parser: standard library only)
-SUBCOMMANDS = ("generate", "evaluate", "dataset", "label", "export", "demo", "annotate", "assemble", "review", "gripper",
+SUBCOMMANDS = ("generate", "evaluate", "dataset", "label", "scene", "export", "demo", "annotate", "assemble", "review", "gripper",
                "doctor")
 
 

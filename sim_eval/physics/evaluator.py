@@ -78,7 +78,10 @@ class GraspEvaluator:
     ``vertices``/``triangles`` are the object mesh in its own frame; ``hulls`` (list of
     ``(vertices, faces)``) are its collision geoms, by default the CoACD hulls that graspkit's
     collision check uses (same cache).  ``object_pose`` None rests the object on the floor in
-    its given orientation; the pose used is :attr:`object_pose`.
+    its given orientation; the pose used is :attr:`object_pose`.  ``neighbours``: the other objects
+    of a cluttered scene, each ``(hulls, pose)`` (hulls in that object's frame, its pose in the same
+    world as ``object_pose``): free bodies on the floor the approach must not penetrate; each
+    result's ``neighbour_motion`` says how far they were pushed (support ``"floor"`` only).
     """
 
     def __init__(
@@ -89,6 +92,7 @@ class GraspEvaluator:
         object_pose: Any = None,
         trial_cfg: GraspTrialCfg | None = None,
         hulls: Sequence[tuple[Any, Any]] | None = None,
+        neighbours: Sequence[tuple[Sequence[tuple[Any, Any]], Any]] = (),
     ):
         t0 = time.perf_counter()
         self.trial_cfg = GraspTrialCfg() if trial_cfg is None else trial_cfg
@@ -131,7 +135,17 @@ class GraspEvaluator:
             raise SimulationError("hulls is empty: the object needs at least one convex hull")
         t1 = time.perf_counter()
         body_hulls = [(hv - middle, hf) for hv, hf in self.hulls]  # in the body frame
-        self.model, self.index = build_scene(self.gripper, body_hulls, self._local_object_pose, self.trial_cfg)
+        near = []
+        for k, (n_hulls, n_pose) in enumerate(neighbours):
+            Tn = np.array(n_pose, dtype=np.float64)
+            if Tn.shape != (4, 4) or not np.isfinite(Tn).all():
+                raise InputError(f"neighbours[{k}]: the pose must be a finite (4, 4) transform, got shape {Tn.shape}")
+            Tn[:3, 3] -= self.origin
+            hs = [(np.asarray(to_numpy(hv), np.float64), np.asarray(to_numpy(hf), np.int64)) for hv, hf in n_hulls]
+            if not hs:
+                raise InputError(f"neighbours[{k}] has no hulls")
+            near.append((hs, Tn))
+        self.model, self.index = build_scene(self.gripper, body_hulls, self._local_object_pose, self.trial_cfg, near)
         mount = self.model.jnt_range[[self.model.joint(n).id for n in MOUNT_JOINTS[:3]]]
         self._reach = (mount[:, 0].copy(), mount[:, 1].copy())  # the mount's prismatic joint ranges (m)
         self.compile_time = time.perf_counter() - t1

@@ -66,6 +66,11 @@ class SceneIndex:
     object_mass: float = 0.0
     weightless: bool = False  # support "free": the object's gravity compensated until the fingers have closed
     couplings: np.ndarray = None  # (K, 4) follower qpos, leader qpos, c0, c1: q_f = c0 + c1 q_l (URDF <mimic>)
+    # a cluttered scene's other objects (free bodies, obstacles of the approach): body ids, the qpos
+    # address of each one's free joint, and their collision geoms
+    neighbour_bodies: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    neighbour_qpos: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    neighbour_geoms: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
 
 
 def joint_couplings(model: mujoco.MjModel) -> np.ndarray:
@@ -234,12 +239,18 @@ def build_scene(
     hulls: Sequence[tuple[np.ndarray, np.ndarray]],
     object_pose: np.ndarray,
     cfg: GraspTrialCfg,
+    neighbours: Sequence[tuple[Sequence, np.ndarray]] = (),
 ) -> tuple[mujoco.MjModel, SceneIndex]:
     """Compile the scene: robot from the merged URDF, the object as a free body whose collision
-    geoms are ``hulls`` (object frame), resting at ``object_pose``, and a floor at z = 0."""
+    geoms are ``hulls`` (object frame), resting at ``object_pose``, and a floor at z = 0.
+    ``neighbours``: other objects of a cluttered scene, each ``(hulls, pose)`` (hulls in its own
+    frame, pose in the world), free bodies with the object's density and contact parameters
+    (support ``"floor"`` only)."""
+    if neighbours and cfg.support != "floor":
+        raise SimulationError("neighbours need support 'floor': a scene's objects rest on its table")
     route_mujoco_warnings()
     with robot_model_file(gripper) as urdf:
-        return _build_scene(gripper, urdf, hulls, object_pose, cfg)
+        return _build_scene(gripper, urdf, hulls, object_pose, cfg, neighbours)
 
 
 def check_gripper(gripper: GripperDescription) -> None:
@@ -283,7 +294,7 @@ def _welded_group(body) -> list:
     return group
 
 
-def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg) -> tuple[mujoco.MjModel, SceneIndex]:
+def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg, neighbours=()) -> tuple[mujoco.MjModel, SceneIndex]:
     """The steps of :func:`build_scene` on the merged robot ``urdf``: the robot and its drive,
     the floor, the object, the fingers' contacts, the couplings, then the compiled model and
     its :class:`SceneIndex`."""
@@ -291,6 +302,8 @@ def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg) -> tuple[mujoco.M
     drive_force = _add_actuators(spec, gripper, cfg)
     floor = _add_floor(spec, cfg)
     mass = _add_object(spec, hulls, object_pose, cfg)
+    for k, (n_hulls, n_pose) in enumerate(neighbours):
+        _add_object(spec, n_hulls, n_pose, cfg, name=f"neighbour_{k}")
     finger_groups = _finger_groups(spec, gripper, urdf, drive_force)
     _set_hand_contacts(spec, finger_groups, cfg)
     # "free": no floor to touch (bit 4 meets nothing; 0/0 would make MuJoCo discard it as a visual)
@@ -300,7 +313,7 @@ def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg) -> tuple[mujoco.M
         model = spec.compile()
     except Exception as exc:
         raise SimulationError(f"MuJoCo failed to compile the scene for {gripper.name}: {exc}") from exc
-    return model, _scene_index(model, gripper, finger_groups, mass, cfg)
+    return model, _scene_index(model, gripper, finger_groups, mass, cfg, len(neighbours))
 
 
 def _robot_spec(urdf: Path, cfg) -> mujoco.MjSpec:
@@ -357,13 +370,14 @@ def _add_floor(spec, cfg):
     return floor
 
 
-def _add_object(spec, hulls, object_pose, cfg) -> float:
-    """The object: a free body at ``object_pose`` with the hulls' mass properties and one mesh
-    geom per hull (the trial's contact parameters); returns its mass."""
-    mass, com, inertia, iquat = hull_mass_properties(hulls, cfg.object_density, cfg.object_mass)
+def _add_object(spec, hulls, object_pose, cfg, name: str = "object") -> float:
+    """The object (or a scene's neighbour ``name``): a free body at ``object_pose`` with the
+    hulls' mass properties and one mesh geom per hull (the trial's contact parameters); returns
+    its mass.  A neighbour takes the density (``cfg.object_mass`` is the target's)."""
+    mass, com, inertia, iquat = hull_mass_properties(hulls, cfg.object_density, cfg.object_mass if name == "object" else None)
     T = np.asarray(object_pose, dtype=np.float64)
-    obj = spec.worldbody.add_body(name="object", pos=T[:3, 3], quat=_quat_wxyz(T[:3, :3]))
-    obj.add_freejoint(name="object_free")
+    obj = spec.worldbody.add_body(name=name, pos=T[:3, 3], quat=_quat_wxyz(T[:3, :3]))
+    obj.add_freejoint(name=f"{name}_free")
     obj.explicitinertial = True
     obj.mass = mass
     obj.ipos = com
@@ -372,8 +386,8 @@ def _add_object(spec, hulls, object_pose, cfg) -> float:
     if cfg.support == "free":  # weightless (its weight carried at its centre of mass) until the fingers have closed
         obj.gravcomp = 1.0
     for i, (v, f) in enumerate(hulls):
-        spec.add_mesh(name=f"object_hull_{i}", uservert=np.asarray(v, np.float64).ravel(), userface=np.asarray(f, np.int32).ravel())
-        g = obj.add_geom(name=f"object_hull_{i}", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"object_hull_{i}")
+        spec.add_mesh(name=f"{name}_hull_{i}", uservert=np.asarray(v, np.float64).ravel(), userface=np.asarray(f, np.int32).ravel())
+        g = obj.add_geom(name=f"{name}_hull_{i}", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"{name}_hull_{i}")
         g.friction = [cfg.friction, cfg.torsional_friction, 1e-4]
         g.condim = cfg.condim
         g.solref = [max(cfg.contact_timeconst, 2 * cfg.timestep), 1.0]
@@ -447,7 +461,7 @@ def _add_couplings(spec, gripper, cfg) -> None:
             eq.solref = [max(cfg.contact_timeconst, 2 * cfg.timestep), 1.0]
 
 
-def _scene_index(model: mujoco.MjModel, gripper, finger_groups: list, mass: float, cfg) -> SceneIndex:
+def _scene_index(model: mujoco.MjModel, gripper, finger_groups: list, mass: float, cfg, n_neighbours: int = 0) -> SceneIndex:
     """The ids a trial needs in the compiled ``model``; :class:`SimulationError` when a finger has no collision geometry."""
 
     def jid(name):
@@ -455,7 +469,9 @@ def _scene_index(model: mujoco.MjModel, gripper, finger_groups: list, mass: floa
 
     body_of_geom = model.geom_bodyid
     obj_id = model.body("object").id
-    robot_bodies = {i for i in range(model.nbody) if model.body_rootid[i] != obj_id and i != 0}
+    nb = np.array([model.body(f"neighbour_{k}").id for k in range(n_neighbours)], dtype=int)
+    others = {0, *nb.tolist()}
+    robot_bodies = {i for i in range(model.nbody) if model.body_rootid[i] != obj_id and i not in others}
     finger_ids = [[model.body(b.name).id for b in grp] for grp in finger_groups]
     idx = SceneIndex(
         mount_qpos=np.array([model.jnt_qposadr[jid(n)] for n in MOUNT_JOINTS]),
@@ -479,6 +495,9 @@ def _scene_index(model: mujoco.MjModel, gripper, finger_groups: list, mass: floa
         flange_body=model.body("flange").id,
         object_mass=mass,
         weightless=cfg.support == "free",
+        neighbour_bodies=nb,
+        neighbour_qpos=np.array([model.jnt_qposadr[jid(f"neighbour_{k}_free")] for k in range(n_neighbours)], dtype=int),
+        neighbour_geoms=np.nonzero(np.isin(body_of_geom, nb))[0],
     )
     if any(len(g) == 0 for g in idx.finger_geoms):
         raise SimulationError(f"gripper {gripper.name!r}: a finger body has no collision geometry")

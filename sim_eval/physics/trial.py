@@ -64,10 +64,15 @@ class TrialResult:
     steps: int = 0
     detail: str = ""
     trajectory: dict | None = field(default=None, repr=False)
+    # a cluttered scene (neighbours in the model): the farthest any neighbour's middle moved from
+    # where it rested, at the end of the trial (m); None without neighbours (not in to_dict then)
+    neighbour_motion: float | None = None
 
     def to_dict(self) -> dict:
         d = asdict(self)
         d.pop("trajectory", None)
+        if d["neighbour_motion"] is None:
+            d.pop("neighbour_motion")
         return d
 
 
@@ -98,6 +103,7 @@ def label_margins(results, cfg) -> np.ndarray:
 #: turned 90° about the vertical (see :meth:`TrialRunner.run`)
 _TURN_ABOVE = math.sqrt(0.5)
 _TURN = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # Rz(90°)
+_TURN_QUAT = np.array([math.sqrt(0.5), 0.0, 0.0, math.sqrt(0.5)])  # the same, w x y z
 
 
 _DROP_CHUNKS = 2  # drop_early_exit: chunks in a row without contact (a bouncing object touches again)
@@ -157,6 +163,7 @@ class _Trial:
     free_chunks: int = 0  # chunks in a row with the object away from the hand
     left_at: float | None = None  # sim time the object left the hand (drop_early_exit)
     shaking: dict = field(default_factory=dict)  # motion_shaking_* of the result
+    neighbours_at: np.ndarray | None = None  # (K, 3) where the scene's neighbours rest at the start
 
 
 class TrialRunner:
@@ -179,6 +186,9 @@ class TrialRunner:
         self._robot[index.robot_geoms] = True
         self._object = np.zeros(model.ngeom, bool)
         self._object[index.object_geoms] = True
+        self._obstacle = np.zeros(model.ngeom, bool)  # what the approach must not penetrate besides the object
+        self._obstacle[index.floor_geom] = True
+        self._obstacle[index.neighbour_geoms] = True
         self._finger_of = np.full(model.ngeom, -1)
         for k, geoms in enumerate(index.finger_geoms):
             self._finger_of[geoms] = k
@@ -220,7 +230,8 @@ class TrialRunner:
         return (self._robot[g1] & self._object[g2]) | (self._robot[g2] & self._object[g1])
 
     def _contacts(self):
-        """(deepest robot-object penetration, deepest robot-floor penetration, touching fingers)."""
+        """(deepest robot-object penetration, deepest penetration of the robot into the floor or a
+        scene's neighbour, touching fingers)."""
         d = self.data
         n = d.ncon
         if n == 0:
@@ -229,8 +240,8 @@ class TrialRunner:
         g2 = d.contact.geom2[:n]
         dist = d.contact.dist[:n]
         robot_obj = self._robot_object(g1, g2)
-        floor = self.idx.floor_geom
-        robot_floor = (self._robot[g1] & (g2 == floor)) | (self._robot[g2] & (g1 == floor))
+        obstacle = self._obstacle
+        robot_floor = (self._robot[g1] & obstacle[g2]) | (self._robot[g2] & obstacle[g1])
         pen_obj = float(max(0.0, -dist[robot_obj].min())) if robot_obj.any() else 0.0
         pen_floor = float(max(0.0, -dist[robot_floor].min())) if robot_floor.any() else 0.0
         fingers = set(self._finger_of[g1[robot_obj]]) | set(self._finger_of[g2[robot_obj]])
@@ -389,6 +400,7 @@ class TrialRunner:
         if grasp_shake and abs(pose[0, 2]) > _TURN_ABOVE:
             pose, op = self._turn(pose, op)
         self._place_object(op)
+        neighbours_at = self._place_neighbours()
         lo, hi = self.opening_range
         # the jaws open the margin wider than the contacts, clipped to the gripper's range (the box
         # model's w); GraspEvaluator.check_grasps refused open lengths outside [0, hi]
@@ -411,7 +423,8 @@ class TrialRunner:
         q_grasp = mount_joint_path(pose, np.zeros(6)) if grasp_shake else mount_joint_values(pose)
         traj = {k: [] for k in TRAJECTORY_KEYS if k != "link_names"} if record else None
         return _Trial(t_wall=t_wall, pose=pose, opening=opening, qf=qf, shift=shift, q_grasp=q_grasp,
-                      grasp_shake=grasp_shake, traj=traj, timing=timing, phase_steps=phase_steps)
+                      grasp_shake=grasp_shake, traj=traj, timing=timing, phase_steps=phase_steps,
+                      neighbours_at=neighbours_at)
 
     def _turn(self, pose: np.ndarray, op: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``pose`` and the object pose ``op`` turned by 90° about world z (see :meth:`run`)."""
@@ -435,6 +448,21 @@ class TrialRunner:
         if idx.weightless:  # support "free": floats, weightless, where it starts until the fingers have closed
             self.model.body_gravcomp[idx.object_body] = 1.0
 
+    def _place_neighbours(self) -> np.ndarray | None:
+        """A scene's neighbours where they rest (``mj_resetData`` put them at the compiled poses),
+        turned with the object in a turned trial; their positions ``(K, 3)``, None without any."""
+        adr = self.idx.neighbour_qpos
+        if not len(adr):
+            return None
+        q = self.data.qpos
+        if self._turned is not None:  # the world turned by _TURN (= self._turned.T) about z
+            for a in adr:
+                q[a: a + 3] = _TURN @ q[a: a + 3]
+                quat = np.zeros(4)
+                mujoco.mju_mulQuat(quat, _TURN_QUAT, q[a + 3: a + 7].copy())
+                q[a + 3: a + 7] = quat
+        return q[adr[:, None] + np.arange(3)].copy()
+
     def _packed(self, traj: dict) -> dict:
         """The recorded frames ``traj`` (lists) as the arrays of :data:`TRAJECTORY_KEYS`."""
         out = {k: np.asarray(v, dtype=np.float64) for k, v in traj.items()}
@@ -449,6 +477,9 @@ class TrialRunner:
     def _result(self, st: _Trial, outcome: str, **kw) -> TrialResult:
         """The trial's result: ``kw`` plus the simulated time, the trajectory (recorded) and the wall time."""
         kw.setdefault("sim_time", self.data.time)
+        if st.neighbours_at is not None:
+            now = self.data.qpos[self.idx.neighbour_qpos[:, None] + np.arange(3)]
+            kw["neighbour_motion"] = float(np.linalg.norm(now - st.neighbours_at, axis=1).max())
         if st.traj is not None and "trajectory" not in kw:
             kw["trajectory"] = self._packed(st.traj)
         st.timing["total"] = time.perf_counter() - st.t_wall

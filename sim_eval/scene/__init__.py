@@ -1,0 +1,1 @@
+"""Table-top scenes rendered headless: cameras, depth, segmentation (:mod:`.cameras`)."""

@@ -1,0 +1,335 @@
+"""``graspkit scene``: settled scenes, grasps labelled among neighbours, cameras, Contact-GraspNet files.
+
+References built outside the code under test: the written meshes placed with scene.json's poses
+(trimesh) and checked with FCL (penetration) and open3d ray casts (depth, segmentation); the
+Contact-GraspNet file read the way its published loader and renderer do (re-implemented here:
+``np.load(allow_pickle=False)``, the mesh loaded with trimesh, scaled, its vertex mean subtracted,
+then posed by ``obj_transforms``).
+"""
+from __future__ import annotations
+
+import glob
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import open3d as o3d
+import pybullet_data
+import pytest
+import trimesh
+from trimesh.collision import CollisionManager
+
+from graspkit.gripper import load_gripper
+from graspkit_cli.main import main as cli_main
+from sim_eval import GraspEvaluator
+from sim_eval.physics.config import GraspTrialCfg
+from sim_eval.scene.files import read_scene_grasps
+from sim_eval.scene.place import PlacedObject, SceneError, covering_hulls, place_objects, settle, stable_poses
+from sim_eval.scene.run import SceneCfg, build_scenes, draw_objects
+
+ROOT = Path(__file__).resolve().parents[2]
+PD = Path(pybullet_data.getDataPath())
+BOX = ROOT / "data" / "objects" / "box.obj"  # 5 x 8 x 12 cm
+BOTTLE = ROOT / "data" / "objects" / "bottle.obj"  # 7 cm across: the Franka takes it standing or lying
+INPUTS = [BOX, PD / "duck_vhacd.urdf", PD / "random_urdfs" / "000" / "000.urdf"]  # two the project did not make
+
+
+@pytest.fixture(scope="module")
+def scenes(tmp_path_factory):
+    out = tmp_path_factory.mktemp("scenes")
+    cfg = SceneCfg(objects_per_scene=3, cameras=1, grasps_per_object=16, n_directions=12, n_sample=2000, seed=3)
+    index = build_scenes([str(p) for p in INPUTS], out, scenes=2, cfg=cfg, workers=2, rerun=True, progress=False)
+    return out, index, cfg
+
+
+def placed_meshes(out: Path, rec: dict) -> list[trimesh.Trimesh]:
+    meshes = []
+    for o in rec["objects"]:
+        m = trimesh.load(out / o["file"], force="mesh")
+        m.apply_scale(o["scale"])
+        m.apply_transform(np.array(o["pose"]))
+        meshes.append(m)
+    return meshes
+
+
+def test_every_scene_is_made_with_its_files(scenes):
+    out, index, cfg = scenes
+    assert [s["status"] for s in index["scenes"]] == ["ok", "ok"]
+    assert index["totals"]["made"] == 2 and json.loads((out / "scenes.json").read_text())["totals"] == index["totals"]
+    for k in range(2):
+        d = out / f"scene_{k}"
+        assert {p.name for p in d.iterdir()} == {"scene.json", "grasps.h5", "camera_0.npz", "scene.rrd"}
+        rec = json.loads((d / "scene.json").read_text())
+        assert len(rec["objects"]) == 3 and rec["table_height"] == pytest.approx(0.3)
+        assert all((out / o["file"]).is_file() for o in rec["objects"])
+    assert not (out / "objects").exists()  # the scheduler's scratch folders are gone
+
+
+def test_settled_objects_rest_on_the_table_without_sinking(scenes):
+    out, _, cfg = scenes
+    for k in range(2):
+        rec = json.loads((out / f"scene_{k}" / "scene.json").read_text())
+        meshes = placed_meshes(out, rec)
+        for m in meshes:
+            low = m.vertices[:, 2].min() - rec["table_height"]
+            assert -0.002 <= low <= 0.002, (rec["scene"], low)  # on the table, not in it, not floating
+            centre = m.bounds.mean(axis=0)
+            assert abs(centre[0]) < rec["table_size"][0] / 2 and abs(centre[1]) < rec["table_size"][1] / 2
+        cm = CollisionManager()
+        for i, m in enumerate(meshes):
+            cm.add_object(str(i), m)
+        hit, contacts = cm.in_collision_internal(return_data=True)
+        depth = max((c.depth for c in contacts), default=0.0)
+        assert depth <= 0.002, depth
+
+
+def test_grasps_have_positives_negatives_and_contacts_on_their_object(scenes):
+    out, _, cfg = scenes
+    grip = load_gripper("franka_hand")
+    for k in range(2):
+        rec = json.loads((out / f"scene_{k}" / "scene.json").read_text())
+        g = read_scene_grasps(out / f"scene_{k}" / "grasps.h5")
+        n = len(g["transforms"])
+        assert n == rec["grasps"] == sum(o["grasps"] for o in rec["objects"])
+        assert set(np.unique(g["object_index"])) <= {0, 1, 2}
+        held = g["object_in_gripper"].astype(bool)
+        assert held.any() and (~held).any(), "positives and negatives"
+        assert np.isfinite(g["neighbour_motion"]).all() and (g["neighbour_motion"] >= 0).all()
+        # transforms are the Franka's file frame of each grasp frame (declared frame, same world)
+        ref = grip.file_transforms(g["grasp_frames"], g["open_length"])
+        assert np.abs(ref - g["transforms"]).max() < 1e-9
+        meshes = placed_meshes(out, rec)
+        found = np.isfinite(g["contact_points"]).all(axis=(1, 2))
+        assert found[held].mean() >= 0.9 and found.sum() >= rec["contact_graspnet_grasps"] == (held & found).sum()
+        for i, m in enumerate(meshes):
+            sel = held & found & (g["object_index"] == i)
+            if not sel.any():
+                continue
+            pts = g["contact_points"][sel].reshape(-1, 3)
+            _, dist, _ = trimesh.proximity.closest_point(m, pts)
+            assert np.median(dist) < 1e-4 and dist.max() < 1e-3, (i, dist.max())
+
+
+def load_scene_contacts(root: Path) -> list[dict]:
+    """Contact-GraspNet's loader (re-implemented from its published code): every file under
+    scene_contacts, loaded without pickles; a file that fails is dropped."""
+    out = []
+    for path in sorted(glob.glob(os.path.join(root, "scene_contacts", "*"))):
+        try:
+            z = np.load(path, allow_pickle=False)
+            out.append({key: z[key] for key in ("scene_contact_points", "obj_paths", "obj_transforms", "obj_scales",
+                                                "grasp_transforms")})
+        except Exception:
+            pass
+    return out
+
+
+def cgn_scene_meshes(root: Path, contacts: dict) -> list[trimesh.Trimesh]:
+    """Its renderer's change_scene: load, scale, subtract the vertex mean, pose."""
+    meshes = []
+    for path, scale, T in zip(contacts["obj_paths"], contacts["obj_scales"], contacts["obj_transforms"]):
+        m = trimesh.load(os.path.join(root, path))
+        m.apply_scale(scale)
+        m.vertices -= np.mean(m.vertices, 0)
+        m.apply_transform(T)
+        meshes.append(m)
+    return meshes
+
+
+def test_contact_graspnet_reads_our_scenes(scenes):
+    out, _, _ = scenes
+    loaded = load_scene_contacts(out)
+    assert len(loaded) == 2
+    for k, c in enumerate(loaded):
+        assert c["obj_paths"].dtype.kind == "U" and c["obj_transforms"].shape == (3, 4, 4)
+        rec = json.loads((out / f"scene_{k}" / "scene.json").read_text())
+        g = read_scene_grasps(out / f"scene_{k}" / "grasps.h5")
+        assert len(c["grasp_transforms"]) == rec["contact_graspnet_grasps"] >= 1
+        assert rec["contact_graspnet_grasps"] >= 0.9 * int(g["object_in_gripper"].sum())
+        meshes = cgn_scene_meshes(out, c)
+        for m in meshes:  # its table top is at z = 0.3
+            assert abs(m.vertices[:, 2].min() - 0.3) < 0.002
+        # the same placed meshes as ours (our table is at 0.3 too)
+        for m, ours in zip(meshes, placed_meshes(out, rec)):
+            assert np.abs(np.sort(m.vertices, axis=0) - np.sort(ours.vertices, axis=0)).max() < 1e-6
+        union = trimesh.util.concatenate(meshes)
+        pts = c["scene_contact_points"].reshape(-1, 3)
+        _, dist, _ = trimesh.proximity.closest_point(union, pts)
+        assert np.median(dist) < 1e-4 and dist.max() < 1e-3
+        G = c["grasp_transforms"]
+        base = c["scene_contact_points"]
+        x = base[:, 0] - base[:, 1]
+        x /= np.linalg.norm(x, axis=1, keepdims=True)
+        assert np.abs(np.einsum("ij,ij->i", x, G[:, :3, 0])).min() > 0.9999  # the baseline along the grasp's x
+        mid = base.mean(axis=1)
+        assert np.abs(G[:, :3, 3] - (mid - 0.1034 * G[:, :3, 2])).max() < 1e-6
+        R = G[:, :3, :3]
+        assert np.abs(np.einsum("nji,njk->nik", R, R) - np.eye(3)).max() < 1e-9 and (np.linalg.det(R) > 0).all()
+
+
+def test_depth_lands_on_the_meshes_and_segmentation_names_them(scenes):
+    out, _, _ = scenes
+    for k in range(2):
+        rec = json.loads((out / f"scene_{k}" / "scene.json").read_text())
+        cam = np.load(out / f"scene_{k}" / "camera_0.npz", allow_pickle=False)
+        depth, K, T, seg = cam["depth"], cam["K"], cam["camera_pose"], cam["segmentation"]
+        assert cam["rgb"].shape == depth.shape + (3,) and cam["rgb"].dtype == np.uint8
+        meshes = placed_meshes(out, rec)
+        scene = o3d.t.geometry.RaycastingScene()
+        ids = [scene.add_triangles(o3d.core.Tensor(np.asarray(m.vertices, np.float32)),
+                                   o3d.core.Tensor(np.asarray(m.faces, np.uint32))) for m in meshes]
+        v, u = np.nonzero(depth > 0)
+        on_obj = seg[v, u] >= 0
+        p_cam = np.linalg.inv(K) @ np.stack([u, v, np.ones_like(u)]).astype(np.float64) * depth[v, u]
+        p = (T[:3, :3] @ p_cam).T + T[:3, 3]
+        d_obj = scene.compute_distance(o3d.core.Tensor(p[on_obj].astype(np.float32))).numpy()
+        assert on_obj.sum() > 500
+        assert np.median(d_obj) <= 0.001 and np.percentile(d_obj, 95) <= 0.003
+        d_table = np.abs(p[~on_obj, 2] - rec["table_height"])  # the rest lands on the table top
+        assert np.median(d_table) <= 0.001
+        # segmentation: the object a ray through each pixel centre hits first
+        H, W = depth.shape
+        uu, vv = np.meshgrid(np.arange(W), np.arange(H))
+        dirs = (T[:3, :3] @ (np.linalg.inv(K) @ np.stack([uu.ravel(), vv.ravel(), np.ones(H * W)]))).T
+        rays = np.concatenate([np.broadcast_to(T[:3, 3], dirs.shape), dirs], axis=1).astype(np.float32)
+        hit = scene.cast_rays(o3d.core.Tensor(rays))["geometry_ids"].numpy().astype(np.int64)
+        lut = {int(i): n for n, i in enumerate(ids)}
+        ref = np.array([lut.get(int(h), -1) for h in hit]).reshape(H, W)
+        assert (ref == seg).mean() >= 0.95
+        assert set(np.unique(ref[ref >= 0])) == set(np.unique(seg[seg >= 0]))
+
+
+def test_resume_skips_made_scenes_and_redoes_a_damaged_one(scenes):
+    out, index, cfg = scenes
+    before = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file() and p.name != "scenes.json"}
+    (out / "scene_contacts" / "scene_1.npz").write_bytes(b"broken")
+    again = build_scenes([str(p) for p in INPUTS], out, scenes=2, cfg=cfg, workers=1, resume=True, rerun=True, progress=False)
+    assert again["totals"]["made"] == 2
+    after = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file() and p.name != "scenes.json"}
+    changed = {p.relative_to(out).as_posix() for p in before if after.get(p) != before[p]}
+    assert not any(c.startswith("scene_0/") for c in changed) and "scene_contacts/scene_0.npz" not in changed
+    assert "scene_1/scene.json" in changed and "scene_contacts/scene_1.npz" in changed
+    assert len(load_scene_contacts(out)) == 2
+    g0 = read_scene_grasps(out / "scene_1" / "grasps.h5")
+    assert g0["record"]["key"] == json.loads((out / "scene_1" / "scene.json").read_text())["key"]
+
+
+def test_scene_rrd_holds_the_scene(scenes):
+    from rerun.chunk import RrdReader
+
+    out, _, _ = scenes
+    store = RrdReader(out / "scene_0" / "scene.rrd").stream().collect()
+    names = {str(e) for e in store.schema().entity_paths()} if hasattr(store.schema(), "entity_paths") else None
+    table = store.reader(None, contents="/world/**").to_arrow_table()
+    cols = " ".join(table.column_names)
+    for part in ("/world/table", "/world/objects/0", "/world/cameras/0/depth", "/world/cameras/0/segmentation",
+                 "/world/grasps/"):
+        assert part in cols, (part, names)
+
+
+def test_neighbours_are_obstacles_and_their_motion_is_measured():
+    """A neighbour box resting on top of the target rides up with it when the target is lifted;
+    one far away does not move; one where the hand comes down makes the approach collide."""
+    v, f = trimesh.load(BOX, force="mesh").vertices, trimesh.load(BOX, force="mesh").faces
+    small = trimesh.creation.box(extents=[0.03, 0.03, 0.02])
+    hull = [(np.asarray(small.vertices), np.asarray(small.faces))]
+    grip = load_gripper("franka_hand")
+    cfg = GraspTrialCfg.dataset(support="floor")
+    G = np.eye(4)
+    G[:3, 0], G[:3, 1], G[:3, 2] = [1, 0, 0], [0, -1, 0], [0, 0, -1]
+    G[:3, 3] = [0, 0, 0.09]  # across the box's 5 cm x faces, from above, 3 cm below its top
+    Tz = np.eye(4)
+
+    def at(x, y, z):
+        T = Tz.copy()
+        T[:3, 3] = [x, y, z]
+        return T
+
+    on_top = GraspEvaluator(v, f, grip, trial_cfg=cfg, neighbours=[(hull, at(0, 0.0, 0.13))])
+    r = on_top.evaluate(G[None], [0.05])[0]
+    assert r.outcome == "collision_at_start"  # the hand comes down through it
+    side = G.copy()
+    side[:3, 0], side[:3, 1], side[:3, 2] = [1, 0, 0], [0, 0, 1], [0, -1, 0]  # from the side, along -y
+    side[:3, 3] = [0, 0.025, 0.06]  # the pads 1.5 cm inside the +y face
+    riding = GraspEvaluator(v, f, grip, trial_cfg=cfg, neighbours=[(hull, at(0, 0.0, 0.13))])
+    far = GraspEvaluator(v, f, grip, trial_cfg=cfg, neighbours=[(hull, at(0.3, 0.2, 0.01))])
+    r_ride, r_far = riding.evaluate(side[None], [0.05])[0], far.evaluate(side[None], [0.05])[0]
+    assert r_ride.success and r_far.success
+    assert r_ride.neighbour_motion > 0.05  # carried up by the lift (0.1 m), or knocked off on the way
+    assert r_far.neighbour_motion < 1e-4
+    assert "neighbour_motion" not in GraspEvaluator(v, f, grip, trial_cfg=cfg).evaluate(side[None], [0.05])[0].to_dict()
+
+
+def test_covering_hulls_hold_every_mesh_vertex():
+    from graspkit.convex import ConvexCollisionChecker, hull_planes
+
+    m = trimesh.load(ROOT / "data" / "objects" / "bottle.obj", force="mesh")
+    V, F = np.asarray(m.vertices, np.float64), np.asarray(m.faces)
+    hulls = ConvexCollisionChecker(V, F, 8).hulls
+    grown = covering_hulls(V, [(np.asarray(a, np.float64), np.asarray(b)) for a, b in hulls])
+
+    def worst_outside(hs):
+        out = np.full(len(V), np.inf)
+        for hv, hf in hs:
+            n, d = hull_planes(np.asarray(hv, np.float64), np.asarray(hf))
+            out = np.minimum(out, (V @ n.T - d).max(axis=1))
+        return out.max()
+
+    assert worst_outside([(np.asarray(a, np.float64), np.asarray(b)) for a, b in hulls]) > 5e-4  # CoACD cuts corners
+    assert worst_outside(grown) < 1e-6
+    assert all(len(hv) <= 64 for hv, _ in grown)
+
+
+def test_placement_refuses_what_does_not_fit():
+    m = trimesh.load(BOX, force="mesh")
+    V, F = np.asarray(m.vertices, np.float64), np.asarray(m.faces)
+    rng = np.random.default_rng(0)
+    with pytest.raises(SceneError, match="does not fit on the 0.1 x 0.1 m table"):
+        place_objects([(V, F)], ["box"], (0.1, 0.1), rng)
+    with pytest.raises(SceneError, match="no room .* for object 'box'.*fewer --objects-per-scene"):
+        place_objects([(V, F)] * 12, ["box"] * 12, (0.3, 0.3), rng, tries=50)
+    P = place_objects([(V, F)] * 4, ["box"] * 4, (0.6, 0.5), np.random.default_rng(1))
+    cm = CollisionManager()
+    for i, T in enumerate(P):
+        cm.add_object(str(i), m, transform=T)
+    assert cm.min_distance_internal() >= 0.01 - 1e-6  # the clearance
+    T, p = stable_poses(V, F)
+    assert p.sum() == pytest.approx(1.0) and len(T) >= 3
+
+
+def test_a_scene_that_does_not_settle_in_time_is_an_error():
+    m = trimesh.load(BOX, force="mesh")
+    V, F = np.asarray(m.vertices, np.float64), np.asarray(m.faces)
+    T = np.eye(4)
+    T[:3, :3] = trimesh.transformations.rotation_matrix(0.6, [1, 0, 0])[:3, :3]  # tipped over: it falls
+    T[2, 3] = 0.08
+    ob = PlacedObject(0, "box", V, F, [(V, F)], T)
+    with pytest.raises(SceneError, match="did not settle within 0.05 s: object 'box'"):
+        settle([ob], (0.6, 0.5), GraspTrialCfg(), max_time=0.05)
+
+
+def test_a_failed_scene_is_recorded_and_the_others_written(tmp_path):
+    big = tmp_path / "big.obj"
+    trimesh.load(BOX, force="mesh").apply_scale(8.0).export(big)  # 0.4 x 0.64 x 0.96 m
+    # a seed that puts each input alone in some scene (the draw is the run's own, seeded per scene)
+    seed = next(s for s in range(50) if len({int(draw_objects(2, 1, np.random.default_rng([s, k]))[0]) for k in range(4)}) == 2)
+    picks = [int(draw_objects(2, 1, np.random.default_rng([seed, k]))[0]) for k in range(4)]
+    rc = cli_main(["scene", str(BOTTLE), str(big), "--scenes", "4", "--objects-per-scene", "1", "--cameras", "0",
+                   "--grasps-per-object", "4", "--seed", str(seed), "--out", str(tmp_path / "out"), "-q"])
+    assert rc == 1
+    index = json.loads((tmp_path / "out" / "scenes.json").read_text())
+    for k, i in enumerate(picks):
+        s = index["scenes"][k]
+        if i == 1:
+            assert s["status"] == "error" and "does not fit on the 0.8 x 0.6 m table" in s["error"]["message"]
+            assert not (tmp_path / "out" / "scene_contacts" / f"scene_{k}.npz").exists()
+        else:
+            assert s["status"] == "ok" and (tmp_path / "out" / "scene_contacts" / f"scene_{k}.npz").is_file()
+
+
+def test_cli_refuses_bad_arguments(tmp_path):
+    assert cli_main(["scene", str(BOX), "--scenes", "0", "--out", str(tmp_path / "o")]) == 2
+    assert cli_main(["scene", str(tmp_path / "missing.obj"), "--out", str(tmp_path / "o")]) == 2
+    assert cli_main(["scene", str(BOX), "--table-size", "0.5", "-1", "--out", str(tmp_path / "o")]) == 2
+    assert not (tmp_path / "o").exists()

@@ -304,6 +304,8 @@ def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg, neighbours=()) ->
     mass = _add_object(spec, hulls, object_pose, cfg)
     for k, (n_hulls, n_pose) in enumerate(neighbours):
         _add_object(spec, n_hulls, n_pose, cfg, name=f"neighbour_{k}")
+    if neighbours:
+        _neighbours_asleep(spec, len(neighbours))
     finger_groups = _finger_groups(spec, gripper, urdf, drive_force)
     _set_hand_contacts(spec, finger_groups, cfg)
     # "free": no floor to touch (bit 4 meets nothing; 0/0 would make MuJoCo discard it as a visual)
@@ -314,6 +316,19 @@ def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg, neighbours=()) ->
     except Exception as exc:
         raise SimulationError(f"MuJoCo failed to compile the scene for {gripper.name}: {exc}") from exc
     return model, _scene_index(model, gripper, finger_groups, mass, cfg, len(neighbours))
+
+
+def _neighbours_asleep(spec, n: int) -> None:
+    """A scene's neighbours start asleep (MuJoCo's sleeping: a resting tree is not integrated
+    and its contacts with the floor are not solved) and wake when an awake body touches them; the
+    robot and the target never sleep, so their trial is the one without sleeping.  Neighbours at
+    rest cost a trial 4-6x its time otherwise (their hulls' contacts with the floor, every step)."""
+    spec.option.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+    for body in spec.worldbody.bodies:  # the free bodies (the robot's trees are actuated: MuJoCo never puts them to sleep)
+        if body.name.startswith("neighbour_"):
+            body.sleep = mujoco.mjtSleepPolicy.mjSLEEP_INIT
+        elif body.name == "object":
+            body.sleep = mujoco.mjtSleepPolicy.mjSLEEP_NEVER
 
 
 def _robot_spec(urdf: Path, cfg) -> mujoco.MjSpec:

@@ -80,7 +80,8 @@ def stable_poses(vertices: np.ndarray, faces: np.ndarray, max_poses: int = 8) ->
 
     mesh = trimesh.Trimesh(vertices, faces, process=False)
     try:
-        T, p = mesh.convex_hull.compute_stable_poses(n_samples=1)
+        with np.errstate(all="ignore"):  # trimesh divides by zero on sliver hull faces (harmless)
+            T, p = mesh.convex_hull.compute_stable_poses(n_samples=1)
     except Exception as exc:  # qhull on a flat or degenerate mesh
         log.info("stable poses failed (%s): resting as given", exc)
         T, p = np.eye(4)[None], np.ones(1)

@@ -9,6 +9,7 @@ C cameras render depth, segmentation and RGB (:mod:`.cameras`).
 Layout::
 
     DIR/scenes.json                   settings, inputs, per-scene status (and error), totals
+    DIR/scenes_summary.md, .png       per scene: objects, grasps, held, outcomes; the first scene's picture
     DIR/meshes/<name>.obj             each input's mesh in metres (obj_paths resolve relative to DIR)
     DIR/scene_<k>/scene.json          table_height, table_size, objects (file, scale, pose 4x4 world, name), settling
     DIR/scene_<k>/grasps.h5           grasps/transforms (N, 4, 4 world, the gripper's file frame), object_index,
@@ -292,6 +293,42 @@ def _complete(out: Path, k: int, key: str, cameras: int) -> dict | None:
     return rec
 
 
+def decompose_task(job: dict, obj_dir: str, rerun: bool = False) -> tuple[dict, dict]:
+    """One input's convex decomposition into the hull cache (the scheduler's work function: the
+    inputs are decomposed in parallel before the scenes, which then read them from the cache)."""
+    from graspkit.convex import ConvexCollisionChecker
+    from graspkit.gripper import load_gripper
+    from sim_eval.batch.pipeline import load_object
+
+    t = time.perf_counter()
+    gcfg = load_gripper(job["gripper"]).collision_cfg()
+    v, f, _ = load_object(job["path"], job["scale"] if job["scale"] is not None else 1.0)
+    hulls = ConvexCollisionChecker(v.double().numpy(), f.numpy(), gcfg.max_decomposition_hulls,
+                                   max_hull_vertices=gcfg.max_hull_vertices, max_coacd_faces=gcfg.decomposition_max_faces).hulls
+    return {"hulls": len(hulls), "seconds": round(time.perf_counter() - t, 2)}, {}
+
+
+def _decompose_inputs(objects, grip, out: Path, workers: int, backend: str, say) -> None:
+    """The inputs' decompositions on ``workers`` processes (cached; a failure is said and left to
+    :func:`_prepare_inputs`, which raises it with the input's name)."""
+    from sim_eval.batch.schedule import run_jobs
+    from sim_eval.batch.store import object_dir
+
+    base = {"gripper": str(grip.source), "cache_dir": os.environ.get("GRASPKIT_CACHE_DIR"),
+            "log_level": logging.getLogger().getEffectiveLevel(), "torch_threads": 1}
+    pending = [(i, {**base, "name": f"decompose_{ob.name}", "path": ob.path, "scale": ob.scale},
+                object_dir(out, f"decompose_{i}")) for i, ob in enumerate(objects)]
+
+    def on_done(idx, job, obj_dir, outcome):
+        if outcome[0] == "ok":
+            say(f"input {objects[idx].name}: {outcome[1]['hulls']} hulls in {outcome[1]['seconds']:.1f} s")
+        else:
+            say(f"input {objects[idx].name}: decomposition failed: {outcome[1]}: {outcome[2]}")
+
+    run_jobs(pending, backend, min(workers, len(pending)), None, False, lambda i, j: None, on_done, scratch=True,
+             work=decompose_task)
+
+
 def _prepare_inputs(objects, grip, out: Path, say) -> list[dict]:
     """Each input's mesh checked, decomposed (cached) and written to ``DIR/meshes``, with what the
     jobs need (path, scale, digest, the mean of the written mesh's vertices as trimesh reads it)."""
@@ -371,6 +408,8 @@ def build_scenes(paths: Sequence[str | os.PathLike], out: str | os.PathLike, *, 
     out.mkdir(parents=True, exist_ok=True)
     with out_lock(out, "graspkit scene"):
         t0 = time.perf_counter()
+        if workers > 1 and len(objects) > 1:
+            _decompose_inputs(objects, grip, out, workers, backend, say)
         inputs = _prepare_inputs(objects, grip, out, say)
         base = {"inputs": inputs, "gripper": str(grip.source), "gripper_sha256": grip.digest, "cfg": cfg.to_dict(),
                 "trial_cfg": trial_cfg.to_dict(), "cache_dir": os.environ.get("GRASPKIT_CACHE_DIR"),
@@ -422,6 +461,9 @@ def build_scenes(paths: Sequence[str | os.PathLike], out: str | os.PathLike, *, 
                             for k, r in enumerate(records)],
                  "totals": totals}
         atomic_write_json(out / "scenes.json", index)
+        from sim_eval.scene.summary import write_summary
+
+        write_summary(out, index, records)
     say(f"{len(done)} of {scenes} scene(s) made in {wall:.1f} s: {totals['grasps']} grasps, {totals['positives']} held"
         + (f" ({totals['failed']} failed, see scenes.json)" if totals["failed"] else ""))
     return index

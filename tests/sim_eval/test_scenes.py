@@ -8,13 +8,10 @@ then posed by ``obj_transforms``).
 """
 from __future__ import annotations
 
-import glob
 import json
-import os
 from pathlib import Path
 
 import numpy as np
-import open3d as o3d
 import pybullet_data
 import pytest
 import trimesh
@@ -27,6 +24,8 @@ from sim_eval.physics.config import GraspTrialCfg
 from sim_eval.scene.files import read_scene_grasps
 from sim_eval.scene.place import PlacedObject, SceneError, covering_hulls, place_objects, settle, stable_poses
 from sim_eval.scene.run import SceneCfg, build_scenes, draw_objects
+
+from benchmarks.scene_reference import camera_checks, cgn_checks, cgn_scene_meshes, load_scene_contacts, penetration, placed_meshes
 
 ROOT = Path(__file__).resolve().parents[2]
 PD = Path(pybullet_data.getDataPath())
@@ -43,16 +42,6 @@ def scenes(tmp_path_factory):
     return out, index, cfg
 
 
-def placed_meshes(out: Path, rec: dict) -> list[trimesh.Trimesh]:
-    meshes = []
-    for o in rec["objects"]:
-        m = trimesh.load(out / o["file"], force="mesh")
-        m.apply_scale(o["scale"])
-        m.apply_transform(np.array(o["pose"]))
-        meshes.append(m)
-    return meshes
-
-
 def test_every_scene_is_made_with_its_files(scenes):
     out, index, cfg = scenes
     assert [s["status"] for s in index["scenes"]] == ["ok", "ok"]
@@ -64,6 +53,11 @@ def test_every_scene_is_made_with_its_files(scenes):
         assert len(rec["objects"]) == 3 and rec["table_height"] == pytest.approx(0.3)
         assert all((out / o["file"]).is_file() for o in rec["objects"])
     assert not (out / "objects").exists()  # the scheduler's scratch folders are gone
+    md = (out / "scenes_summary.md").read_text()
+    assert "2 of 2 scenes made" in md and md.count("\n| ") == 3  # header + one row per scene
+    import matplotlib.image
+
+    assert matplotlib.image.imread(out / "scenes_summary.png").shape[1] > 1000  # three panels
 
 
 def test_settled_objects_rest_on_the_table_without_sinking(scenes):
@@ -71,17 +65,11 @@ def test_settled_objects_rest_on_the_table_without_sinking(scenes):
     for k in range(2):
         rec = json.loads((out / f"scene_{k}" / "scene.json").read_text())
         meshes = placed_meshes(out, rec)
+        pen = penetration(meshes, rec["table_height"])
+        assert pen["table"] <= 0.002 and pen["pair"] <= 0.002 and pen["float"] <= 0.002, pen  # resting, not sunk
         for m in meshes:
-            low = m.vertices[:, 2].min() - rec["table_height"]
-            assert -0.002 <= low <= 0.002, (rec["scene"], low)  # on the table, not in it, not floating
             centre = m.bounds.mean(axis=0)
             assert abs(centre[0]) < rec["table_size"][0] / 2 and abs(centre[1]) < rec["table_size"][1] / 2
-        cm = CollisionManager()
-        for i, m in enumerate(meshes):
-            cm.add_object(str(i), m)
-        hit, contacts = cm.in_collision_internal(return_data=True)
-        depth = max((c.depth for c in contacts), default=0.0)
-        assert depth <= 0.002, depth
 
 
 def test_grasps_have_positives_negatives_and_contacts_on_their_object(scenes):
@@ -111,32 +99,6 @@ def test_grasps_have_positives_negatives_and_contacts_on_their_object(scenes):
             assert np.median(dist) < 1e-4 and dist.max() < 1e-3, (i, dist.max())
 
 
-def load_scene_contacts(root: Path) -> list[dict]:
-    """Contact-GraspNet's loader (re-implemented from its published code): every file under
-    scene_contacts, loaded without pickles; a file that fails is dropped."""
-    out = []
-    for path in sorted(glob.glob(os.path.join(root, "scene_contacts", "*"))):
-        try:
-            z = np.load(path, allow_pickle=False)
-            out.append({key: z[key] for key in ("scene_contact_points", "obj_paths", "obj_transforms", "obj_scales",
-                                                "grasp_transforms")})
-        except Exception:
-            pass
-    return out
-
-
-def cgn_scene_meshes(root: Path, contacts: dict) -> list[trimesh.Trimesh]:
-    """Its renderer's change_scene: load, scale, subtract the vertex mean, pose."""
-    meshes = []
-    for path, scale, T in zip(contacts["obj_paths"], contacts["obj_scales"], contacts["obj_transforms"]):
-        m = trimesh.load(os.path.join(root, path))
-        m.apply_scale(scale)
-        m.vertices -= np.mean(m.vertices, 0)
-        m.apply_transform(T)
-        meshes.append(m)
-    return meshes
-
-
 def test_contact_graspnet_reads_our_scenes(scenes):
     out, _, _ = scenes
     loaded = load_scene_contacts(out)
@@ -147,24 +109,13 @@ def test_contact_graspnet_reads_our_scenes(scenes):
         g = read_scene_grasps(out / f"scene_{k}" / "grasps.h5")
         assert len(c["grasp_transforms"]) == rec["contact_graspnet_grasps"] >= 1
         assert rec["contact_graspnet_grasps"] >= 0.9 * int(g["object_in_gripper"].sum())
-        meshes = cgn_scene_meshes(out, c)
-        for m in meshes:  # its table top is at z = 0.3
-            assert abs(m.vertices[:, 2].min() - 0.3) < 0.002
-        # the same placed meshes as ours (our table is at 0.3 too)
-        for m, ours in zip(meshes, placed_meshes(out, rec)):
+        # its renderer's meshes are ours, placed (our table top is at 0.3 too)
+        for m, ours in zip(cgn_scene_meshes(out, c), placed_meshes(out, rec)):
             assert np.abs(np.sort(m.vertices, axis=0) - np.sort(ours.vertices, axis=0)).max() < 1e-6
-        union = trimesh.util.concatenate(meshes)
-        pts = c["scene_contact_points"].reshape(-1, 3)
-        _, dist, _ = trimesh.proximity.closest_point(union, pts)
-        assert np.median(dist) < 1e-4 and dist.max() < 1e-3
-        G = c["grasp_transforms"]
-        base = c["scene_contact_points"]
-        x = base[:, 0] - base[:, 1]
-        x /= np.linalg.norm(x, axis=1, keepdims=True)
-        assert np.abs(np.einsum("ij,ij->i", x, G[:, :3, 0])).min() > 0.9999  # the baseline along the grasp's x
-        mid = base.mean(axis=1)
-        assert np.abs(G[:, :3, 3] - (mid - 0.1034 * G[:, :3, 2])).max() < 1e-6
-        R = G[:, :3, :3]
+        chk = cgn_checks(out, c)
+        assert chk["contact_distance_max"] < 1e-3 and chk["baseline_angle_max_deg"] < 0.5 and chk["base_error_max"] < 1e-6
+        assert all(abs(z) < 0.002 for z in chk["lowest_above_table"])  # resting on its table top at z = 0.3
+        R = c["grasp_transforms"][:, :3, :3]
         assert np.abs(np.einsum("nji,njk->nik", R, R) - np.eye(3)).max() < 1e-9 and (np.linalg.det(R) > 0).all()
 
 
@@ -173,31 +124,11 @@ def test_depth_lands_on_the_meshes_and_segmentation_names_them(scenes):
     for k in range(2):
         rec = json.loads((out / f"scene_{k}" / "scene.json").read_text())
         cam = np.load(out / f"scene_{k}" / "camera_0.npz", allow_pickle=False)
-        depth, K, T, seg = cam["depth"], cam["K"], cam["camera_pose"], cam["segmentation"]
-        assert cam["rgb"].shape == depth.shape + (3,) and cam["rgb"].dtype == np.uint8
-        meshes = placed_meshes(out, rec)
-        scene = o3d.t.geometry.RaycastingScene()
-        ids = [scene.add_triangles(o3d.core.Tensor(np.asarray(m.vertices, np.float32)),
-                                   o3d.core.Tensor(np.asarray(m.faces, np.uint32))) for m in meshes]
-        v, u = np.nonzero(depth > 0)
-        on_obj = seg[v, u] >= 0
-        p_cam = np.linalg.inv(K) @ np.stack([u, v, np.ones_like(u)]).astype(np.float64) * depth[v, u]
-        p = (T[:3, :3] @ p_cam).T + T[:3, 3]
-        d_obj = scene.compute_distance(o3d.core.Tensor(p[on_obj].astype(np.float32))).numpy()
-        assert on_obj.sum() > 500
-        assert np.median(d_obj) <= 0.001 and np.percentile(d_obj, 95) <= 0.003
-        d_table = np.abs(p[~on_obj, 2] - rec["table_height"])  # the rest lands on the table top
-        assert np.median(d_table) <= 0.001
-        # segmentation: the object a ray through each pixel centre hits first
-        H, W = depth.shape
-        uu, vv = np.meshgrid(np.arange(W), np.arange(H))
-        dirs = (T[:3, :3] @ (np.linalg.inv(K) @ np.stack([uu.ravel(), vv.ravel(), np.ones(H * W)]))).T
-        rays = np.concatenate([np.broadcast_to(T[:3, 3], dirs.shape), dirs], axis=1).astype(np.float32)
-        hit = scene.cast_rays(o3d.core.Tensor(rays))["geometry_ids"].numpy().astype(np.int64)
-        lut = {int(i): n for n, i in enumerate(ids)}
-        ref = np.array([lut.get(int(h), -1) for h in hit]).reshape(H, W)
-        assert (ref == seg).mean() >= 0.95
-        assert set(np.unique(ref[ref >= 0])) == set(np.unique(seg[seg >= 0]))
+        assert cam["rgb"].shape == cam["depth"].shape + (3,) and cam["rgb"].dtype == np.uint8
+        chk = camera_checks(out, rec, 0)
+        assert chk["object_pixels"] > 500
+        assert chk["depth_median"] <= 0.001 and chk["depth_p95"] <= 0.003 and chk["table_median"] <= 0.001, chk
+        assert chk["segmentation"] >= 0.95 and chk["objects_seen"] == chk["objects_visible"], chk
 
 
 def test_resume_skips_made_scenes_and_redoes_a_damaged_one(scenes):
@@ -258,7 +189,10 @@ def test_neighbours_are_obstacles_and_their_motion_is_measured():
     assert r_ride.success and r_far.success
     assert r_ride.neighbour_motion > 0.05  # carried up by the lift (0.1 m), or knocked off on the way
     assert r_far.neighbour_motion < 1e-4
-    assert "neighbour_motion" not in GraspEvaluator(v, f, grip, trial_cfg=cfg).evaluate(side[None], [0.05])[0].to_dict()
+    alone = GraspEvaluator(v, f, grip, trial_cfg=cfg).evaluate(side[None], [0.05])[0]
+    assert "neighbour_motion" not in alone.to_dict()
+    # a neighbour nothing touches sleeps through the trial (MuJoCo's sleeping): the target's trial is the one without it
+    assert abs(r_far.lift_height - alone.lift_height) < 1e-6 and abs(r_far.drift_position - alone.drift_position) < 1e-6
 
 
 def test_covering_hulls_hold_every_mesh_vertex():

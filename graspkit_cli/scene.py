@@ -38,6 +38,8 @@ def add_parser(sub) -> None:
     p.add_argument("--backend", choices=("local", "ray"), default="local", help="local processes or Ray tasks")
     p.add_argument("--resume", action="store_true", help="skip scenes whose files are complete for the same inputs, "
                    "gripper and settings")
+    p.add_argument("--point-clouds", action="store_true", help="also store each camera's partial point cloud (world "
+                   "points and their object index, -1 table) in its camera_<c>.npz")
     p.add_argument("--rerun", action="store_true", help="also write OUT/scene_<k>/scene.rrd (Rerun)")
     p.add_argument("--out", default="out/scene", help="output folder")
     add_common(p)
@@ -48,7 +50,8 @@ def run(args) -> int:
     from sim_eval.scene.run import SceneCfg, build_scenes
 
     cfg = SceneCfg(objects_per_scene=args.objects_per_scene, cameras=args.cameras, grasps_per_object=args.grasps_per_object,
-                   table_size=tuple(args.table_size), table_height=args.table_height, seed=args.seed)
+                   table_size=tuple(args.table_size), table_height=args.table_height, seed=args.seed,
+                   point_clouds=args.point_clouds)
     res = build_scenes(args.paths, out, scenes=args.scenes, gripper=args.gripper, cfg=cfg, workers=args.workers,
                        backend=args.backend, timeout=args.timeout, resume=args.resume, rerun=args.rerun,
                        scale=args.scale, progress=progress_enabled(args))

@@ -20,7 +20,7 @@ import numpy as np
 from graspkit.fileio import atomic_write_bytes, atomic_write_json, atomic_write_npz
 
 __all__ = ["CGN_TABLE_Z", "ACRONYM_PAD_DEPTH", "write_mesh_obj", "cgn_object_transforms", "cgn_grasp_transforms",
-           "write_scene_contacts", "write_grasps_h5", "write_camera", "read_scene_grasps"]
+           "write_scene_contacts", "write_grasps_h5", "write_camera", "depth_points", "read_scene_grasps"]
 
 CGN_TABLE_Z = 0.3  # Contact-GraspNet's renderer: a 0.6 m table box centred on the origin
 ACRONYM_PAD_DEPTH = 0.1034  # the Franka base to its pads' contact line (m), ACRONYM's convention
@@ -131,11 +131,27 @@ def read_scene_grasps(path: Path) -> dict:
     return out
 
 
-def write_camera(path: Path, view: dict) -> Path:
+def depth_points(depth: np.ndarray, K: np.ndarray, camera_pose: np.ndarray, segmentation: np.ndarray):
+    """The camera's partial point cloud: world points ``(M, 3)`` float32 of every pixel with a
+    depth (``p = R d K^-1 [u, v, 1] + t``, u the column, v the row) and their object index ``(M,)``
+    (-1: the table)."""
+    v, u = np.nonzero(depth > 0)
+    d = depth[v, u].astype(np.float64)
+    cam = np.linalg.solve(K, np.stack([u, v, np.ones_like(u)]).astype(np.float64)) * d
+    pts = (camera_pose[:3, :3] @ cam).T + camera_pose[:3, 3]
+    return pts.astype(np.float32), segmentation[v, u].astype(np.int32)
+
+
+def write_camera(path: Path, view: dict, point_cloud: bool = False) -> Path:
     """``camera_<c>.npz``: depth (H, W) float32 m along the optical axis (0: nothing), K (3, 3),
     camera_pose (4, 4; OpenCV: x right, y down, z forward), segmentation (H, W) int32 (object
-    index, -1 table and background), rgb (H, W, 3) uint8."""
-    return atomic_write_npz(path, {k: view[k] for k in ("depth", "K", "camera_pose", "segmentation", "rgb")})
+    index, -1 table and background), rgb (H, W, 3) uint8; with ``point_cloud`` also ``points``
+    (M, 3) world and ``points_object`` (M,) (:func:`depth_points`)."""
+    arrays = {k: view[k] for k in ("depth", "K", "camera_pose", "segmentation", "rgb")}
+    if point_cloud:
+        arrays["points"], arrays["points_object"] = depth_points(view["depth"], view["K"], view["camera_pose"],
+                                                                  view["segmentation"])
+    return atomic_write_npz(path, arrays)
 
 
 def write_json(path: Path, obj) -> Path:

@@ -72,6 +72,8 @@ class SceneCfg:
     """s of simulation at most before a scene that is still moving is an error."""
     max_penetration: float = 0.002
     """m: a settled scene whose objects sink deeper into the table or each other is an error."""
+    point_clouds: bool = False
+    """Also store each camera's partial point cloud (world points and their object index) in its npz."""
     seed: int = 0
     camera: CameraCfg = None
 
@@ -249,7 +251,7 @@ def scene_task(job: dict, obj_dir: str, rerun: bool = False) -> tuple[dict, dict
     timings["total"] = time.perf_counter() - t0
     record["timings"] = {key: round(v, 3) for key, v in timings.items()}
     for c, view in enumerate(views):
-        files.write_camera(scene_dir / f"camera_{c}.npz", view)
+        files.write_camera(scene_dir / f"camera_{c}.npz", view, point_cloud=cfg.point_clouds)
     files.write_grasps_h5(scene_dir / "grasps.h5", h5, record, grip)
     files.write_scene_contacts(out / "scene_contacts" / f"scene_{k}.npz", [o["file"] for o in record["objects"]], cgn_T,
                                cgn_G, C[usable], th)
@@ -365,26 +367,10 @@ def _printer(progress: bool | None):
     return say
 
 
-def build_scenes(paths: Sequence[str | os.PathLike], out: str | os.PathLike, *, scenes: int = 3,
-                 gripper: str = "franka_hand", cfg: SceneCfg | None = None, trial_cfg=None, workers: int = 1,
-                 backend: str = "local", timeout: float | None = None, resume: bool = False, rerun: bool = False,
-                 scale=None, progress: bool | None = None) -> dict:
-    """Make ``scenes`` scenes from the objects at ``paths`` (files, folders, globs) into ``out``;
-    returns scenes.json's content.  A scene that cannot be made (an object larger than the table,
-    more objects than fit, a scene that does not settle) is recorded with its error and the others
-    are written."""
-    from graspkit.fileio import check_out_dir
-    from graspkit.gripper import load_gripper
-    from sim_eval.batch.inputs import collect_inputs
-    from sim_eval.batch.outlock import out_lock
-    from sim_eval.batch.schedule import BACKENDS, run_jobs
-    from sim_eval.batch.store import object_dir
-    from sim_eval.physics.config import GraspTrialCfg
-    from sim_eval.physics.scene import check_gripper
-    from graspkit.fileio import atomic_write_json
-    from sim_eval.scene.files import remove_quietly
+def _check_scene_args(paths, cfg, scenes, workers, backend, trial_cfg) -> None:
+    """The arguments :func:`build_scenes` checks before it reads anything (InputError)."""
+    from sim_eval.batch.schedule import BACKENDS
 
-    cfg = SceneCfg() if cfg is None else cfg
     if not isinstance(cfg, SceneCfg):
         raise InputError(f"cfg must be a SceneCfg, got {type(cfg).__name__}")
     if isinstance(scenes, bool) or not isinstance(scenes, int) or scenes < 1:
@@ -395,9 +381,101 @@ def build_scenes(paths: Sequence[str | os.PathLike], out: str | os.PathLike, *, 
         raise InputError(f"backend must be one of {BACKENDS}, got {backend!r}")
     if not paths:
         raise InputError("no object to make scenes from: give mesh files, URDFs or folders")
-    trial_cfg = GraspTrialCfg.dataset(support="floor") if trial_cfg is None else trial_cfg
     if trial_cfg.support != "floor":
         raise InputError("scenes need a trial with support 'floor' (the objects rest on the table)")
+
+
+def _scene_jobs(base: dict, scenes: int, out: Path, resume: bool, cameras: int) -> tuple[list, list]:
+    """Each scene's job with its key: ``(records, pending)``, ``records`` holding the scenes
+    already made (``resume``), None for those in ``pending``."""
+    from sim_eval.batch.store import object_dir
+
+    records: list[dict | None] = [None] * scenes
+    pending = []
+    for k in range(scenes):
+        job = {**base, "scene": k, "name": f"scene_{k}"}
+        job["key"] = _scene_key(job)
+        rec = _complete(out, k, job["key"], cameras) if resume else None
+        if rec is not None:
+            records[k] = rec
+        else:
+            pending.append((k, job, object_dir(out, f"scene_{k}")))
+    return records, pending
+
+
+def _scene_callbacks(out: Path, records: list, say):
+    """The scheduler's ``on_start`` and ``on_done``: a scene's record (or its error) in ``records``,
+    a line said; a failed scene's earlier ``scene.json`` and ``scene_contacts`` file are removed (they
+    would read as this run's: Contact-GraspNet globs the folder)."""
+    from sim_eval.scene.files import remove_quietly
+
+    def on_start(idx, job):
+        log.info("scene %d started", idx)
+
+    def on_done(idx, job, obj_dir, outcome):
+        if outcome[0] == "ok":
+            rec = records[idx] = outcome[1]
+            detail = (f"{rec['grasps']} grasps, {rec['positives']} held, settled in {rec['settling']['time']:.2f} s, "
+                      f"{rec['timings']['total']:.1f} s")
+        else:
+            _, kind, message, _tb = outcome
+            records[idx] = {"scene": idx, "status": "error", "error": {"type": kind, "message": message}}
+            remove_quietly(out / "scene_contacts" / f"scene_{idx}.npz")
+            remove_quietly(out / f"scene_{idx}" / "scene.json")
+            detail = f"failed: {kind}: {message}"
+        say(f"[{sum(r is not None for r in records)}/{len(records)}] scene_{idx}: {detail}")
+
+    return on_start, on_done
+
+
+def _scenes_index(grip, cfg, trial_cfg, inputs, records, wall: float, run: dict, n_run: int) -> dict:
+    """scenes.json's content."""
+    done = [r for r in records if r and r.get("status") == "ok"]
+    totals = {"scenes": len(records), "made": len(done), "failed": len(records) - len(done),
+              "grasps": sum(r["grasps"] for r in done), "positives": sum(r["positives"] for r in done),
+              "wall_s": round(wall, 2), "scheduler_wall_s": run["wall_s"],
+              "scenes_per_min": round(60.0 * n_run / run["wall_s"], 2) if n_run and run["wall_s"] > 0 else None}
+    return {"version": SCENE_VERSION, "gripper": grip.name, "gripper_file": str(grip.source), "settings": cfg.to_dict(),
+            "trial_cfg": trial_cfg.to_dict(), "inputs": [{k: i[k] for k in ("name", "path", "scale", "sha256")} for i in inputs],
+            "scenes": [{"scene": k, "status": (r or {}).get("status", "error"), "error": (r or {}).get("error"),
+                        "folder": f"scene_{k}" if r and r.get("status") == "ok" else None,
+                        "grasps": (r or {}).get("grasps"), "positives": (r or {}).get("positives")}
+                       for k, r in enumerate(records)],
+            "totals": totals}
+
+
+def _warn_extra_scenes(out: Path, scenes: int) -> None:
+    """Scenes past ``scenes`` left by an earlier run: their Contact-GraspNet files would be read with these."""
+    import re
+
+    extra = sorted(p.name for p in (out / "scene_contacts").glob("scene_*.npz")
+                   if re.fullmatch(r"scene_(\d+)\.npz", p.name) and int(p.name[6:-4]) >= scenes)
+    if extra:
+        log.warning("%s holds %d scene file(s) of an earlier run past these %d scenes (%s%s); Contact-GraspNet's loader "
+                    "reads every file there: remove them, or make the scenes in a new --out", out / "scene_contacts",
+                    len(extra), scenes, ", ".join(extra[:3]), ", ..." if len(extra) > 3 else "")
+
+
+def build_scenes(paths: Sequence[str | os.PathLike], out: str | os.PathLike, *, scenes: int = 3,
+                 gripper: str = "franka_hand", cfg: SceneCfg | None = None, trial_cfg=None, workers: int = 1,
+                 backend: str = "local", timeout: float | None = None, resume: bool = False, rerun: bool = False,
+                 scale=None, progress: bool | None = None) -> dict:
+    """Make ``scenes`` scenes from the objects at ``paths`` (files, folders, globs) into ``out``;
+    returns scenes.json's content.  A scene that cannot be made (an object larger than the table,
+    more objects than fit, a scene that does not settle) is recorded with its error and the others
+    are written."""
+    from graspkit.fileio import atomic_write_json, check_out_dir
+    from graspkit.gripper import load_gripper
+    from sim_eval.batch.inputs import collect_inputs
+    from sim_eval.batch.outlock import out_lock
+    from sim_eval.batch.schedule import run_jobs
+    from sim_eval.physics.config import GraspTrialCfg
+    from sim_eval.physics.scene import check_gripper
+    from sim_eval.scene.summary import write_summary
+
+    cfg = SceneCfg() if cfg is None else cfg
+    trial_cfg = GraspTrialCfg.dataset(support="floor") if trial_cfg is None else trial_cfg
+    _check_scene_args(paths, cfg, scenes, workers, backend, trial_cfg)
     out = check_out_dir(out)
     objects = collect_inputs([str(p) for p in paths], scale=scale)
     if not objects:
@@ -414,56 +492,17 @@ def build_scenes(paths: Sequence[str | os.PathLike], out: str | os.PathLike, *, 
         base = {"inputs": inputs, "gripper": str(grip.source), "gripper_sha256": grip.digest, "cfg": cfg.to_dict(),
                 "trial_cfg": trial_cfg.to_dict(), "cache_dir": os.environ.get("GRASPKIT_CACHE_DIR"),
                 "log_level": logging.getLogger().getEffectiveLevel(), "trial_workers": 1, "torch_threads": 1}
-        records: list[dict | None] = [None] * scenes
-        pending = []
-        for k in range(scenes):
-            job = {**base, "scene": k, "name": f"scene_{k}"}
-            job["key"] = _scene_key(job)
-            rec = _complete(out, k, job["key"], cfg.cameras) if resume else None
-            if rec is not None:
-                records[k] = rec
-            else:
-                pending.append((k, job, object_dir(out, f"scene_{k}")))
+        records, pending = _scene_jobs(base, scenes, out, resume, cfg.cameras)
         if scenes - len(pending):
             say(f"resume: {scenes - len(pending)} scene(s) already made, skipped")
-
-        def on_start(idx, job):
-            log.info("scene %d started", idx)
-
-        def on_done(idx, job, obj_dir, outcome):
-            if outcome[0] == "ok":
-                rec = outcome[1]
-                records[idx] = rec
-                detail = (f"{rec['grasps']} grasps, {rec['positives']} held, settled in {rec['settling']['time']:.2f} s, "
-                          f"{rec['timings']['total']:.1f} s")
-            else:
-                _, kind, message, _tb = outcome
-                records[idx] = {"scene": idx, "status": "error", "error": {"type": kind, "message": message}}
-                # an earlier run's files of this scene would read as this run's (Contact-GraspNet globs the folder)
-                remove_quietly(out / "scene_contacts" / f"scene_{idx}.npz")
-                remove_quietly(out / f"scene_{idx}" / "scene.json")
-                detail = f"failed: {kind}: {message}"
-            say(f"[{sum(r is not None for r in records)}/{scenes}] scene_{idx}: {detail}")
-
+        on_start, on_done = _scene_callbacks(out, records, say)
         run = run_jobs(pending, backend, min(workers, max(1, len(pending))), timeout, rerun, on_start, on_done,
                        scratch=True, work=scene_task) if pending else {"wall_s": 0.0, "idle_s": 0.0}
-        done = [r for r in records if r and r.get("status") == "ok"]
-        wall = time.perf_counter() - t0
-        totals = {"scenes": scenes, "made": len(done), "failed": scenes - len(done),
-                  "grasps": sum(r["grasps"] for r in done), "positives": sum(r["positives"] for r in done),
-                  "wall_s": round(wall, 2), "scheduler_wall_s": run["wall_s"],
-                  "scenes_per_min": round(60.0 * len(pending) / run["wall_s"], 2) if pending and run["wall_s"] > 0 else None}
-        index = {"version": SCENE_VERSION, "gripper": grip.name, "gripper_file": str(grip.source), "settings": cfg.to_dict(),
-                 "trial_cfg": trial_cfg.to_dict(), "inputs": [{k: i[k] for k in ("name", "path", "scale", "sha256")} for i in inputs],
-                 "scenes": [{"scene": k, "status": (r or {}).get("status", "error"), "error": (r or {}).get("error"),
-                             "folder": f"scene_{k}" if r and r.get("status") == "ok" else None,
-                             "grasps": (r or {}).get("grasps"), "positives": (r or {}).get("positives")}
-                            for k, r in enumerate(records)],
-                 "totals": totals}
+        index = _scenes_index(grip, cfg, trial_cfg, inputs, records, time.perf_counter() - t0, run, len(pending))
         atomic_write_json(out / "scenes.json", index)
-        from sim_eval.scene.summary import write_summary
-
         write_summary(out, index, records)
-    say(f"{len(done)} of {scenes} scene(s) made in {wall:.1f} s: {totals['grasps']} grasps, {totals['positives']} held"
-        + (f" ({totals['failed']} failed, see scenes.json)" if totals["failed"] else ""))
+        _warn_extra_scenes(out, scenes)
+    t = index["totals"]
+    say(f"{t['made']} of {scenes} scene(s) made in {t['wall_s']:.1f} s: {t['grasps']} grasps, {t['positives']} held"
+        + (f" ({t['failed']} failed, see scenes.json)" if t["failed"] else ""))
     return index

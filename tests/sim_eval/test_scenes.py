@@ -37,7 +37,8 @@ INPUTS = [BOX, PD / "duck_vhacd.urdf", PD / "random_urdfs" / "000" / "000.urdf"]
 @pytest.fixture(scope="module")
 def scenes(tmp_path_factory):
     out = tmp_path_factory.mktemp("scenes")
-    cfg = SceneCfg(objects_per_scene=3, cameras=1, grasps_per_object=16, n_directions=12, n_sample=2000, seed=3)
+    cfg = SceneCfg(objects_per_scene=3, cameras=1, grasps_per_object=16, n_directions=12, n_sample=2000, seed=3,
+                   point_clouds=True)
     index = build_scenes([str(p) for p in INPUTS], out, scenes=2, cfg=cfg, workers=2, rerun=True, progress=False)
     return out, index, cfg
 
@@ -127,12 +128,23 @@ def test_depth_lands_on_the_meshes_and_segmentation_names_them(scenes):
         assert cam["rgb"].shape == cam["depth"].shape + (3,) and cam["rgb"].dtype == np.uint8
         chk = camera_checks(out, rec, 0)
         assert chk["object_pixels"] > 500
+        # the partial point cloud: one world point per pixel with a depth, with that pixel's object
+        v, u = np.nonzero(cam["depth"] > 0)
+        assert cam["points"].shape == (len(v), 3) and np.array_equal(cam["points_object"], cam["segmentation"][v, u])
+        z_cam = (cam["points"].astype(np.float64) - cam["camera_pose"][:3, 3]) @ cam["camera_pose"][:3, :3]
+        assert np.abs(z_cam[:, 2] - cam["depth"][v, u]).max() < 1e-5  # along the optical axis
+        for i, m in enumerate(placed_meshes(out, rec)):
+            pts = cam["points"][cam["points_object"] == i]
+            if len(pts):
+                _, dist, _ = trimesh.proximity.closest_point(m, pts[:: max(1, len(pts) // 300)])
+                assert np.median(dist) < 1e-3
         assert chk["depth_median"] <= 0.001 and chk["depth_p95"] <= 0.003 and chk["table_median"] <= 0.001, chk
         assert chk["segmentation"] >= 0.95 and chk["objects_seen"] == chk["objects_visible"], chk
 
 
-def test_resume_skips_made_scenes_and_redoes_a_damaged_one(scenes):
+def test_resume_skips_made_scenes_and_redoes_a_damaged_one(scenes, caplog):
     out, index, cfg = scenes
+    (out / "scene_contacts" / "scene_7.npz").write_bytes(b"an earlier run's")
     before = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file() and p.name != "scenes.json"}
     (out / "scene_contacts" / "scene_1.npz").write_bytes(b"broken")
     again = build_scenes([str(p) for p in INPUTS], out, scenes=2, cfg=cfg, workers=1, resume=True, rerun=True, progress=False)
@@ -141,6 +153,8 @@ def test_resume_skips_made_scenes_and_redoes_a_damaged_one(scenes):
     changed = {p.relative_to(out).as_posix() for p in before if after.get(p) != before[p]}
     assert not any(c.startswith("scene_0/") for c in changed) and "scene_contacts/scene_0.npz" not in changed
     assert "scene_1/scene.json" in changed and "scene_contacts/scene_1.npz" in changed
+    assert "1 scene file(s) of an earlier run past these 2 scenes (scene_7.npz)" in caplog.text
+    (out / "scene_contacts" / "scene_7.npz").unlink()
     assert len(load_scene_contacts(out)) == 2
     g0 = read_scene_grasps(out / "scene_1" / "grasps.h5")
     assert g0["record"]["key"] == json.loads((out / "scene_1" / "scene.json").read_text())["key"]

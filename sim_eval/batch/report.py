@@ -16,11 +16,26 @@ from graspkit.fileio import atomic_write_bytes
 
 log = logging.getLogger(__name__)
 
-__all__ = ["SUMMARY_COLUMNS", "summary_row", "summary_markdown", "write_summary", "plot_summary", "no_grasp_reason"]
+__all__ = ["SUMMARY_COLUMNS", "summary_row", "summary_markdown", "write_summary", "plot_summary", "no_grasp_reason",
+           "line_printer"]
 
 SUMMARY_COLUMNS = ("object", "status", "pairs", "collision_free_poses", "trials", "successes", "top1_outcome",
                    "top_k_precision", "best_rank", "t_decomposition", "t_sampling", "t_collision", "t_simulation",
                    "t_logging", "t_total", "error", "no_grasp")
+
+
+def line_printer(progress: bool | None):
+    """A function printing one line on stderr (a runner's progress), or nothing where
+    ``progress`` is False."""
+    import sys
+
+    show = progress is None or bool(progress)
+
+    def say(msg: str) -> None:
+        if show:
+            print(msg, file=sys.stderr, flush=True)
+
+    return say
 
 
 def summary_row(rec: dict) -> dict:

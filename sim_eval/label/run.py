@@ -24,7 +24,6 @@ import hashlib
 import json
 import logging
 import os
-import sys
 import time
 from pathlib import Path
 from typing import Sequence
@@ -271,17 +270,6 @@ def _label_jobs(sets, names: list[str], settings: dict, out: Path, resume: bool)
     return records, pending
 
 
-def _printer(progress: bool | None):
-    """A function printing one line on stderr, or nothing where ``progress`` is False."""
-    show = progress is None or bool(progress)
-
-    def say(msg: str) -> None:
-        if show:
-            print(msg, file=sys.stderr, flush=True)
-
-    return say
-
-
 def _label_callbacks(out: Path, grip, records: list, say):
     """The scheduler's ``on_start`` and ``on_done``: a finished file's h5 is written and its
     record (or its error) put in ``records``, and a line said."""
@@ -356,6 +344,7 @@ def label_grasps(inputs: Sequence[str | os.PathLike], out: str | os.PathLike, *,
     from graspkit.gripper import load_gripper
 
     from sim_eval.batch.outlock import out_lock
+    from sim_eval.batch.report import line_printer
     from sim_eval.batch.schedule import run_jobs
     from sim_eval.physics.config import GraspTrialCfg
     from sim_eval.label.files import read_grasp_file
@@ -374,7 +363,7 @@ def label_grasps(inputs: Sequence[str | os.PathLike], out: str | os.PathLike, *,
         procs = min(workers, len(sets))
         settings = _label_settings(grip, cfg, robustness, seed, file_physics, workers, procs)
         records, pending = _label_jobs(sets, names, settings, out, resume)
-        say = _printer(progress)
+        say = line_printer(progress)
         if len(sets) - len(pending):
             say(f"resume: {len(sets) - len(pending)} file(s) already labelled, skipped")
         on_start, on_done = _label_callbacks(out, grip, records, say)

@@ -25,7 +25,6 @@ import json
 import logging
 import math
 import os
-import sys
 import time
 from pathlib import Path
 from typing import Sequence
@@ -357,16 +356,6 @@ def _prepare_inputs(objects, grip, out: Path, say) -> list[dict]:
     return inputs
 
 
-def _printer(progress: bool | None):
-    show = progress is None or bool(progress)
-
-    def say(msg: str) -> None:
-        if show:
-            print(msg, file=sys.stderr, flush=True)
-
-    return say
-
-
 def _check_scene_args(paths, cfg, scenes, workers, backend, trial_cfg) -> None:
     """The arguments :func:`build_scenes` checks before it reads anything (InputError)."""
     from sim_eval.batch.schedule import BACKENDS
@@ -468,6 +457,7 @@ def build_scenes(paths: Sequence[str | os.PathLike], out: str | os.PathLike, *, 
     from graspkit.gripper import load_gripper
     from sim_eval.batch.inputs import collect_inputs
     from sim_eval.batch.outlock import out_lock
+    from sim_eval.batch.report import line_printer
     from sim_eval.batch.schedule import run_jobs
     from sim_eval.physics.config import GraspTrialCfg
     from sim_eval.physics.scene import check_gripper
@@ -482,7 +472,7 @@ def build_scenes(paths: Sequence[str | os.PathLike], out: str | os.PathLike, *, 
         raise InputError(f"no mesh or URDF found in {[str(p) for p in paths]}")
     grip = load_gripper(gripper)
     check_gripper(grip)
-    say = _printer(progress)
+    say = line_printer(progress)
     out.mkdir(parents=True, exist_ok=True)
     with out_lock(out, "graspkit scene"):
         t0 = time.perf_counter()

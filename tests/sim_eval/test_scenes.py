@@ -9,6 +9,7 @@ then posed by ``obj_transforms``).
 from __future__ import annotations
 
 import json
+import logging
 from pathlib import Path
 
 import numpy as np
@@ -144,6 +145,7 @@ def test_depth_lands_on_the_meshes_and_segmentation_names_them(scenes):
 
 def test_resume_skips_made_scenes_and_redoes_a_damaged_one(scenes, caplog):
     out, index, cfg = scenes
+    caplog.set_level(logging.WARNING, logger="sim_eval.scene.run")  # whatever level an earlier CLI test left on the root
     (out / "scene_contacts" / "scene_7.npz").write_bytes(b"an earlier run's")
     before = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file() and p.name != "scenes.json"}
     (out / "scene_contacts" / "scene_1.npz").write_bytes(b"broken")

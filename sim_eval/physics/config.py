@@ -31,7 +31,7 @@ FINGER_ARMATURE_ANGULAR = 1e-3
 
 
 #: Trial outcomes, in the order they are decided.
-OUTCOMES = ("collision_at_start", "unstable", "missed", "dropped", "slipped", "success")
+OUTCOMES = ("unreachable", "collision_at_start", "unstable", "missed", "dropped", "slipped", "success")
 #: ``GraspTrialCfg.shake_mode`` values
 SHAKE_MODES = ("world_x", "grasp")
 #: ``GraspTrialCfg.support`` values

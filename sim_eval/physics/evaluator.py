@@ -23,7 +23,25 @@ from sim_eval.physics.trial import TrialResult, TrialRunner
 
 log = logging.getLogger(__name__)
 
-__all__ = ["GraspEvaluator", "ConfirmedGrasp", "confirm_best_grasp", "grasp_robustness", "resting_pose", "run_scaled"]
+__all__ = ["GraspEvaluator", "ConfirmedGrasp", "confirm_best_grasp", "grasp_robustness", "resting_pose", "run_scaled",
+           "robot_base_pose"]
+
+
+def robot_base_pose(base: Any) -> np.ndarray:
+    """A robot base pose (4, 4) from a (4, 4) transform, ``(x, y, z, yaw)`` (yaw in rad about world
+    z) or None (the origin); :class:`InputError` otherwise."""
+    if base is None:
+        return np.eye(4)
+    b = np.asarray(base, np.float64)
+    if b.shape == (4,) and np.isfinite(b).all():
+        T = np.eye(4)
+        c, s = np.cos(b[3]), np.sin(b[3])
+        T[:2, :2] = [[c, -s], [s, c]]
+        T[:3, 3] = b[:3]
+        return T
+    if b.shape == (4, 4) and np.isfinite(b).all():
+        return b
+    raise InputError(f"robot_base must be (x, y, z, yaw) or a (4, 4) transform, got {b.tolist()}")
 
 
 def resting_pose(vertices: np.ndarray) -> np.ndarray:
@@ -82,6 +100,11 @@ class GraspEvaluator:
     of a cluttered scene, each ``(hulls, pose)`` (hulls in that object's frame, its pose in the same
     world as ``object_pose``): free bodies on the floor the approach must not penetrate; each
     result's ``neighbour_motion`` says how far they were pushed (support ``"floor"`` only).
+    ``robot``: a robot URDF (an arm with this gripper merged, the gripper's ``root_link`` in it) standing
+    at ``robot_base`` (4, 4 world, or ``(x, y, z, yaw)``); the trials then drive its arm's joints
+    along IK paths from ``robot_seed`` (J,; default all zeros) instead of the floating mount
+    (:mod:`sim_eval.arm.trial`: ``unreachable`` where IK fails or the arm's links collide on the
+    approach; support ``"floor"``, no shake; poses are not moved relative to the object).
     """
 
     def __init__(
@@ -93,6 +116,9 @@ class GraspEvaluator:
         trial_cfg: GraspTrialCfg | None = None,
         hulls: Sequence[tuple[Any, Any]] | None = None,
         neighbours: Sequence[tuple[Sequence[tuple[Any, Any]], Any]] = (),
+        robot: Any = None,
+        robot_base: Any = None,
+        robot_seed: Any = None,
     ):
         t0 = time.perf_counter()
         self.trial_cfg = GraspTrialCfg() if trial_cfg is None else trial_cfg
@@ -124,6 +150,9 @@ class GraspEvaluator:
         self.origin = self.object_pose[:3, :3] @ middle + self.object_pose[:3, 3]
         if self.trial_cfg.support == "floor":
             self.origin[2] = 0.0  # the floor stays at z = 0
+        self.arm = None
+        if robot is not None:  # an arm stands in the world: nothing is moved
+            self.origin = np.zeros(3)
         self._local_object_pose = self.object_pose.copy()
         self._local_object_pose[:3, 3] += self.object_pose[:3, :3] @ middle - self.origin  # the body frame
         if hulls is None:
@@ -145,12 +174,42 @@ class GraspEvaluator:
             if not hs:
                 raise InputError(f"neighbours[{k}] has no hulls")
             near.append((hs, Tn))
-        self.model, self.index = build_scene(self.gripper, body_hulls, self._local_object_pose, self.trial_cfg, near)
-        mount = self.model.jnt_range[[self.model.joint(n).id for n in MOUNT_JOINTS[:3]]]
-        self._reach = (mount[:, 0].copy(), mount[:, 1].copy())  # the mount's prismatic joint ranges (m)
+        if robot is not None:
+            self._arm_scene(robot, robot_base, robot_seed, body_hulls, near)
+        else:
+            self.model, self.index = build_scene(self.gripper, body_hulls, self._local_object_pose, self.trial_cfg, near)
+            mount = self.model.jnt_range[[self.model.joint(n).id for n in MOUNT_JOINTS[:3]]]
+            self._reach = (mount[:, 0].copy(), mount[:, 1].copy())  # the mount's prismatic joint ranges (m)
         self.compile_time = time.perf_counter() - t1
         self.setup_time = time.perf_counter() - t0
-        self._runner = TrialRunner(*self._payload())
+        self._runner = self._make_runner(self._payload())
+
+    def _arm_scene(self, robot, robot_base, robot_seed, body_hulls, near) -> None:
+        from sim_eval.arm.ik import load_arm
+        from sim_eval.arm.trial import build_arm_scene
+
+        cfg = self.trial_cfg
+        if cfg.support != "floor" or cfg.shake or near:
+            raise InputError("a trial with the robot needs support 'floor', no shake and no neighbours (not supported yet)")
+        if self.gripper.root_link is None:
+            raise InputError(f"gripper {self.gripper.name!r} names no root_link: give the gripper.yaml that "
+                             "`graspkit gripper init ROBOT.urdf --root-link HAND_ROOT` writes for the hand in the robot")
+        base = robot_base_pose(robot_base)
+        self.arm = load_arm(robot, self.gripper.root_link, base)
+        seed = np.zeros(len(self.arm.joint_names)) if robot_seed is None else np.asarray(robot_seed, np.float64)
+        if seed.shape != (len(self.arm.joint_names),) or not np.isfinite(seed).all():
+            raise InputError(f"robot_seed must be {len(self.arm.joint_names)} finite joint values "
+                             f"({', '.join(self.arm.joint_names)}), got {np.asarray(robot_seed).tolist()}")
+        self.robot_seed = seed
+        self.model, self.index = build_arm_scene(self.gripper, robot, base, body_hulls, self._local_object_pose, cfg, self.arm)
+        self._reach = None
+
+    def _make_runner(self, payload):
+        if self.arm is None:
+            return TrialRunner(*payload)
+        from sim_eval.arm.trial import ArmTrialRunner
+
+        return ArmTrialRunner(*payload, self.arm, self.gripper.tcp, self.robot_seed)
 
     def _payload(self):
         g = self.gripper
@@ -184,7 +243,7 @@ class GraspEvaluator:
         """:class:`InputError` for a grasp the floating mount cannot reach: relative to the
         object (:attr:`origin`), its pre-grasp, grasp and lifted positions must lie within the
         mount's joint ranges (a pose out there would end ``missed`` or ``unstable`` silently)."""
-        if not len(P):
+        if not len(P) or self._reach is None:  # an arm's reach is its IK's: unreachable trials
             return
         cfg = self.trial_cfg
         local = P[:, :3, 3] - self.origin
@@ -244,7 +303,7 @@ class GraspEvaluator:
                 raise InputError(f"scales must be ({P.shape[0]}, 2) positive factors (friction, mass), got shape {S.shape}")
             S = [tuple(row) for row in S]
         P = self._to_local(P)
-        if workers == 1 or P.shape[0] <= 1:
+        if workers == 1 or P.shape[0] <= 1 or self.arm is not None:  # arm trials: in this process (for now)
             return self._to_world([run_scaled(self._runner, p, w, record, s) for p, w, s in zip(P, W, S)])
         from sim_eval.procs import forkserver_context
 

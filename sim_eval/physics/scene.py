@@ -32,12 +32,26 @@ from sim_eval.errors import SimulationError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["MOUNT_URDF", "MOUNT_JOINTS", "SceneIndex", "robot_urdf", "hull_mass_properties", "build_scene",
+__all__ = ["MOUNT_URDF", "MOUNT_JOINTS", "Mount", "FLOATING", "place_roots", "SceneIndex", "robot_urdf", "hull_mass_properties", "build_scene",
            "joint_couplings", "apply_couplings", "check_gripper", "hand_bodies", "mount_joint_values",
            "mount_joint_path"]
 
 MOUNT_URDF = Path(__file__).resolve().parents[2] / "data" / "mounts" / "floating_6dof.urdf"
 MOUNT_JOINTS = ("mount_x_joint", "mount_y_joint", "mount_z_joint", "mount_roll_joint", "mount_pitch_joint", "mount_yaw_joint")
+
+
+@dataclass(frozen=True)
+class Mount:
+    """What carries the hand in a scene: the joints the trial drives (servoed), which of them are
+    prismatic, and the body the hand hangs from (whose frame the trial measures the object in)."""
+
+    joints: tuple
+    linear: tuple
+    hand: str = "flange"
+
+
+#: the floating 6-DoF mount (x, y, z, roll, pitch, yaw) whose flange frame is the grasp frame
+FLOATING = Mount(MOUNT_JOINTS, (True, True, True, False, False, False), "flange")
 
 
 
@@ -281,10 +295,11 @@ def _subtree_bodies(body) -> list:
     return out
 
 
-def _welded_group(body) -> list:
-    """``body`` and the bodies rigidly attached to it (no joint in between), up and down."""
+def _welded_group(body, hand: str = "flange") -> list:
+    """``body`` and the bodies rigidly attached to it (no joint in between), up and down to the
+    body the hand hangs from."""
     top = body
-    while not top.joints and top.parent is not None and top.parent.name not in ("world", "flange"):
+    while not top.joints and top.parent is not None and top.parent.name not in ("world", hand):
         top = top.parent
     group, stack = [], [top]
     while stack:
@@ -294,20 +309,24 @@ def _welded_group(body) -> list:
     return group
 
 
-def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg, neighbours=()) -> tuple[mujoco.MjModel, SceneIndex]:
+def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg, neighbours=(), mount: Mount = FLOATING,
+                 base_pose: np.ndarray | None = None) -> tuple[mujoco.MjModel, SceneIndex]:
     """The steps of :func:`build_scene` on the merged robot ``urdf``: the robot and its drive,
     the floor, the object, the fingers' contacts, the couplings, then the compiled model and
-    its :class:`SceneIndex`."""
+    its :class:`SceneIndex`.  ``mount``: the joints that carry the hand (the floating mount's, or
+    an arm's); ``base_pose``: where the robot's root stands (an arm; the mount's sits at the origin)."""
     spec = _robot_spec(urdf, cfg)
-    drive_force = _add_actuators(spec, gripper, cfg)
+    if base_pose is not None:
+        place_roots(spec, base_pose)
+    drive_force = _add_actuators(spec, gripper, cfg, mount)
     floor = _add_floor(spec, cfg)
     mass = _add_object(spec, hulls, object_pose, cfg)
     for k, (n_hulls, n_pose) in enumerate(neighbours):
         _add_object(spec, n_hulls, n_pose, cfg, name=f"neighbour_{k}")
     if neighbours:
         _neighbours_asleep(spec, len(neighbours))
-    finger_groups = _finger_groups(spec, gripper, urdf, drive_force)
-    _set_hand_contacts(spec, finger_groups, cfg)
+    finger_groups = _finger_groups(spec, gripper, urdf, drive_force, mount.hand)
+    _set_hand_contacts(spec, finger_groups, cfg, mount.hand, whole_robot=mount is not FLOATING)
     # "free": no floor to touch (bit 4 meets nothing; 0/0 would make MuJoCo discard it as a visual)
     floor.contype, floor.conaffinity = (1, 3) if cfg.support == "floor" else (4, 4)
     _add_couplings(spec, gripper, cfg)
@@ -315,7 +334,7 @@ def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg, neighbours=()) ->
         model = spec.compile()
     except Exception as exc:
         raise SimulationError(f"MuJoCo failed to compile the scene for {gripper.name}: {exc}") from exc
-    return model, _scene_index(model, gripper, finger_groups, mass, cfg, len(neighbours))
+    return model, _scene_index(model, gripper, finger_groups, mass, cfg, len(neighbours), mount)
 
 
 def _neighbours_asleep(spec, n: int) -> None:
@@ -351,7 +370,20 @@ def _robot_spec(urdf: Path, cfg) -> mujoco.MjSpec:
     return spec
 
 
-def _add_actuators(spec, gripper, cfg) -> np.ndarray:
+def place_roots(spec, pose: np.ndarray) -> None:
+    """Every body directly under the world moved by ``pose`` (4, 4): the robot's base stands there."""
+    T = np.asarray(pose, np.float64)
+    for b in list(spec.worldbody.bodies):
+        q = np.asarray(b.quat, np.float64)
+        m = np.zeros(9)
+        mujoco.mju_quat2Mat(m, q / np.linalg.norm(q))
+        P = np.eye(4)
+        P[:3, :3], P[:3, 3] = m.reshape(3, 3), b.pos
+        P = T @ P
+        b.pos, b.quat = P[:3, 3], _quat_wxyz(P[:3, :3])
+
+
+def _add_actuators(spec, gripper, cfg, mount: Mount = FLOATING) -> np.ndarray:
     """Position servos on the mount, force-limited position servos on the fingers; returns each
     driven joint's force limit (its own units)."""
     # drive: per joint in its own units; the servo gains scale with the lever (m of opening per
@@ -363,9 +395,8 @@ def _add_actuators(spec, gripper, cfg) -> np.ndarray:
         drive_force = np.full(len(ratio), gripper.actuation.force)
 
     # actuators: position servos on the mount, force-limited position servos on the fingers
-    for name in MOUNT_JOINTS:
+    for name, linear in zip(mount.joints, mount.linear):
         act = spec.add_actuator(name=f"act_{name}", target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-        linear = name in MOUNT_JOINTS[:3]
         act.set_to_position(kp=MOUNT_KP_LINEAR if linear else MOUNT_KP_ANGULAR, kv=MOUNT_KV_LINEAR if linear else MOUNT_KV_ANGULAR)
         act.ctrllimited = 0
     for fj, r, f in zip(gripper.finger_joints, ratio, drive_force):
@@ -411,7 +442,7 @@ def _add_object(spec, hulls, object_pose, cfg, name: str = "object") -> float:
     return mass
 
 
-def _finger_groups(spec, gripper, urdf: Path, drive_force: np.ndarray) -> list:
+def _finger_groups(spec, gripper, urdf: Path, drive_force: np.ndarray, hand: str = "flange") -> list:
     """Per finger, the spec bodies that touch the object as that finger; also lifts the finger
     joints' actuator force limits to ``drive_force``."""
     finger_bodies = []
@@ -431,13 +462,14 @@ def _finger_groups(spec, gripper, urdf: Path, drive_force: np.ndarray) -> list:
         finger_bodies = list(gripper.pads)
     # a finger is its pad and every body welded to it (no joint between): the Robotiq's pad box
     # and the inner finger it is screwed to touch the object as one part
-    return [_welded_group(spec.body(b)) for b in finger_bodies]
+    return [_welded_group(spec.body(b), hand) for b in finger_bodies]
 
 
-def _set_hand_contacts(spec, finger_groups: list, cfg) -> None:
+def _set_hand_contacts(spec, finger_groups: list, cfg, hand: str = "flange", whole_robot: bool = False) -> None:
     """The hand's hinge armature, the fingers' friction, condim and solref of the trial, and
-    collision bits that keep the hand from colliding with itself."""
-    hand_root = spec.body("flange")
+    collision bits that keep the hand (``whole_robot``: every robot link, an arm's too) from
+    colliding with itself."""
+    hand_root = spec.body(hand)
     if hand_root is not None:  # the flange's own joint is the mount's yaw: only the bodies below it
         for j in (j for b in _subtree_bodies(hand_root)[1:] for j in b.joints):
             if j.type == mujoco.mjtJoint.mjJNT_HINGE:
@@ -454,7 +486,9 @@ def _set_hand_contacts(spec, finger_groups: list, cfg) -> None:
     # collision filters, e.g. drake:collision_filter_group, are not read by MuJoCo): robot geoms
     # are type 2, touching type 1 (object, floor), which touch both
     if hand_root is not None:
-        for g in (g for b in _subtree_bodies(hand_root) for g in b.geoms):
+        robot = [b for top in spec.worldbody.bodies if top.name not in ("object",) and not top.name.startswith("neighbour_")
+                 for b in _subtree_bodies(top)] if whole_robot else _subtree_bodies(hand_root)
+        for g in (g for b in robot for g in b.geoms):
             g.contype, g.conaffinity = 2, 1
 
 
@@ -476,7 +510,8 @@ def _add_couplings(spec, gripper, cfg) -> None:
             eq.solref = [max(cfg.contact_timeconst, 2 * cfg.timestep), 1.0]
 
 
-def _scene_index(model: mujoco.MjModel, gripper, finger_groups: list, mass: float, cfg, n_neighbours: int = 0) -> SceneIndex:
+def _scene_index(model: mujoco.MjModel, gripper, finger_groups: list, mass: float, cfg, n_neighbours: int = 0,
+                 mount: Mount = FLOATING) -> SceneIndex:
     """The ids a trial needs in the compiled ``model``; :class:`SimulationError` when a finger has no collision geometry."""
 
     def jid(name):
@@ -489,9 +524,9 @@ def _scene_index(model: mujoco.MjModel, gripper, finger_groups: list, mass: floa
     robot_bodies = {i for i in range(model.nbody) if model.body_rootid[i] != obj_id and i not in others}
     finger_ids = [[model.body(b.name).id for b in grp] for grp in finger_groups]
     idx = SceneIndex(
-        mount_qpos=np.array([model.jnt_qposadr[jid(n)] for n in MOUNT_JOINTS]),
-        mount_dof=np.array([model.jnt_dofadr[jid(n)] for n in MOUNT_JOINTS]),
-        mount_act=np.array([model.actuator(f"act_{n}").id for n in MOUNT_JOINTS]),
+        mount_qpos=np.array([model.jnt_qposadr[jid(n)] for n in mount.joints]),
+        mount_dof=np.array([model.jnt_dofadr[jid(n)] for n in mount.joints]),
+        mount_act=np.array([model.actuator(f"act_{n}").id for n in mount.joints]),
         finger_qpos=np.array([model.jnt_qposadr[jid(fj.name)] for fj in gripper.finger_joints]),
         finger_dof=np.array([model.jnt_dofadr[jid(fj.name)] for fj in gripper.finger_joints]),
         finger_act=np.array([model.actuator(f"act_{fj.name}").id for fj in gripper.finger_joints]),
@@ -507,7 +542,7 @@ def _scene_index(model: mujoco.MjModel, gripper, finger_groups: list, mass: floa
         finger_geoms=[np.nonzero(np.isin(body_of_geom, ids))[0] for ids in finger_ids],
         robot_geoms=np.array([g for g in range(model.ngeom) if body_of_geom[g] in robot_bodies], dtype=int),
         floor_geom=model.geom("floor").id,
-        flange_body=model.body("flange").id,
+        flange_body=model.body(mount.hand).id,
         object_mass=mass,
         weightless=cfg.support == "free",
         neighbour_bodies=nb,

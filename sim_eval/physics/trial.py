@@ -67,12 +67,17 @@ class TrialResult:
     # a cluttered scene (neighbours in the model): the farthest any neighbour's middle moved from
     # where it rested, at the end of the trial (m); None without neighbours (not in to_dict then)
     neighbour_motion: float | None = None
+    # the arm in the loop: its joints at the grasp (J,; NaN where unreachable) and the hand root
+    # link's world pose in MuJoCo there, before closing (4, 4); None without an arm (not in to_dict then)
+    arm_joints: list | None = None
+    root_link_pose: list | None = None
 
     def to_dict(self) -> dict:
         d = asdict(self)
         d.pop("trajectory", None)
-        if d["neighbour_motion"] is None:
-            d.pop("neighbour_motion")
+        for key in ("neighbour_motion", "arm_joints", "root_link_pose"):
+            if d[key] is None:
+                d.pop(key)
         return d
 
 

@@ -42,6 +42,7 @@ __all__ = ["log_object_run", "new_recording_id", "log_gripper_parts", "box_model
 OUTCOME_COLOURS = {
     "success": (40, 180, 60), "slipped": (240, 160, 30), "dropped": (220, 50, 40),
     "missed": (150, 150, 150), "collision_at_start": (150, 60, 200), "unstable": (20, 20, 20),
+    "unreachable": (90, 170, 220),
 }
 FINGER_COLOURS = np.array([[230, 40, 40], [40, 90, 230], [250, 200, 0]], np.uint8)  # finger 0, 1, other link
 TRIAL_GAP = 0.5  # s of sim_time between two trials

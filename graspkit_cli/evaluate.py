@@ -36,6 +36,14 @@ def add_parser(sub) -> None:
                    help="skip objects whose results in --out are complete for the same mesh content, gripper "
                         "and settings")
     p.add_argument("--rerun", action="store_true", help="also write OUT/objects/<object>/run.rrd (Rerun recording)")
+    p.add_argument("--robot", default=None, metavar="URDF",
+                   help="run the trials with this robot's arm (an arm with the gripper merged, e.g. by `graspkit "
+                        "assemble`); --gripper is then the gripper.yaml `graspkit gripper init URDF --root-link "
+                        "HAND_ROOT` wrote for its hand. Grasps the arm cannot reach are 'unreachable'")
+    p.add_argument("--robot-base", type=float, nargs=4, default=None, metavar=("X", "Y", "Z", "YAW"),
+                   help="where the robot's base stands (m, rad about z); each object rests at the origin")
+    p.add_argument("--robot-seed", type=float, nargs="+", default=None, metavar="Q",
+                   help="the arm's joints the IK starts from (rad or m, in the arm's joint order; default all 0)")
     p.add_argument("--out", default="out/evaluate", help="output folder")
     add_common(p)
 
@@ -62,7 +70,8 @@ def run(args) -> int:
     check_n_sample_fits(args.n_sample, min(args.workers, len(objects)))
     res = run_batch(objects, out, gripper=args.gripper, top_k=args.top_k, n_sample=args.n_sample,
                     approach=approach, workers=args.workers, backend=args.backend, timeout=args.timeout,
-                    resume=args.resume, rerun=args.rerun, progress=progress_enabled(args))
+                    resume=args.resume, rerun=args.rerun, progress=progress_enabled(args), robot=args.robot,
+                    robot_base=args.robot_base, robot_seed=args.robot_seed)
     if not getattr(args, "quiet", False):
         if len(res.records) == 1 and res.records[0].get("status") == "ok":
             rec = res.records[0]

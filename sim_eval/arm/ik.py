@@ -68,6 +68,11 @@ def _quat_wxyz(R: np.ndarray) -> np.ndarray:
     return q
 
 
+def _own_block(record: logging.LogRecord) -> bool:
+    """False for the assembly's note that a merged robot's own ``<mujoco>`` block is not carried over."""
+    return "are not carried into the assembly" not in record.getMessage()
+
+
 def _mujoco_copy(urdf: Path, folder: Path) -> Path:
     """The robot through the assembly: one component, meshes MuJoCo reads, every link a body."""
     from assembly import URDFAssemblyManager
@@ -75,10 +80,15 @@ def _mujoco_copy(urdf: Path, folder: Path) -> Path:
     mgr = URDFAssemblyManager(robot_name="arm")
     mgr.name_case = {"joint": "original", "link": "original"}
     mgr.mujoco_meshes = True
-    if not mgr.add_component("arm", urdf):
-        raise InputError(f"robot URDF {urdf} was rejected by the assembly (see the error log)")
-    out = folder / "robot.urdf"
-    mgr.merge_urdfs(str(out), use_signature_check=False)
+    quiet = logging.getLogger("assembly.manager")
+    quiet.addFilter(_own_block)
+    try:
+        if not mgr.add_component("arm", urdf):
+            raise InputError(f"robot URDF {urdf} was rejected by the assembly (see the error log)")
+        out = folder / "robot.urdf"
+        mgr.merge_urdfs(str(out), use_signature_check=False)
+    finally:
+        quiet.removeFilter(_own_block)
     return out
 
 
@@ -103,7 +113,9 @@ def load_arm(urdf: str | Path, hand_link: str, base_pose: Any = None, obstacles=
             P = T @ _pose_of(b)
             b.pos, b.quat = P[:3, 3], _quat_wxyz(P[:3, :3])
         if spec.body(hand_link) is None:
-            raise InputError(f"link {hand_link!r} is not in {urdf} (its links: {', '.join(b.name for b in spec.bodies[1:][:12])}...)")
+            raise InputError(f"link {hand_link!r} is not in {urdf} (its links: {', '.join(b.name for b in spec.bodies[1:][:12])}"
+                             "...); for a gripper on an arm give the gripper.yaml `graspkit gripper init ROBOT.urdf "
+                             "--root-link HAND_ROOT` writes for the hand in the robot")
         _add_obstacles(spec, obstacles, table_z)
         model = spec.compile()
     hand = model.body(hand_link).id

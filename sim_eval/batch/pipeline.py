@@ -36,6 +36,9 @@ class ObjectJob:
     name: str | None = None
     record: bool = False  # keep decimated trajectories (for Rerun)
     settings: dict = field(default_factory=dict)
+    robot: str | None = None  # the arm in the loop: a robot URDF with this gripper in it (the gripper's root_link)
+    robot_base: tuple | None = None  # (x, y, z, yaw) of the robot's base, the object resting at the origin
+    robot_seed: tuple | None = None  # the IK seed (the arm's joints)
 
     @property
     def object_name(self) -> str:
@@ -54,6 +57,23 @@ def load_object(mesh: str | Path, scale: Any = 1.0):
         return v, f, s
     v, f = load_mesh(path, scale=scale)
     return v, f, scale
+
+
+#: an arm run tries at most this many ranked candidates per top-k trial before it gives up on reach
+REACH_TRIES = 5
+
+
+def _reachable_trials(ev, P, W, C, top_k: int, record: bool):
+    """Trials of the ranked candidates in rank order until ``top_k`` were reachable (or
+    ``REACH_TRIES x top_k`` candidates were tried): ``(P, W, C, results)`` of every candidate tried,
+    the unreachable ones among them (no physics ran for them)."""
+    results, n = [], 0
+    limit = min(len(P), REACH_TRIES * top_k)
+    while n < limit and sum(r.outcome != "unreachable" for r in results) < top_k:
+        m = min(limit, n + top_k - sum(r.outcome != "unreachable" for r in results))
+        results += ev.evaluate(P[n:m], W[n:m], record=record)
+        n = m
+    return P[:n], W[:n], C[:n], results
 
 
 def generator_cfg(n_sample: int, gripper):
@@ -78,7 +98,7 @@ def run_object(job: ObjectJob) -> tuple[dict, dict[str, np.ndarray], dict]:
     timings["load"] = time.perf_counter() - t0
     grip = load_gripper(job.gripper)
     t = time.perf_counter()
-    ev = GraspEvaluator(v, f, gripper=grip)
+    ev = GraspEvaluator(v, f, gripper=grip, robot=job.robot, robot_base=job.robot_base, robot_seed=job.robot_seed)
     timings["decomposition_and_compile"] = time.perf_counter() - t
     timings["compile"] = ev.compile_time
     cfg = generator_cfg(job.n_sample, grip)
@@ -92,7 +112,12 @@ def run_object(job: ObjectJob) -> tuple[dict, dict[str, np.ndarray], dict]:
     k = min(job.top_k, int(poses.shape[0]))
     P, W, C = poses[:k].cpu().numpy(), widths[:k].cpu().numpy(), costs[:k].cpu().numpy()
     t = time.perf_counter()
-    results = ev.evaluate(P, W, workers=job.workers, record=job.record) if k else []
+    if ev.arm is None:
+        results = ev.evaluate(P, W, workers=job.workers, record=job.record) if k else []
+    else:  # the top-k budget goes to grasps the arm reaches: unreachable ones are kept, and the next ranks tried
+        P, W, C, results = _reachable_trials(ev, poses.cpu().numpy(), widths.cpu().numpy(), costs.cpu().numpy(),
+                                             job.top_k, job.record)
+        k = len(results)
     timings["simulation"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t0
     best = next((i for i, r in enumerate(results) if r.success), None)
@@ -128,6 +153,14 @@ def run_object(job: ObjectJob) -> tuple[dict, dict[str, np.ndarray], dict]:
         "object_pose": ev.object_pose.astype(np.float64),
         "gripper_yaml": np.array(grip.yaml_text), "gripper_sha256": np.array(grip.digest),
     }
+    if ev.arm is not None:
+        J = len(ev.arm.joint_names)
+        arrays["arm_joint_names"] = np.array(ev.arm.joint_names, dtype=np.str_)
+        arrays["arm_joints"] = np.array([r.arm_joints for r in results], np.float64).reshape(-1, J)
+        arrays["root_link_poses"] = np.array([r.root_link_pose for r in results], np.float64).reshape(-1, 4, 4)
+        record["robot"] = {"urdf": str(job.robot), "base": list(map(float, job.robot_base or (0, 0, 0, 0))),
+                           "seed": ev.robot_seed.tolist(), "joints": list(ev.arm.joint_names),
+                           "unreachable": int(sum(r.outcome == "unreachable" for r in results))}
     extras = {"vertices": ev.vertices, "triangles": ev.triangles, "hulls": ev.hulls, "pairs": pairs.cpu().numpy(),
               "object_pose": ev.object_pose, "results": results, "gripper": grip,
               "all_poses": poses.cpu().numpy(), "all_widths": widths.cpu().numpy(), "all_costs": costs.cpu().numpy()}

@@ -9,6 +9,7 @@ last and marks it complete (see :mod:`sim_eval.batch.store` for the layout and t
 from __future__ import annotations
 
 import logging
+import math
 import os
 import sys
 import time
@@ -84,6 +85,30 @@ def _batch_settings(grip, top_k: int, n_sample: int, approach: list[float], work
             "trial_workers": max(1, workers // procs), "torch_threads": max(1, (os.cpu_count() or 1) // procs),
             "cache_dir": os.environ.get("GRASPKIT_CACHE_DIR"), "configs": configs,
             "log_level": logging.getLogger().getEffectiveLevel(), "robot_cache_warned": robot_cache_warned}
+
+
+def _robot_settings(robot, robot_base, robot_seed, grip) -> dict:
+    """The arm-in-the-loop fields of every job (none without ``robot``), checked: the URDF loads
+    with the gripper's root link on an arm, base and seed fit it; the URDF's digest covers its meshes."""
+    if robot is None:
+        return {}
+    from graspkit.paths import require_file
+    from sim_eval.arm.ik import load_arm
+
+    path = Path(robot).expanduser().resolve()
+    require_file(path, "robot URDF")
+    base = [0.0, 0.0, 0.0, 0.0] if robot_base is None else [float(v) for v in robot_base]
+    if len(base) != 4 or not all(math.isfinite(v) for v in base):
+        raise InputError(f"robot_base must be 4 finite numbers (x, y, z, yaw), got {robot_base!r}")
+    if not grip.root_link:
+        raise InputError(f"gripper {grip.name!r} names no root_link: with --robot give the gripper.yaml that "
+                         "`graspkit gripper init ROBOT.urdf --root-link HAND_ROOT` writes for the hand in the robot")
+    arm = load_arm(path, grip.root_link)
+    seed = None if robot_seed is None else [float(v) for v in robot_seed]
+    if seed is not None and (len(seed) != len(arm.joint_names) or not all(math.isfinite(v) for v in seed)):
+        raise InputError(f"robot_seed must be {len(arm.joint_names)} finite joint values ({', '.join(arm.joint_names)}), "
+                         f"got {robot_seed!r}")
+    return {"robot": str(path), "robot_sha256": object_digest(path), "robot_base": base, "robot_seed": seed}
 
 
 def _write_batch_json(out: Path, run_id: str, grip, top_k: int, n_sample: int, approach: list[float],
@@ -177,7 +202,8 @@ def _batch_callbacks(records: list, keys: list[str], bar, line):
 def run_batch(objects: Sequence[BatchObject], out: str | os.PathLike, *, gripper: str = "franka_hand",
               top_k: int = 10, n_sample: int = 20000, approach: Sequence[float] = (0.0, 0.0, -1.0),
               workers: int = 1, backend: str = "local", timeout: float | None = None, resume: bool = False,
-              rerun: bool = False, progress: bool | None = None) -> BatchResult:
+              rerun: bool = False, progress: bool | None = None, robot: str | os.PathLike | None = None,
+              robot_base: Sequence[float] | None = None, robot_seed: Sequence[float] | None = None) -> BatchResult:
     """Evaluate ``objects`` into ``out``; never raises for one bad object: its results.json
     holds ``"status": "error"`` and the error.  ``progress`` None: a bar when stderr is a
     terminal, else one line per object on stderr; False: nothing."""
@@ -194,11 +220,13 @@ def run_batch(objects: Sequence[BatchObject], out: str | os.PathLike, *, gripper
 
     check_gripper(grip)  # ... and on one MuJoCo cannot simulate, before any object is touched
     robot_cache_warned = not robot_cache_usable()  # check_gripper said so: the workers need not repeat it
+    arm = _robot_settings(robot, robot_base, robot_seed, grip)  # a bad robot is a bad argument, before any object
     out.mkdir(parents=True, exist_ok=True)
     with out_lock(out, "graspkit evaluate"):  # one run at a time in --out
         procs = min(workers, len(objects))
         run_id = uuid.uuid4().hex[:12]
         settings = _batch_settings(grip, top_k, n_sample, approach, workers, procs, robot_cache_warned)
+        settings.update(arm)
         _write_batch_json(out, run_id, grip, top_k, n_sample, approach, rerun, timeout, objects)
         records, keys, pending, skipped = _batch_jobs(objects, settings, run_id, out, resume, rerun)
         bar, line = _progress_output(progress, len(objects), len(skipped))

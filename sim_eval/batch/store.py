@@ -113,6 +113,8 @@ def result_key(job: dict[str, Any]) -> str:
                "urdf_scale": str(job["mesh"]).lower().endswith(".urdf"), "scale": scale,
                "gripper": job["gripper_sha256"], "approach": [float(a) for a in job["approach"]],
                "top_k": int(job["top_k"]), "n_sample": int(job["n_sample"]), "configs": job["configs"]}
+    if job.get("robot"):  # the arm in the loop: its files, where it stands and its IK seed
+        payload["robot"] = {k: job[k] for k in ("robot_sha256", "robot_base", "robot_seed")}
     blob = json.dumps(payload, sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(blob.encode()).hexdigest()
 

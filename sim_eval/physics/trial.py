@@ -78,7 +78,17 @@ class TrialResult:
         for key in ("neighbour_motion", "arm_joints", "root_link_pose"):
             if d[key] is None:
                 d.pop(key)
+        for key in ("arm_joints", "root_link_pose"):  # NaN (unreachable: none) is null in JSON
+            if key in d:
+                d[key] = np.where(np.isfinite(np.asarray(d[key], float)), np.asarray(d[key], float), np.nan).tolist()
+                d[key] = _nan_to_none(d[key])
         return d
+
+
+def _nan_to_none(v):
+    if isinstance(v, list):
+        return [_nan_to_none(x) for x in v]
+    return None if isinstance(v, float) and not math.isfinite(v) else v
 
 
 #: |margin| below this (or a robustness strictly between 0 and 1) marks a label as marginal

@@ -107,3 +107,41 @@ def test_bad_robot_arguments_are_refused(robot):
         GraspEvaluator(V, F, grip, object_pose=T, trial_cfg=GraspTrialCfg(), robot=urdf, robot_base=[1, 2])
     with pytest.raises(InputError, match="no shake"):
         GraspEvaluator(V, F, grip, object_pose=T, trial_cfg=GraspTrialCfg(shake=True), robot=urdf)
+
+
+def test_evaluate_robot_writes_the_arm_joints_and_says_when_nothing_is_reachable(robot, tmp_path):
+    import json
+
+    urdf, grip = robot
+    yaml = grip.source
+    seed = [str(v) for v in SEED]
+    near = tmp_path / "near"
+    rc = cli_main(["evaluate", str(BOX), "--gripper", str(yaml), "--robot", str(urdf), "--robot-base", "-0.6", "0", "0", "0",
+                   "--robot-seed", *seed, "--top-k", "2", "--out", str(near), "-q"])
+    assert rc == 0
+    z = np.load(near / "objects" / "box" / "grasps.npz", allow_pickle=False)
+    assert z["arm_joints"].shape == (len(z["outcomes"]), 6) and z["root_link_poses"].shape == (len(z["outcomes"]), 4, 4)
+    model = yourdfpy.URDF.load(str(urdf), build_scene_graph=True, load_meshes=False)
+    base = np.eye(4)
+    base[0, 3] = -0.6
+    held = 0
+    for q, sim, outcome in zip(z["arm_joints"], z["root_link_poses"], z["outcomes"]):
+        if outcome == "unreachable":
+            assert np.isnan(q).all()
+            continue
+        held += outcome == "success"
+        model.update_cfg(dict(zip([str(n) for n in z["arm_joint_names"]], q)))
+        fk = base @ model.get_transform(grip.root_link, model.base_link)
+        assert np.linalg.norm(fk[:3, 3] - sim[:3, 3]) < 0.002
+    assert held >= 1
+    far = tmp_path / "far"
+    rc = cli_main(["evaluate", str(BOX), "--gripper", str(yaml), "--robot", str(urdf), "--robot-base", "-2.5", "0", "0", "0",
+                   "--top-k", "1", "--out", str(far), "-q"])
+    assert rc == 1
+    rec = json.loads((far / "objects" / "box" / "results.json").read_text())
+    assert {t["outcome"] for t in rec["trials"]} == {"unreachable"} and rec["robot"]["unreachable"] == len(rec["trials"])
+    assert all(t["arm_joints"] == [None] * 6 for t in rec["trials"])
+    from sim_eval.batch.report import no_grasp_reason
+
+    assert no_grasp_reason(rec).startswith("the robot reaches none of the")
+    assert cli_main(["evaluate", str(BOX), "--gripper", "franka_hand", "--robot", str(urdf), "--out", str(tmp_path / "x")]) == 2

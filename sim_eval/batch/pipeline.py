@@ -121,6 +121,8 @@ def run_object(job: ObjectJob) -> tuple[dict, dict[str, np.ndarray], dict]:
     timings["simulation"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t0
     best = next((i for i, r in enumerate(results) if r.success), None)
+    # with an arm, the top-1 and the precision are the reachable grasps' (the unreachable ones had no trial)
+    reached = [r for r in results if r.outcome != "unreachable"] if ev.arm is not None else results
     succ = np.array([r.success for r in results], bool)
     record = {
         "version": RECORD_VERSION,
@@ -138,8 +140,8 @@ def run_object(job: ObjectJob) -> tuple[dict, dict[str, np.ndarray], dict]:
         "counts": {"pairs": int(pairs.shape[0]), "collision_free_poses": int(poses.shape[0]),
                    "candidates_checked": int(getattr(gen, "last_n_checked", 0)), "trials": k,
                    "successes": int(succ.sum())},
-        "top1_outcome": results[0].outcome if results else None,
-        "top_k_precision": float(succ.mean()) if k else None,
+        "top1_outcome": reached[0].outcome if reached else None,
+        "top_k_precision": float(np.mean([r.success for r in reached])) if reached else None,
         "best_rank": best,
         "timings": {key: round(val, 4) for key, val in timings.items()},
         "trials": [

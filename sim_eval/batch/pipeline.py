@@ -59,14 +59,12 @@ def load_object(mesh: str | Path, scale: Any = 1.0):
     return v, f, scale
 
 
-#: an arm run tries at most this many ranked candidates per top-k trial before it gives up on reach
-REACH_TRIES = 5
-
-
 def _reachable_trials(ev, P, W, C, top_k: int, record: bool):
     """Trials of the ranked candidates in rank order until ``top_k`` were reachable (or
     ``REACH_TRIES x top_k`` candidates were tried): ``(P, W, C, results)`` of every candidate tried,
     the unreachable ones among them (no physics ran for them)."""
+    from sim_eval.physics.evaluator import REACH_TRIES
+
     results, n = [], 0
     limit = min(len(P), REACH_TRIES * top_k)
     while n < limit and sum(r.outcome != "unreachable" for r in results) < top_k:

@@ -27,6 +27,10 @@ __all__ = ["GraspEvaluator", "ConfirmedGrasp", "confirm_best_grasp", "grasp_robu
            "robot_base_pose"]
 
 
+#: with an arm, at most this many ranked candidates per trial budget are tried (the rest unreachable)
+REACH_TRIES = 5
+
+
 def robot_base_pose(base: Any) -> np.ndarray:
     """A robot base pose (4, 4) from a (4, 4) transform, ``(x, y, z, yaw)`` (yaw in rad about world
     z) or None (the origin); :class:`InputError` otherwise."""
@@ -347,7 +351,9 @@ def confirm_best_grasp(generator, evaluator: GraspEvaluator, object_pose: Any, a
                        max_trials: int = 10, min_robustness: float | None = None,
                        robustness_trials: int = 8) -> ConfirmedGrasp:
     """Try ``generator``'s ranked grasps in order in ``evaluator`` and return the first success,
-    or a result that says none held (never raises for "no grasp").  With ``min_robustness`` a
+    or a result that says none held (never raises for "no grasp").  With an arm in the evaluator
+    (``GraspEvaluator(robot=...)``) the ``unreachable`` grasps are passed over without counting
+    against ``max_trials``.  With ``min_robustness`` a
     success counts only when at least that fraction of ``robustness_trials`` perturbed re-runs
     (:func:`grasp_robustness`: pose noise 3 mm / 3 deg, friction and mass x0.7..1.3) also hold.
     A ``max_trials`` or ``robustness_trials`` that is no integer >= 1, or a ``min_robustness``
@@ -365,7 +371,13 @@ def confirm_best_grasp(generator, evaluator: GraspEvaluator, object_pose: Any, a
         return ConfirmedGrasp(False, None, 0.0, -1, None, [], None, "the generator found no collision-free grasp")
     P, W, C = to_numpy(poses), to_numpy(widths), to_numpy(costs)
     tried: list[TrialResult] = []
-    for i in range(min(max_trials, P.shape[0])):
+    # with an arm (GraspEvaluator(robot=...)) unreachable grasps get no trial and do not count
+    # against max_trials: the ranks after them are tried, at most REACH_TRIES x max_trials in all
+    arm = getattr(evaluator, "arm", None) is not None
+    limit = min(P.shape[0], max_trials * (REACH_TRIES if arm else 1))
+    for i in range(limit):
+        if sum(t.outcome != "unreachable" for t in tried) >= max_trials:
+            break
         r = evaluator.evaluate(P[i: i + 1], W[i: i + 1])[0]
         tried.append(r)
         if r.success:

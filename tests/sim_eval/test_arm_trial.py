@@ -145,3 +145,20 @@ def test_evaluate_robot_writes_the_arm_joints_and_says_when_nothing_is_reachable
 
     assert no_grasp_reason(rec).startswith("the robot reaches none of the")
     assert cli_main(["evaluate", str(BOX), "--gripper", "franka_hand", "--robot", str(urdf), "--out", str(tmp_path / "x")]) == 2
+
+
+def test_confirm_best_grasp_with_the_robot_passes_over_unreachable_grasps(robot):
+    from sim_eval import confirm_best_grasp
+
+    urdf, grip = robot
+    V, F, T = box_at(0.65, 0.0)
+    ev = GraspEvaluator(V, F, grip, object_pose=T, trial_cfg=GraspTrialCfg(), robot=urdf, robot_base=BASE, robot_seed=SEED)
+    gen = GraspGenerator(V, F, gripper_collision_cfg=grip.collision_cfg(), hulls=ev.hulls)
+    best = confirm_best_grasp(gen, ev, T, [0, 0, -1], max_trials=2)
+    assert best.success and best.result.success and np.isfinite(best.result.arm_joints).all()
+    V, F, T = box_at(2.5 + BASE[0], BASE[1])
+    far = GraspEvaluator(V, F, grip, object_pose=T, trial_cfg=GraspTrialCfg(), robot=urdf, robot_base=BASE, robot_seed=SEED)
+    gen = GraspGenerator(V, F, gripper_collision_cfg=grip.collision_cfg(), hulls=far.hulls)
+    none = confirm_best_grasp(gen, far, T, [0, 0, -1], max_trials=1)
+    assert not none.success and len(none.tried) == 5 and {r.outcome for r in none.tried} == {"unreachable"}
+    assert "unreachable" in none.reason

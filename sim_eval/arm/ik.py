@@ -28,7 +28,7 @@ from sim_eval.errors import SimulationError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["ArmModel", "IKResult", "load_arm", "solve_ik", "reach", "hand_pose", "approach_penetration"]
+__all__ = ["ArmModel", "IKResult", "load_arm", "arm_model", "mujoco_copy", "solve_ik", "reach", "hand_pose", "approach_penetration"]
 
 
 @dataclass
@@ -62,18 +62,12 @@ class IKResult:
     iterations: int
 
 
-def _quat_wxyz(R: np.ndarray) -> np.ndarray:
-    q = np.zeros(4)
-    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=np.float64).reshape(9))
-    return q
-
-
 def _own_block(record: logging.LogRecord) -> bool:
     """False for the assembly's note that a merged robot's own ``<mujoco>`` block is not carried over."""
     return "are not carried into the assembly" not in record.getMessage()
 
 
-def _mujoco_copy(urdf: Path, folder: Path) -> Path:
+def mujoco_copy(urdf: Path, folder: Path) -> Path:
     """The robot through the assembly: one component, meshes MuJoCo reads, every link a body."""
     from assembly import URDFAssemblyManager
 
@@ -98,26 +92,29 @@ def load_arm(urdf: str | Path, hand_link: str, base_pose: Any = None, obstacles=
     frame and its world pose) and a table top at ``table_z`` (a plane) are static geoms the arm's
     links are checked against (:func:`approach_penetration`).  :class:`InputError` for a missing
     link or a hand no joint moves."""
-    urdf = Path(urdf)
+    with tempfile.TemporaryDirectory(prefix="graspkit-arm-") as tmp:
+        return arm_model(mujoco_copy(Path(urdf), Path(tmp)), urdf, hand_link, base_pose, obstacles, table_z)
+
+
+def arm_model(mujoco_urdf: Path, source: str | Path, hand_link: str, base_pose: Any = None, obstacles=(),
+              table_z: float | None = None) -> ArmModel:
+    """:func:`load_arm` on ``mujoco_urdf``, the MuJoCo-ready copy of ``source`` (:func:`mujoco_copy`)."""
+    from sim_eval.physics.scene import hand_bodies, place_roots
+
     T = np.eye(4) if base_pose is None else np.asarray(base_pose, np.float64)
     if T.shape != (4, 4) or not np.isfinite(T).all():
         raise InputError(f"base_pose must be a finite (4, 4) transform, got shape {T.shape}")
-    with tempfile.TemporaryDirectory(prefix="graspkit-arm-") as tmp:
-        path = _mujoco_copy(urdf, Path(tmp))
-        try:
-            spec = mujoco.MjSpec.from_file(str(path))
-        except Exception as exc:
-            raise SimulationError(f"MuJoCo cannot load the robot {urdf}: {exc}") from exc
-        roots = list(spec.worldbody.bodies)
-        for b in roots:  # the robot's base sits at base_pose
-            P = T @ _pose_of(b)
-            b.pos, b.quat = P[:3, 3], _quat_wxyz(P[:3, :3])
-        if spec.body(hand_link) is None:
-            raise InputError(f"link {hand_link!r} is not in {urdf} (its links: {', '.join(b.name for b in spec.bodies[1:][:12])}"
-                             "...); for a gripper on an arm give the gripper.yaml `graspkit gripper init ROBOT.urdf "
-                             "--root-link HAND_ROOT` writes for the hand in the robot")
-        _add_obstacles(spec, obstacles, table_z)
-        model = spec.compile()
+    try:
+        spec = mujoco.MjSpec.from_file(str(mujoco_urdf))
+    except Exception as exc:
+        raise SimulationError(f"MuJoCo cannot load the robot {source}: {exc}") from exc
+    place_roots(spec, T)  # the robot's base sits at base_pose
+    if spec.body(hand_link) is None:
+        raise InputError(f"link {hand_link!r} is not in {source} (its links: {', '.join(b.name for b in spec.bodies[1:][:12])}"
+                         "...); for a gripper on an arm give the gripper.yaml `graspkit gripper init ROBOT.urdf "
+                         "--root-link HAND_ROOT` writes for the hand in the robot")
+    _add_obstacles(spec, obstacles, table_z)
+    model = spec.compile()
     hand = model.body(hand_link).id
     chain, b = [], hand
     while b > 0:
@@ -126,25 +123,25 @@ def load_arm(urdf: str | Path, hand_link: str, base_pose: Any = None, obstacles=
     moving = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
     joints = [j for j in range(model.njnt) if int(model.jnt_bodyid[j]) in set(chain) and int(model.jnt_type[j]) in moving]
     if not joints:
-        raise InputError(f"no joint of {urdf} moves link {hand_link!r}: it is not a hand on an arm")
+        raise InputError(f"no joint of {source} moves link {hand_link!r}: it is not a hand on an arm")
     rng = model.jnt_range[joints].copy()
     limited = model.jnt_limited[joints].astype(bool)
     rng[~limited] = [-2 * math.pi, 2 * math.pi]
     below = np.zeros(model.nbody, bool)  # the hand: its root and every body under it
-    below[hand] = True
-    for b in range(hand + 1, model.nbody):
-        below[b] = below[model.body_parentid[b]]
+    below[hand_bodies(model, hand)] = True
     gb = model.geom_bodyid
     obstacle = np.array([model.geom(g).name == "ik_table" or model.body(gb[g]).name.startswith("ik_obstacle_")
                          for g in range(model.ngeom)], bool)
     arm_geoms = np.array([g for g in range(model.ngeom) if not obstacle[g] and gb[g] > 0 and not below[gb[g]]], int)
     return ArmModel(model, hand, [model.joint(j).name for j in joints], model.jnt_qposadr[joints].astype(int),
-                    rng[:, 0], rng[:, 1], T, str(urdf), hand_link, arm_geoms, np.nonzero(obstacle)[0])
+                    rng[:, 0], rng[:, 1], T, str(source), hand_link, arm_geoms, np.nonzero(obstacle)[0])
 
 
 def _add_obstacles(spec, obstacles, table_z) -> None:
     """Static obstacle geoms in the world: the table plane and each object's hulls (contype 4,
     conaffinity 4: only the arm's geoms, set to meet them, collide with them)."""
+    from sim_eval.physics.scene import _quat_wxyz
+
     for g in spec.geoms:  # the robot's own geoms meet only the obstacles
         g.contype, g.conaffinity = 4, 0
     if table_z is not None:
@@ -182,16 +179,6 @@ def approach_penetration(arm: ArmModel, q_from: np.ndarray, q_to: np.ndarray, st
         if sel.any():
             worst = max(worst, float(-dist[sel].min()))
     return max(0.0, worst)
-
-
-def _pose_of(body) -> np.ndarray:
-    P = np.eye(4)
-    q = np.asarray(body.quat, np.float64)
-    m = np.zeros(9)
-    mujoco.mju_quat2Mat(m, q / np.linalg.norm(q))
-    P[:3, :3] = m.reshape(3, 3)
-    P[:3, 3] = body.pos
-    return P
 
 
 def hand_pose(arm: ArmModel, q: np.ndarray) -> np.ndarray:

@@ -25,21 +25,16 @@ __all__ = ["LIFT_WAYPOINTS", "ArmTrialRunner", "build_arm_scene"]
 LIFT_WAYPOINTS = 4  # IK solutions along the lift (the servos interpolate between them in joint space)
 
 
-def build_arm_scene(gripper, robot_urdf, base_pose, hulls, object_pose, cfg, arm):
-    """The compiled scene of ``robot_urdf`` (its base at ``base_pose``) with the object and a
-    floor, the mount being ``arm``'s joints and the hand hanging from the gripper's root link."""
-    import tempfile
-    from pathlib import Path
-
-    from sim_eval.arm.ik import _mujoco_copy
+def build_arm_scene(gripper, mujoco_urdf, base_pose, hulls, object_pose, cfg, arm):
+    """The compiled scene of the robot (``mujoco_urdf``: its MuJoCo-ready copy, :func:`~sim_eval.arm.ik.mujoco_copy`,
+    its base at ``base_pose``) with the object and a floor, the mount being ``arm``'s joints and the
+    hand hanging from the gripper's root link."""
     from sim_eval.physics.scene import Mount, _build_scene, route_mujoco_warnings
 
     route_mujoco_warnings()
     linear = tuple(int(arm.model.jnt_type[arm.model.joint(n).id]) == int(mujoco.mjtJoint.mjJNT_SLIDE) for n in arm.joint_names)
     mount = Mount(tuple(arm.joint_names), linear, gripper.root_link or arm.hand_link)
-    with tempfile.TemporaryDirectory(prefix="graspkit-arm-scene-") as tmp:
-        urdf = _mujoco_copy(Path(robot_urdf), Path(tmp))
-        return _build_scene(gripper, urdf, hulls, object_pose, cfg, mount=mount, base_pose=base_pose)
+    return _build_scene(gripper, mujoco_urdf, hulls, object_pose, cfg, mount=mount, base_pose=base_pose)
 
 
 class ArmTrialRunner(TrialRunner):

@@ -48,6 +48,11 @@ def robot_base_pose(base: Any) -> np.ndarray:
     raise InputError(f"robot_base must be (x, y, z, yaw) or a (4, 4) transform, got {b.tolist()}")
 
 
+def _as_hulls(hulls) -> list:
+    """``[(vertices float64, faces int64)]`` numpy arrays of hulls given as arrays or tensors."""
+    return [(np.asarray(to_numpy(hv), np.float64), np.asarray(to_numpy(hf), np.int64)) for hv, hf in hulls]
+
+
 def resting_pose(vertices: np.ndarray) -> np.ndarray:
     """The object in its given orientation, lifted so its lowest point is on the floor (z = 0)."""
     T = np.eye(4)
@@ -163,7 +168,7 @@ class GraspEvaluator:
             from graspkit.convex import ConvexCollisionChecker
 
             hulls = ConvexCollisionChecker(self.vertices, self.triangles, self.gripper.collision_cfg().max_decomposition_hulls).hulls
-        self.hulls = [(np.asarray(to_numpy(hv), np.float64), np.asarray(to_numpy(hf), np.int64)) for hv, hf in hulls]
+        self.hulls = _as_hulls(hulls)
         if not self.hulls:
             raise SimulationError("hulls is empty: the object needs at least one convex hull")
         t1 = time.perf_counter()
@@ -174,7 +179,7 @@ class GraspEvaluator:
             if Tn.shape != (4, 4) or not np.isfinite(Tn).all():
                 raise InputError(f"neighbours[{k}]: the pose must be a finite (4, 4) transform, got shape {Tn.shape}")
             Tn[:3, 3] -= self.origin
-            hs = [(np.asarray(to_numpy(hv), np.float64), np.asarray(to_numpy(hf), np.int64)) for hv, hf in n_hulls]
+            hs = _as_hulls(n_hulls)
             if not hs:
                 raise InputError(f"neighbours[{k}] has no hulls")
             near.append((hs, Tn))
@@ -189,7 +194,10 @@ class GraspEvaluator:
         self._runner = self._make_runner(self._payload())
 
     def _arm_scene(self, robot, robot_base, robot_seed, body_hulls, near) -> None:
-        from sim_eval.arm.ik import load_arm
+        import tempfile
+        from pathlib import Path
+
+        from sim_eval.arm.ik import arm_model, mujoco_copy
         from sim_eval.arm.trial import build_arm_scene
 
         cfg = self.trial_cfg
@@ -199,14 +207,20 @@ class GraspEvaluator:
             raise InputError(f"gripper {self.gripper.name!r} names no root_link: give the gripper.yaml that "
                              "`graspkit gripper init ROBOT.urdf --root-link HAND_ROOT` writes for the hand in the robot")
         base = robot_base_pose(robot_base)
-        self.arm = load_arm(robot, self.gripper.root_link, base)
+        with tempfile.TemporaryDirectory(prefix="graspkit-arm-") as tmp:  # one MuJoCo-ready copy: IK model and scene
+            urdf = mujoco_copy(Path(robot), Path(tmp))
+            self.arm = arm_model(urdf, robot, self.gripper.root_link, base)
+            self._check_seed(robot_seed)
+            self.model, self.index = build_arm_scene(self.gripper, urdf, base, body_hulls, self._local_object_pose, cfg,
+                                                     self.arm)
+        self._reach = None
+
+    def _check_seed(self, robot_seed) -> None:
         seed = np.zeros(len(self.arm.joint_names)) if robot_seed is None else np.asarray(robot_seed, np.float64)
         if seed.shape != (len(self.arm.joint_names),) or not np.isfinite(seed).all():
             raise InputError(f"robot_seed must be {len(self.arm.joint_names)} finite joint values "
                              f"({', '.join(self.arm.joint_names)}), got {np.asarray(robot_seed).tolist()}")
         self.robot_seed = seed
-        self.model, self.index = build_arm_scene(self.gripper, robot, base, body_hulls, self._local_object_pose, cfg, self.arm)
-        self._reach = None
 
     def _make_runner(self, payload):
         if self.arm is None:

@@ -17,7 +17,7 @@ from graspkit.fileio import atomic_write_bytes
 log = logging.getLogger(__name__)
 
 __all__ = ["SUMMARY_COLUMNS", "summary_row", "summary_markdown", "write_summary", "plot_summary", "no_grasp_reason",
-           "line_printer"]
+           "line_printer", "save_figure"]
 
 SUMMARY_COLUMNS = ("object", "status", "pairs", "collision_free_poses", "trials", "successes", "top1_outcome",
                    "top_k_precision", "best_rank", "t_decomposition", "t_sampling", "t_collision", "t_simulation",
@@ -216,7 +216,14 @@ def plot_summary(path: Path, records: Sequence[dict]) -> Path:
     n_s = sum(t[2] == "success" for t in trials)
     fig.suptitle(f"{len(records)} objects ({n_fail} failed), {n_tr} trials, "
                  f"{n_s} held" + (f" ({n_s / n_tr:.0%})" if n_tr else ""), fontsize=12)
+    return save_figure(fig, path, dpi=110)
+
+
+def save_figure(fig, path: Path, dpi: int, tight: bool = False) -> Path:
+    """``fig`` as a PNG at ``path``, written atomically (complete or absent), and closed."""
+    import matplotlib.pyplot as plt
+
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
+    fig.savefig(buf, format="png", dpi=dpi, **({"bbox_inches": "tight"} if tight else {}))
     plt.close(fig)
     return atomic_write_bytes(path, buf.getvalue())

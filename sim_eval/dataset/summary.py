@@ -106,11 +106,9 @@ def plot_dataset_summary(path: Path, records: Sequence[dict]) -> Path:
     else:
         a2.text(0.5, 0.5, "no robustness re-runs\n(--robustness K)", ha="center", va="center")
         a2.set_axis_off()
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    tmp.replace(path)
-    return path
+    from sim_eval.batch.report import save_figure
+
+    return save_figure(fig, path, dpi=110, tight=True)
 
 
 def write_summary(out: Path, records: Sequence[dict], totals: dict) -> None:

@@ -95,11 +95,9 @@ def plot_scene(path: Path, out: Path, k: int, max_grasps: int = 80) -> Path | No
     a2.set_title("segmentation (object index; table and background blank)")
     for a in axes:
         a.set_axis_off()
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=100, bbox_inches="tight")
-    plt.close(fig)
-    tmp.replace(path)
-    return path
+    from sim_eval.batch.report import save_figure
+
+    return save_figure(fig, path, dpi=100, tight=True)
 
 
 def write_summary(out: Path, index: dict, records: Sequence[dict | None]) -> None:

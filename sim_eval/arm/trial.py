@@ -157,7 +157,7 @@ class ArmTrialRunner(TrialRunner):
             s = 0.5 * (1 - np.cos(math.pi * np.asarray(fracs)))
             return np.stack([np.interp(s, s_knots, path[:, j]) for j in range(path.shape[1])], axis=1)
 
-        ok, stopped = self._advance(st, "lift", cfg.lift_duration, 2, lift, self.idx.mount_act, st.stop)
+        ok, stopped = self._advance(st, "lift", cfg.lift_duration, 2, lift, self.idx.mount_act, st.stop, every_step=True)
         if ok and not stopped:
             ok, stopped = self._advance(st, "hold", cfg.hold_duration, 3, stop=st.stop)
         return ok, stopped

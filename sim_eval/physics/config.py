@@ -167,8 +167,9 @@ class GraspTrialCfg:
     and between control updates unless ``control_every_step``; 10 (20 ms at 2 ms) by default.
     Phase durations are rounded to whole chunks."""
     control_every_step: bool = False
-    """Set the close-ramp, lift and shake targets every physics step instead of once per chunk.
-    Off by default (the original trial).  A target that jumps once per 20 ms chunk moves the
+    """Set the close-ramp and shake targets every physics step instead of once per chunk (the
+    lift's are set every step always: see ``TrialRunner._lift_and_hold``).  Off by default (the
+    original trial).  A target that jumps once per 20 ms chunk moves the
     stiff mount servo in steps: in the 4 Hz, 1 cm grasp shake (6.3 m/s^2 commanded) the hand
     then peaks at 38 m/s^2 (Franka) and 55 m/s^2 (Robotiq 2F-85) instead of 8, and 8 % of the
     success labels of the dataset grasps in ``benchmarks/bench_trials.py`` change (36 % of the

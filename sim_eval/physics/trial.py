@@ -525,13 +525,15 @@ class TrialRunner:
         st.timing["approach"] = time.perf_counter() - st.t_wall
         return None
 
-    def _advance(self, st: _Trial, name: str, duration: float, phase: int, targets=None, acts=None, stop=None):
+    def _advance(self, st: _Trial, name: str, duration: float, phase: int, targets=None, acts=None, stop=None,
+                 every_step: bool | None = None):
         """Run ``duration`` s in whole chunks.  ``targets(fracs) -> (len(fracs), len(acts))``
-        control values of actuators ``acts`` at the ends of the steps (``control_every_step``)
-        or chunks (else), given as fractions of the phase; ``stop()`` ends the phase early
-        when it returns True (checked after every chunk).  Returns (stable, stopped)."""
+        control values of actuators ``acts`` at the ends of the steps (``every_step``; None:
+        ``control_every_step``) or chunks (else), given as fractions of the phase; ``stop()`` ends
+        the phase early when it returns True (checked after every chunk).  Returns (stable, stopped)."""
         m, d, cfg, traj = self.model, self.data, self.cfg, st.traj
-        chunk, every_step = cfg.chunk_steps, cfg.control_every_step
+        chunk = cfg.chunk_steps
+        every_step = cfg.control_every_step if every_step is None else every_step
         t0 = time.perf_counter()
         n_chunks = max(1, int(round(duration / (cfg.timestep * chunk))))
         n_ctrl = n_chunks * chunk if every_step else n_chunks
@@ -659,14 +661,19 @@ class TrialRunner:
         return True
 
     def _lift_and_hold(self, st: _Trial) -> tuple[bool, bool]:
-        """Lift along world +z (cosine ramp, phase 2), then hold (phase 3).  Returns (stable, stopped)."""
+        """Lift along world +z (cosine ramp, phase 2), then hold (phase 3).  Returns (stable, stopped).
+        The lift's target is set every physics step whatever ``control_every_step``: set once per
+        20 ms chunk it climbs in stairs of up to 6 mm that the stiff mount servo follows with jerks
+        of 26-66 m/s^2 (the ramp itself peaks at 2 m/s^2), and a light hand gripping at a few
+        newtons loses an object it holds when lifted smoothly (as the arm's servos lift it)."""
         cfg = self.cfg
         z_grasp, h = st.q_grasp[2], cfg.lift_height
 
         def lift(fracs):
-            return np.array([[z_grasp + h * 0.5 * (1 - math.cos(math.pi * f))] for f in fracs.tolist()])
+            return (z_grasp + h * 0.5 * (1 - np.cos(math.pi * np.asarray(fracs, np.float64))))[:, None]
 
-        ok, stopped = self._advance(st, "lift", cfg.lift_duration, 2, lift, self.idx.mount_act[2:3], st.stop)
+        ok, stopped = self._advance(st, "lift", cfg.lift_duration, 2, lift, self.idx.mount_act[2:3], st.stop,
+                                    every_step=True)
         if ok and not stopped:
             ok, stopped = self._advance(st, "hold", cfg.hold_duration, 3, stop=st.stop)
         return ok, stopped

@@ -89,11 +89,11 @@ def test_a_scaled_rerun_is_the_trial_of_an_object_built_with_that_friction_and_m
     """Robustness scales (friction of pads and object, object mass and inertia) change the compiled
     model in place; each scaled trial gets the outcome and measurements of a scene built from the
     start with ``friction x f`` and ``object_mass x m``, to a micrometre, and the first one's
-    (x0.2, x2) drops the box the nominal trial holds."""
+    (x0.1, x2: 2 x 0.08 x 70 N of friction for 19.6 N of weight) drops the box the nominal trial holds."""
     cfg = GraspTrialCfg(shake=True, object_mass=1.0)
     ev = GraspEvaluator(*box, trial_cfg=cfg)
     P = np.stack([grasp([0, 0, 0.1]), grasp([0, 0.03, 0.1])])
-    scales = np.array([[0.2, 2.0], [1.2, 0.8]])
+    scales = np.array([[0.1, 2.0], [1.2, 0.8]])
     nominal = ev.evaluate(P, [0.05, 0.05])
     scaled = ev.evaluate(P, [0.05, 0.05], scales=scales)
     assert [r.outcome for r in nominal] == ["success", "success"]

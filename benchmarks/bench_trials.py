@@ -29,6 +29,9 @@ agree: whether the labels move with an upstream release.
 ``--ablation`` also runs the reference with each fast setting alone, and with the speed changes
 left out of the preset (``REJECTED``), and reports how often each keeps the reference's label.
 
+``--arm`` times trials with and without the arm in the loop on the same grasps (airo-models' UR5e
++ Robotiq 2F-85, :mod:`benchmarks.bench_arm`), and the arm's ranking per candidate.
+
 ``--variant KEY=VALUE`` (repeatable; issue N, section 2) runs, per gripper (``--grippers``,
 default every shipped one), the reference, the fast preset and the fast preset with the change,
 and reports per gripper each one's success agreement with the reference, microseconds per
@@ -374,11 +377,17 @@ def main(argv=None) -> dict:
                          "and report the agreement of the outcomes (same flags otherwise)")
     ap.add_argument("--variant", action="append", default=[], metavar="KEY=VALUE",
                     help="a GraspTrialCfg change on top of the fast preset, judged per gripper against the reference")
+    ap.add_argument("--arm", action="store_true",
+                    help="time per trial with and without the arm in the loop (UR5e + Robotiq, benchmarks/bench_arm.py)")
     ap.add_argument("--grippers", default=None, help="comma-separated shipped grippers, or 'all' (default: "
                                                      f"{','.join(GRIPPERS)}; with --variant: all)")
     args = ap.parse_args(argv)
     logging.disable(logging.WARNING)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
+    if args.arm:  # the arm in the loop against the floating hand (issue M)
+        from benchmarks.bench_arm import main as bench_arm
+
+        return bench_arm(["--out", str(args.out)] if args.out else [])
 
     from sim_eval import GraspTrialCfg
     from sim_eval.physics.config import DATASET_FAST, DATASET_PROTOCOL

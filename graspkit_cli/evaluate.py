@@ -44,6 +44,13 @@ def add_parser(sub) -> None:
                    help="where the robot's base stands (m, rad about z); each object rests at the origin")
     p.add_argument("--robot-seed", type=float, nargs="+", default=None, metavar="Q",
                    help="the arm's joints the IK starts from (rad or m, in the arm's joint order; default all 0)")
+    p.add_argument("--reach-weight", type=float, default=1.0, metavar="W",
+                   help="with --robot: weight of the arm's reachability cost (0..1: distance to the joint limits, "
+                        "manipulability) added to the generator's cost when ranking (default 1; 0: the generator's order)")
+    p.add_argument("--obstacle", action="append", default=[], metavar="MESH",
+                   help="a static obstacle (a shelf, a wall): a mesh file in the world where each object rests at "
+                        "the origin, decomposed into convex hulls; the robot meeting it on the approach is "
+                        "'collision_at_start' (with --robot: 'unreachable'). Repeat for more")
     p.add_argument("--out", default="out/evaluate", help="output folder")
     add_common(p)
 
@@ -71,7 +78,8 @@ def run(args) -> int:
     res = run_batch(objects, out, gripper=args.gripper, top_k=args.top_k, n_sample=args.n_sample,
                     approach=approach, workers=args.workers, backend=args.backend, timeout=args.timeout,
                     resume=args.resume, rerun=args.rerun, progress=progress_enabled(args), robot=args.robot,
-                    robot_base=args.robot_base, robot_seed=args.robot_seed)
+                    robot_base=args.robot_base, robot_seed=args.robot_seed, reach_weight=args.reach_weight,
+                    obstacles=args.obstacle)
     if not getattr(args, "quiet", False):
         if len(res.records) == 1 and res.records[0].get("status") == "ok":
             rec = res.records[0]

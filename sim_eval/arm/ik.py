@@ -28,7 +28,12 @@ from sim_eval.errors import SimulationError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["ArmModel", "IKResult", "load_arm", "arm_model", "mujoco_copy", "solve_ik", "reach", "hand_pose", "approach_penetration"]
+__all__ = ["ArmModel", "IKResult", "load_arm", "arm_model", "mujoco_copy", "solve_ik", "reach", "hand_pose",
+           "approach_penetration", "check_seed", "limit_margin", "manipulability", "reach_costs", "REACH_WEIGHT"]
+
+#: weight of the reachability cost (0..1, :func:`reach_costs`) added to the generator's cost (each of
+#: its three terms about 0..1) when an arm ranks the grasps
+REACH_WEIGHT = 1.0
 
 
 @dataclass
@@ -72,6 +77,9 @@ def mujoco_copy(urdf: Path, folder: Path) -> Path:
     from assembly import URDFAssemblyManager
 
     mgr = URDFAssemblyManager(robot_name="arm")
+    # a root no robot has: the assembly's own "base_link" would collide with a merged robot's and
+    # rename its links (a warning per object, and link names that no longer match the URDF's)
+    mgr.ROOT_LINK = "graspkit_mujoco_root"
     mgr.name_case = {"joint": "original", "link": "original"}
     mgr.mujoco_meshes = True
     quiet = logging.getLogger("assembly.manager")
@@ -244,3 +252,68 @@ def reach(arm: ArmModel, targets: np.ndarray, seed: np.ndarray, restarts: int = 
                 Q[i], ok[i] = r.q, True
                 break
     return Q, ok, err
+
+
+def check_seed(arm: ArmModel, seed) -> np.ndarray:
+    """``seed`` as the arm's ``J`` joint values (float64), or :class:`InputError`: the wrong count,
+    a value that is not finite, or one outside its joint's limits (the IK would start from a
+    configuration the robot cannot take)."""
+    try:
+        q = np.asarray(seed, np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        q = np.zeros(0)
+    names = arm.joint_names
+    if q.shape != (len(names),) or not np.isfinite(q).all():
+        raise InputError(f"robot_seed must be {len(names)} finite joint values ({', '.join(names)}), got "
+                         f"{np.asarray(seed, dtype=object).tolist()}")
+    bad = np.nonzero((q < arm.lower - 1e-9) | (q > arm.upper + 1e-9))[0]
+    if bad.size:
+        j = int(bad[0])
+        raise InputError(f"robot_seed: {names[j]} = {q[j]:g} is outside its limits [{arm.lower[j]:g}, {arm.upper[j]:g}] "
+                         f"({bad.size} of {len(names)} joints outside)")
+    return q
+
+
+def limit_margin(arm: ArmModel, q: np.ndarray) -> np.ndarray:
+    """How far the arm's joints ``q (..., J)`` are from their limits: per configuration the smallest
+    over the joints of ``min(q - lower, upper - q) / ((upper - lower) / 2)``, 1 with every joint
+    mid-range, 0 with one at a limit (unlimited joints count over +-2 pi)."""
+    q = np.asarray(q, np.float64)
+    half = 0.5 * (arm.upper - arm.lower)
+    return np.clip(np.minimum(q - arm.lower, arm.upper - q) / half, 0.0, 1.0).min(axis=-1)
+
+
+def manipulability(arm: ArmModel, q: np.ndarray) -> np.ndarray:
+    """Yoshikawa's manipulability ``sqrt(det(J J^T))`` of the hand root body (its 6 x J Jacobian in
+    the world, MuJoCo's ``mj_jacBody``, metres and radians) at each configuration ``q (N, J)``;
+    0 at a singularity."""
+    m, d = arm.model, arm.data
+    dofs = m.jnt_dofadr[[m.joint(n).id for n in arm.joint_names]]
+    jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+    out = []
+    for row in np.asarray(q, np.float64).reshape(-1, len(dofs)):
+        d.qpos[:] = m.qpos0
+        d.qpos[arm.qpos_adr] = row
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_jacBody(m, d, jp, jr, arm.hand_body)
+        J = np.vstack([jp[:, dofs], jr[:, dofs]])
+        out.append(math.sqrt(max(0.0, float(np.linalg.det(J @ J.T)))) if J.shape[1] >= 6 else
+                   math.sqrt(max(0.0, float(np.linalg.det(J.T @ J)))))
+    return np.array(out)
+
+
+def reach_costs(arm: ArmModel, q: np.ndarray) -> np.ndarray:
+    """The reachability cost (0..1, lower is better) of the arm's grasp configurations ``q (N, J)``
+    (rows of NaN: unreachable, cost NaN): ``0.5 (1 - limit_margin) + 0.5 (1 - w / w_max)``, ``w``
+    the manipulability and ``w_max`` the largest among the reachable rows (a grasp far from the
+    joint limits, the arm far from a singularity, costs least)."""
+    q = np.asarray(q, np.float64).reshape(-1, len(arm.joint_names))
+    out = np.full(len(q), np.nan)
+    ok = np.isfinite(q).all(axis=1)
+    if ok.any():
+        w = manipulability(arm, q[ok])
+        top = w.max()
+        rel = w / top if top > 0 else np.zeros_like(w)
+        out[ok] = 0.5 * (1.0 - limit_margin(arm, q[ok])) + 0.5 * (1.0 - rel)
+    return out

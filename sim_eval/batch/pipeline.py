@@ -17,7 +17,7 @@ import numpy as np
 
 log = logging.getLogger(__name__)
 
-__all__ = ["ObjectJob", "run_object", "load_object", "generator_cfg"]
+__all__ = ["ObjectJob", "run_object", "load_object", "load_obstacles", "generator_cfg"]
 
 RECORD_VERSION = 2  # 2: the gripper.yaml copy (gripper_yaml), its file and digest
 
@@ -39,6 +39,8 @@ class ObjectJob:
     robot: str | None = None  # the arm in the loop: a robot URDF with this gripper in it (the gripper's root_link)
     robot_base: tuple | None = None  # (x, y, z, yaw) of the robot's base, the object resting at the origin
     robot_seed: tuple | None = None  # the IK seed (the arm's joints)
+    reach_weight: float = 1.0  # weight of the arm's reachability cost in the ranking (sim_eval.arm.rank)
+    obstacles: tuple = ()  # mesh files of static obstacles, in the world of the object resting at the origin
 
     @property
     def object_name(self) -> str:
@@ -59,19 +61,17 @@ def load_object(mesh: str | Path, scale: Any = 1.0):
     return v, f, scale
 
 
-def _reachable_trials(ev, P, W, C, top_k: int, record: bool):
-    """Trials of the ranked candidates in rank order until ``top_k`` were reachable (or
-    ``REACH_TRIES x top_k`` candidates were tried): ``(P, W, C, results)`` of every candidate tried,
-    the unreachable ones among them (no physics ran for them)."""
-    from sim_eval.physics.evaluator import REACH_TRIES
+def load_obstacles(paths, gripper) -> list:
+    """Static obstacles ``(hulls, identity)`` of mesh files in the world frame: each one's convex
+    decomposition (CoACD, cached as an object's is)."""
+    from graspkit import load_mesh
+    from graspkit.convex import ConvexCollisionChecker
 
-    results, n = [], 0
-    limit = min(len(P), REACH_TRIES * top_k)
-    while n < limit and sum(r.outcome != "unreachable" for r in results) < top_k:
-        m = min(limit, n + top_k - sum(r.outcome != "unreachable" for r in results))
-        results += ev.evaluate(P[n:m], W[n:m], record=record)
-        n = m
-    return P[:n], W[:n], C[:n], results
+    out = []
+    for p in paths:
+        v, f = load_mesh(p)
+        out.append((ConvexCollisionChecker(v, f, gripper.collision_cfg().max_decomposition_hulls).hulls, np.eye(4)))
+    return out
 
 
 def generator_cfg(n_sample: int, gripper):
@@ -80,6 +80,26 @@ def generator_cfg(n_sample: int, gripper):
     from graspkit import AntipodalSamplerCfg, GraspGeneratorCfg
 
     return GraspGeneratorCfg(antipodal_sampler_cfg=AntipodalSamplerCfg(n_sample=n_sample, max_length=gripper.max_opening))
+
+
+def _arm_outputs(record: dict, arrays: dict, ev, job: ObjectJob, results, arm_rank: dict, ranking) -> None:
+    """What the arm adds to a run's record and arrays: per trial its place in the generator's
+    ranking and its reachability cost, the arm's joints and the hand root's simulated pose, counts."""
+    for i, tr in enumerate(record["trials"]):
+        rc = float(arm_rank["reach_cost"][i])
+        tr.update(generator_rank=int(arm_rank["generator_rank"][i]), generator_cost=float(arm_rank["generator_cost"][i]),
+                  reach_cost=rc if np.isfinite(rc) else None)
+    J = len(ev.arm.joint_names)
+    arrays["arm_joint_names"] = np.array(ev.arm.joint_names, dtype=np.str_)
+    arrays["arm_joints"] = np.array([r.arm_joints for r in results], np.float64).reshape(-1, J)
+    arrays["root_link_poses"] = np.array([r.root_link_pose for r in results], np.float64).reshape(-1, 4, 4)
+    arrays["generator_ranks"] = arm_rank["generator_rank"].astype(np.int64)
+    arrays["reach_costs"] = arm_rank["reach_cost"].astype(np.float32)
+    unreachable = int(sum(r.outcome == "unreachable" for r in results))
+    record["counts"]["unreachable"] = unreachable  # kept in "trials" (the list), never simulated
+    record["robot"] = {"urdf": str(job.robot), "base": list(map(float, job.robot_base or (0, 0, 0, 0))),
+                       "seed": ev.robot_seed.tolist(), "joints": list(ev.arm.joint_names), "unreachable": unreachable,
+                       "assessed": int(len(ranking.order)), "reach_weight": ranking.weight}
 
 
 def run_object(job: ObjectJob) -> tuple[dict, dict[str, np.ndarray], dict]:
@@ -96,7 +116,9 @@ def run_object(job: ObjectJob) -> tuple[dict, dict[str, np.ndarray], dict]:
     timings["load"] = time.perf_counter() - t0
     grip = load_gripper(job.gripper)
     t = time.perf_counter()
-    ev = GraspEvaluator(v, f, gripper=grip, robot=job.robot, robot_base=job.robot_base, robot_seed=job.robot_seed)
+    obstacles = load_obstacles(job.obstacles, grip)
+    ev = GraspEvaluator(v, f, gripper=grip, robot=job.robot, robot_base=job.robot_base, robot_seed=job.robot_seed,
+                        obstacles=obstacles)
     timings["decomposition_and_compile"] = time.perf_counter() - t
     timings["compile"] = ev.compile_time
     cfg = generator_cfg(job.n_sample, grip)
@@ -112,9 +134,15 @@ def run_object(job: ObjectJob) -> tuple[dict, dict[str, np.ndarray], dict]:
     t = time.perf_counter()
     if ev.arm is None:
         results = ev.evaluate(P, W, workers=job.workers, record=job.record) if k else []
-    else:  # the top-k budget goes to grasps the arm reaches: unreachable ones are kept, and the next ranks tried
-        P, W, C, results = _reachable_trials(ev, poses.cpu().numpy(), widths.cpu().numpy(), costs.cpu().numpy(),
-                                             job.top_k, job.record)
+    else:  # the arm ranks the first 5 x top_k: the top-k budget goes to the best it reaches, unreachable ones kept
+        from sim_eval.arm.rank import arm_trials
+
+        Pa, Wa, Ca = poses.cpu().numpy(), widths.cpu().numpy(), costs.cpu().numpy()
+        order, results, ranking = arm_trials(ev, Pa, Wa, Ca, job.top_k, workers=job.workers, record=job.record,
+                                             weight=job.reach_weight)
+        P, W = Pa[order], Wa[order]
+        C = np.where(ranking.reachable[order], ranking.cost[order], Ca[order])  # the combined cost where reachable
+        arm_rank = {"generator_rank": order, "generator_cost": Ca[order], "reach_cost": ranking.reach_cost[order]}
         k = len(results)
     timings["simulation"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t0
@@ -136,7 +164,7 @@ def run_object(job: ObjectJob) -> tuple[dict, dict[str, np.ndarray], dict]:
         "settings": {"top_k": job.top_k, "n_sample": job.n_sample, "workers": job.workers,
                      "generator": cfg.to_dict(), "trial": ev.trial_cfg.to_dict(), **job.settings},
         "counts": {"pairs": int(pairs.shape[0]), "collision_free_poses": int(poses.shape[0]),
-                   "candidates_checked": int(getattr(gen, "last_n_checked", 0)), "trials": k,
+                   "candidates_checked": int(getattr(gen, "last_n_checked", 0)), "trials": len(reached),
                    "successes": int(succ.sum())},
         "top1_outcome": reached[0].outcome if reached else None,
         "top_k_precision": float(np.mean([r.success for r in reached])) if reached else None,
@@ -147,6 +175,8 @@ def run_object(job: ObjectJob) -> tuple[dict, dict[str, np.ndarray], dict]:
             for i, r in enumerate(results)
         ],
     }
+    if job.obstacles:
+        record["obstacles"] = [str(Path(o).resolve()) for o in job.obstacles]
     arrays = {
         "poses": P.astype(np.float32), "open_lengths": W.astype(np.float32), "costs": C.astype(np.float32),
         "success": succ, "outcomes": np.array([r.outcome for r in results], dtype="U24"),
@@ -154,14 +184,9 @@ def run_object(job: ObjectJob) -> tuple[dict, dict[str, np.ndarray], dict]:
         "gripper_yaml": np.array(grip.yaml_text), "gripper_sha256": np.array(grip.digest),
     }
     if ev.arm is not None:
-        J = len(ev.arm.joint_names)
-        arrays["arm_joint_names"] = np.array(ev.arm.joint_names, dtype=np.str_)
-        arrays["arm_joints"] = np.array([r.arm_joints for r in results], np.float64).reshape(-1, J)
-        arrays["root_link_poses"] = np.array([r.root_link_pose for r in results], np.float64).reshape(-1, 4, 4)
-        record["robot"] = {"urdf": str(job.robot), "base": list(map(float, job.robot_base or (0, 0, 0, 0))),
-                           "seed": ev.robot_seed.tolist(), "joints": list(ev.arm.joint_names),
-                           "unreachable": int(sum(r.outcome == "unreachable" for r in results))}
+        _arm_outputs(record, arrays, ev, job, results, arm_rank, ranking)
     extras = {"vertices": ev.vertices, "triangles": ev.triangles, "hulls": ev.hulls, "pairs": pairs.cpu().numpy(),
               "object_pose": ev.object_pose, "results": results, "gripper": grip,
-              "all_poses": poses.cpu().numpy(), "all_widths": widths.cpu().numpy(), "all_costs": costs.cpu().numpy()}
+              "obstacles": obstacles, "all_poses": poses.cpu().numpy(), "all_widths": widths.cpu().numpy(),
+              "all_costs": costs.cpu().numpy()}
     return record, arrays, extras

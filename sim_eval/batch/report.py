@@ -67,7 +67,7 @@ def no_grasp_reason(rec: dict) -> str | None:
         return "no collision-free grasp for this approach direction"
     trials = rec.get("trials") or []
     if trials and all(t.get("outcome") == "unreachable" for t in trials):
-        return f"the robot reaches none of the {len(trials)} grasps tried (first: {trials[0].get('detail')})"
+        return f"the robot reaches none of the {len(trials)} grasps assessed (first: {trials[0].get('detail')})"
     return f"none of the {c.get('trials')} tried grasps held"
 
 

@@ -87,17 +87,44 @@ def _batch_settings(grip, top_k: int, n_sample: int, approach: list[float], work
             "log_level": logging.getLogger().getEffectiveLevel(), "robot_cache_warned": robot_cache_warned}
 
 
-def _robot_settings(robot, robot_base, robot_seed, grip) -> dict:
+def _obstacle_settings(obstacles) -> dict:
+    """The static obstacles of every job (mesh files, world frame): resolved, each readable as a
+    mesh, with their digests (the resume key)."""
+    if not obstacles:
+        return {}
+    from graspkit import load_mesh
+    from graspkit.paths import require_file
+
+    paths = []
+    for o in obstacles:
+        path = Path(o).expanduser().resolve()
+        require_file(path, "obstacle mesh")
+        load_mesh(path)  # a MeshError here, before any object
+        paths.append(path)
+    return {"obstacles": [str(p) for p in paths], "obstacles_sha256": [object_digest(p) for p in paths]}
+
+
+def _robot_settings(robot, robot_base, robot_seed, grip, reach_weight: float = 1.0) -> dict:
     """The arm-in-the-loop fields of every job (none without ``robot``), checked: the URDF loads
     with the gripper's root link on an arm, base and seed fit it; the URDF's digest covers its meshes."""
     if robot is None:
+        given = [n for n, v in (("robot_base", robot_base), ("robot_seed", robot_seed)) if v is not None]
+        if given or reach_weight != 1.0:
+            raise InputError(f"{', '.join(given) or 'reach_weight'} without a robot: they set up the arm in the loop "
+                             "(give robot=URDF, --robot)")
         return {}
+    if robot_base is None:
+        raise InputError("with a robot, say where its base stands: robot_base (x, y, z, yaw), --robot-base X Y Z YAW "
+                         "(each object rests at the origin)")
+    if isinstance(reach_weight, bool) or not isinstance(reach_weight, (int, float)) or not math.isfinite(reach_weight) \
+            or reach_weight < 0:
+        raise InputError(f"reach_weight must be a finite number >= 0, got {reach_weight!r}")
     from graspkit.paths import require_file
     from sim_eval.arm.ik import load_arm
 
     path = Path(robot).expanduser().resolve()
     require_file(path, "robot URDF")
-    base = [0.0, 0.0, 0.0, 0.0] if robot_base is None else [float(v) for v in robot_base]
+    base = [float(v) for v in robot_base]
     if len(base) != 4 or not all(math.isfinite(v) for v in base):
         raise InputError(f"robot_base must be 4 finite numbers (x, y, z, yaw), got {robot_base!r}")
     if not grip.root_link:
@@ -105,10 +132,12 @@ def _robot_settings(robot, robot_base, robot_seed, grip) -> dict:
                          "`graspkit gripper init ROBOT.urdf --root-link HAND_ROOT` writes for the hand in the robot")
     arm = load_arm(path, grip.root_link)
     seed = None if robot_seed is None else [float(v) for v in robot_seed]
-    if seed is not None and (len(seed) != len(arm.joint_names) or not all(math.isfinite(v) for v in seed)):
-        raise InputError(f"robot_seed must be {len(arm.joint_names)} finite joint values ({', '.join(arm.joint_names)}), "
-                         f"got {robot_seed!r}")
-    return {"robot": str(path), "robot_sha256": object_digest(path), "robot_base": base, "robot_seed": seed}
+    if seed is not None:
+        from sim_eval.arm.ik import check_seed
+
+        check_seed(arm, seed)
+    return {"robot": str(path), "robot_sha256": object_digest(path), "robot_base": base, "robot_seed": seed,
+            "reach_weight": float(reach_weight)}
 
 
 def _write_batch_json(out: Path, run_id: str, grip, top_k: int, n_sample: int, approach: list[float],
@@ -203,10 +232,13 @@ def run_batch(objects: Sequence[BatchObject], out: str | os.PathLike, *, gripper
               top_k: int = 10, n_sample: int = 20000, approach: Sequence[float] = (0.0, 0.0, -1.0),
               workers: int = 1, backend: str = "local", timeout: float | None = None, resume: bool = False,
               rerun: bool = False, progress: bool | None = None, robot: str | os.PathLike | None = None,
-              robot_base: Sequence[float] | None = None, robot_seed: Sequence[float] | None = None) -> BatchResult:
+              robot_base: Sequence[float] | None = None, robot_seed: Sequence[float] | None = None,
+              reach_weight: float = 1.0, obstacles: Sequence[str | os.PathLike] = ()) -> BatchResult:
     """Evaluate ``objects`` into ``out``; never raises for one bad object: its results.json
     holds ``"status": "error"`` and the error.  ``progress`` None: a bar when stderr is a
-    terminal, else one line per object on stderr; False: nothing."""
+    terminal, else one line per object on stderr; False: nothing.  ``robot``, ``robot_base``,
+    ``robot_seed``, ``reach_weight``: the arm in the loop (docs/design.md); ``obstacles``: mesh
+    files of static obstacles in the world where each object rests at the origin (a shelf)."""
     from graspkit.gripper import load_gripper
 
     _check_batch_args(objects, workers, top_k, n_sample, timeout, backend)
@@ -220,7 +252,8 @@ def run_batch(objects: Sequence[BatchObject], out: str | os.PathLike, *, gripper
 
     check_gripper(grip)  # ... and on one MuJoCo cannot simulate, before any object is touched
     robot_cache_warned = not robot_cache_usable()  # check_gripper said so: the workers need not repeat it
-    arm = _robot_settings(robot, robot_base, robot_seed, grip)  # a bad robot is a bad argument, before any object
+    arm = _robot_settings(robot, robot_base, robot_seed, grip, reach_weight)  # a bad robot is a bad argument, before any object
+    arm.update(_obstacle_settings(obstacles))
     out.mkdir(parents=True, exist_ok=True)
     with out_lock(out, "graspkit evaluate"):  # one run at a time in --out
         procs = min(workers, len(objects))

@@ -113,8 +113,10 @@ def result_key(job: dict[str, Any]) -> str:
                "urdf_scale": str(job["mesh"]).lower().endswith(".urdf"), "scale": scale,
                "gripper": job["gripper_sha256"], "approach": [float(a) for a in job["approach"]],
                "top_k": int(job["top_k"]), "n_sample": int(job["n_sample"]), "configs": job["configs"]}
-    if job.get("robot"):  # the arm in the loop: its files, where it stands and its IK seed
-        payload["robot"] = {k: job[k] for k in ("robot_sha256", "robot_base", "robot_seed")}
+    if job.get("robot"):  # the arm in the loop: its files, where it stands, its IK seed and the ranking's weight
+        payload["robot"] = {k: job.get(k) for k in ("robot_sha256", "robot_base", "robot_seed", "reach_weight")}
+    if job.get("obstacles_sha256"):  # static obstacles: their files
+        payload["obstacles"] = job["obstacles_sha256"]
     blob = json.dumps(payload, sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(blob.encode()).hexdigest()
 

@@ -23,7 +23,8 @@ def object_task(job: dict, obj_dir: str, rerun: bool) -> tuple[dict, dict]:
     oj = ObjectJob(mesh=job["mesh"], scale=job["scale"], gripper=job["gripper"], top_k=job["top_k"],
                    workers=job.get("trial_workers", 1), approach=tuple(job["approach"]), n_sample=job["n_sample"],
                    name=job["name"], record=rerun, robot=job.get("robot"), robot_base=job.get("robot_base"),
-                   robot_seed=job.get("robot_seed"))
+                   robot_seed=job.get("robot_seed"), reach_weight=job.get("reach_weight", 1.0),
+                   obstacles=tuple(job.get("obstacles", ())))
     record, arrays, extras = run_object(oj)
     record["settings"].pop("workers", None)  # how it ran, not what it computed
     if rerun:

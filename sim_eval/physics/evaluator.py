@@ -28,7 +28,6 @@ __all__ = ["GraspEvaluator", "ConfirmedGrasp", "confirm_best_grasp", "grasp_robu
 
 
 #: with an arm, at most this many ranked candidates per trial budget are tried (the rest unreachable)
-REACH_TRIES = 5
 
 
 def robot_base_pose(base: Any) -> np.ndarray:
@@ -64,10 +63,17 @@ def resting_pose(vertices: np.ndarray) -> np.ndarray:
 _WORKER: TrialRunner | None = None
 
 
-def _init_worker(payload) -> None:
+def _init_worker(payload, arm=None) -> None:
+    """The process's runner: a :class:`TrialRunner` on ``payload``, or with ``arm`` (the arm model,
+    the gripper's TCP and the IK seed) an :class:`~sim_eval.arm.trial.ArmTrialRunner`."""
     global _WORKER
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    _WORKER = TrialRunner(*payload)
+    if arm is None:
+        _WORKER = TrialRunner(*payload)
+    else:
+        from sim_eval.arm.trial import ArmTrialRunner
+
+        _WORKER = ArmTrialRunner(*payload, *arm)
 
 
 def _run_in_worker(args) -> TrialResult:
@@ -109,6 +115,9 @@ class GraspEvaluator:
     of a cluttered scene, each ``(hulls, pose)`` (hulls in that object's frame, its pose in the same
     world as ``object_pose``): free bodies on the floor the approach must not penetrate; each
     result's ``neighbour_motion`` says how far they were pushed (support ``"floor"`` only).
+    ``obstacles``: static geometry the same way, each ``(hulls, pose)`` (a shelf, a wall, a bin's
+    sides), fixed in the world like the floor; the robot penetrating one on the approach is
+    ``collision_at_start`` (with an arm: ``unreachable``).
     ``robot``: a robot URDF (an arm with this gripper merged, the gripper's ``root_link`` in it) standing
     at ``robot_base`` (4, 4 world, or ``(x, y, z, yaw)``); the trials then drive its arm's joints
     along IK paths from ``robot_seed`` (J,; default all zeros) instead of the floating mount
@@ -125,6 +134,7 @@ class GraspEvaluator:
         trial_cfg: GraspTrialCfg | None = None,
         hulls: Sequence[tuple[Any, Any]] | None = None,
         neighbours: Sequence[tuple[Sequence[tuple[Any, Any]], Any]] = (),
+        obstacles: Sequence[tuple[Sequence[tuple[Any, Any]], Any]] = (),
         robot: Any = None,
         robot_base: Any = None,
         robot_seed: Any = None,
@@ -173,27 +183,33 @@ class GraspEvaluator:
             raise SimulationError("hulls is empty: the object needs at least one convex hull")
         t1 = time.perf_counter()
         body_hulls = [(hv - middle, hf) for hv, hf in self.hulls]  # in the body frame
-        near = []
-        for k, (n_hulls, n_pose) in enumerate(neighbours):
-            Tn = np.array(n_pose, dtype=np.float64)
-            if Tn.shape != (4, 4) or not np.isfinite(Tn).all():
-                raise InputError(f"neighbours[{k}]: the pose must be a finite (4, 4) transform, got shape {Tn.shape}")
-            Tn[:3, 3] -= self.origin
-            hs = _as_hulls(n_hulls)
-            if not hs:
-                raise InputError(f"neighbours[{k}] has no hulls")
-            near.append((hs, Tn))
+        near = self._placed(neighbours, "neighbours")
+        fixed = self._placed(obstacles, "obstacles")
         if robot is not None:
-            self._arm_scene(robot, robot_base, robot_seed, body_hulls, near)
+            self._arm_scene(robot, robot_base, robot_seed, body_hulls, near, fixed)
         else:
-            self.model, self.index = build_scene(self.gripper, body_hulls, self._local_object_pose, self.trial_cfg, near)
+            self.model, self.index = build_scene(self.gripper, body_hulls, self._local_object_pose, self.trial_cfg, near, fixed)
             mount = self.model.jnt_range[[self.model.joint(n).id for n in MOUNT_JOINTS[:3]]]
             self._reach = (mount[:, 0].copy(), mount[:, 1].copy())  # the mount's prismatic joint ranges (m)
         self.compile_time = time.perf_counter() - t1
         self.setup_time = time.perf_counter() - t0
         self._runner = self._make_runner(self._payload())
 
-    def _arm_scene(self, robot, robot_base, robot_seed, body_hulls, near) -> None:
+    def _placed(self, items, what: str) -> list:
+        """``neighbours`` or ``obstacles`` (each ``(hulls, pose)``) checked, their poses moved by :attr:`origin`."""
+        out = []
+        for k, (n_hulls, n_pose) in enumerate(items):
+            Tn = np.array(n_pose, dtype=np.float64)
+            if Tn.shape != (4, 4) or not np.isfinite(Tn).all():
+                raise InputError(f"{what}[{k}]: the pose must be a finite (4, 4) transform, got shape {Tn.shape}")
+            Tn[:3, 3] -= self.origin
+            hs = _as_hulls(n_hulls)
+            if not hs:
+                raise InputError(f"{what}[{k}] has no hulls")
+            out.append((hs, Tn))
+        return out
+
+    def _arm_scene(self, robot, robot_base, robot_seed, body_hulls, near, fixed) -> None:
         import tempfile
         from pathlib import Path
 
@@ -201,8 +217,8 @@ class GraspEvaluator:
         from sim_eval.arm.trial import build_arm_scene
 
         cfg = self.trial_cfg
-        if cfg.support != "floor" or cfg.shake or near:
-            raise InputError("a trial with the robot needs support 'floor', no shake and no neighbours (not supported yet)")
+        if cfg.support != "floor" or cfg.shake:
+            raise InputError("a trial with the robot needs support 'floor' and no shake (not supported yet)")
         if self.gripper.root_link is None:
             raise InputError(f"gripper {self.gripper.name!r} names no root_link: give the gripper.yaml that "
                              "`graspkit gripper init ROBOT.urdf --root-link HAND_ROOT` writes for the hand in the robot")
@@ -212,22 +228,27 @@ class GraspEvaluator:
             self.arm = arm_model(urdf, robot, self.gripper.root_link, base)
             self._check_seed(robot_seed)
             self.model, self.index = build_arm_scene(self.gripper, urdf, base, body_hulls, self._local_object_pose, cfg,
-                                                     self.arm)
+                                                     self.arm, near, fixed)
         self._reach = None
 
     def _check_seed(self, robot_seed) -> None:
-        seed = np.zeros(len(self.arm.joint_names)) if robot_seed is None else np.asarray(robot_seed, np.float64)
-        if seed.shape != (len(self.arm.joint_names),) or not np.isfinite(seed).all():
-            raise InputError(f"robot_seed must be {len(self.arm.joint_names)} finite joint values "
-                             f"({', '.join(self.arm.joint_names)}), got {np.asarray(robot_seed).tolist()}")
-        self.robot_seed = seed
+        from sim_eval.arm.ik import check_seed
+
+        if robot_seed is None:  # all zeros, or the nearest limit of a joint whose range excludes 0
+            self.robot_seed = np.clip(np.zeros(len(self.arm.joint_names)), self.arm.lower, self.arm.upper)
+        else:
+            self.robot_seed = check_seed(self.arm, robot_seed)
 
     def _make_runner(self, payload):
         if self.arm is None:
             return TrialRunner(*payload)
         from sim_eval.arm.trial import ArmTrialRunner
 
-        return ArmTrialRunner(*payload, self.arm, self.gripper.tcp, self.robot_seed)
+        return ArmTrialRunner(*payload, *self._arm_args())
+
+    def _arm_args(self):
+        """What an :class:`~sim_eval.arm.trial.ArmTrialRunner` takes beside the payload (None without an arm)."""
+        return None if self.arm is None else (self.arm, self.gripper.tcp, self.robot_seed)
 
     def _payload(self):
         g = self.gripper
@@ -321,12 +342,12 @@ class GraspEvaluator:
                 raise InputError(f"scales must be ({P.shape[0]}, 2) positive factors (friction, mass), got shape {S.shape}")
             S = [tuple(row) for row in S]
         P = self._to_local(P)
-        if workers == 1 or P.shape[0] <= 1 or self.arm is not None:  # arm trials: in this process (for now)
+        if workers == 1 or P.shape[0] <= 1:
             return self._to_world([run_scaled(self._runner, p, w, record, s) for p, w, s in zip(P, W, S)])
         from sim_eval.procs import forkserver_context
 
         with ProcessPoolExecutor(max_workers=workers, mp_context=forkserver_context(), initializer=_init_worker,
-                                 initargs=(self._payload(),)) as pool:
+                                 initargs=(self._payload(), self._arm_args())) as pool:
             chunk = max(1, P.shape[0] // (4 * workers))
             return self._to_world(list(pool.map(_run_in_worker, [(p, w, record, s) for p, w, s in zip(P, W, S)],
                                                 chunksize=chunk)))
@@ -363,11 +384,14 @@ def grasp_robustness(evaluator: GraspEvaluator, pose: np.ndarray, open_length: f
 
 def confirm_best_grasp(generator, evaluator: GraspEvaluator, object_pose: Any, approach_direction: Any,
                        max_trials: int = 10, min_robustness: float | None = None,
-                       robustness_trials: int = 8) -> ConfirmedGrasp:
+                       robustness_trials: int = 8, reach_weight: float = 1.0) -> ConfirmedGrasp:
     """Try ``generator``'s ranked grasps in order in ``evaluator`` and return the first success,
     or a result that says none held (never raises for "no grasp").  With an arm in the evaluator
-    (``GraspEvaluator(robot=...)``) the ``unreachable`` grasps are passed over without counting
-    against ``max_trials``.  With ``min_robustness`` a
+    (``GraspEvaluator(robot=...)``) the first ``5 x max_trials`` candidates are ranked by the arm
+    (:func:`~sim_eval.arm.rank.rank_with_arm`: the generator's cost plus ``reach_weight`` times the
+    reachability cost, 0..1), the reachable ones tried in that order and the ``unreachable`` ones
+    passed over without counting against ``max_trials`` (``costs`` then holds the combined costs;
+    ``rank`` stays the generator's).  With ``min_robustness`` a
     success counts only when at least that fraction of ``robustness_trials`` perturbed re-runs
     (:func:`grasp_robustness`: pose noise 3 mm / 3 deg, friction and mass x0.7..1.3) also hold.
     A ``max_trials`` or ``robustness_trials`` that is no integer >= 1, or a ``min_robustness``
@@ -385,23 +409,32 @@ def confirm_best_grasp(generator, evaluator: GraspEvaluator, object_pose: Any, a
         return ConfirmedGrasp(False, None, 0.0, -1, None, [], None, "the generator found no collision-free grasp")
     P, W, C = to_numpy(poses), to_numpy(widths), to_numpy(costs)
     tried: list[TrialResult] = []
-    # with an arm (GraspEvaluator(robot=...)) unreachable grasps get no trial and do not count
-    # against max_trials: the ranks after them are tried, at most REACH_TRIES x max_trials in all
-    arm = getattr(evaluator, "arm", None) is not None
-    limit = min(P.shape[0], max_trials * (REACH_TRIES if arm else 1))
-    for i in range(limit):
-        if sum(t.outcome != "unreachable" for t in tried) >= max_trials:
-            break
+    order, skipped = np.arange(min(P.shape[0], max_trials)), []
+    if getattr(evaluator, "arm", None) is not None:
+        # with an arm (GraspEvaluator(robot=...)): the first REACH_TRIES x max_trials candidates are
+        # ranked by the arm (sim_eval.arm.rank); the reachable ones are tried in that order, the
+        # unreachable get no trial and do not count against max_trials (their results come last)
+        from sim_eval.arm.rank import REACH_TRIES, rank_with_arm
+
+        n = min(P.shape[0], REACH_TRIES * max_trials)
+        rank = rank_with_arm(evaluator, P[:n], W[:n], C[:n], reach_weight)
+        order = rank.order[rank.reachable[rank.order]][:max_trials]
+        skipped = rank.order[~rank.reachable[rank.order]]
+        C = C.copy()
+        C[:n] = np.where(rank.reachable, rank.cost, C[:n])
+    for i in order:
         r = evaluator.evaluate(P[i: i + 1], W[i: i + 1])[0]
         tried.append(r)
         if r.success:
             if min_robustness is None:
-                return ConfirmedGrasp(True, P[i], float(W[i]), i, r, tried, C)
-            rob = grasp_robustness(evaluator, P[i], float(W[i]), robustness_trials, seed=i)
+                return ConfirmedGrasp(True, P[i], float(W[i]), int(i), r, tried, C)
+            rob = grasp_robustness(evaluator, P[i], float(W[i]), robustness_trials, seed=int(i))
             if rob >= min_robustness:
-                return ConfirmedGrasp(True, P[i], float(W[i]), i, r, tried, C, robustness=rob)
+                return ConfirmedGrasp(True, P[i], float(W[i]), int(i), r, tried, C, robustness=rob)
             log.info("grasp %d held but only %.0f %% of its perturbed re-runs did (< %.0f %%)", i, rob * 100,
                      min_robustness * 100)
+    if len(skipped):
+        tried += evaluator.evaluate(P[skipped], W[skipped])  # unreachable (no physics): what the arm said
     outcomes = ", ".join(r.outcome for r in tried)
     extra = f" with robustness >= {min_robustness:g}" if min_robustness is not None else ""
     return ConfirmedGrasp(False, None, 0.0, -1, None, tried, C, f"none of the top {len(tried)} held{extra} ({outcomes})")

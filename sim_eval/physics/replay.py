@@ -266,6 +266,20 @@ def load_gripper_geometry(gripper, link_names=None) -> GripperGeometry:
                                link_collision_geoms(model, link_names))
 
 
+def load_robot_geometry(robot_urdf, link_names) -> GripperGeometry:
+    """A robot's (an arm with its hand: ``GraspEvaluator(robot=...)``) model and the parts of its
+    links ``link_names``: visuals from the URDF itself, collision geoms from its MuJoCo-ready copy
+    (made in a temporary folder: nothing is written beside the user's URDF)."""
+    import tempfile
+
+    from sim_eval.arm.ik import mujoco_copy
+
+    names = [str(n) for n in link_names]
+    with tempfile.TemporaryDirectory(prefix="graspkit-robot-") as tmp:
+        model = mujoco.MjSpec.from_file(str(mujoco_copy(Path(robot_urdf), Path(tmp)))).compile()
+    return GripperGeometry(model, names, link_visuals(robot_urdf, names), link_collision_geoms(model, names))
+
+
 def cached_link_visuals(urdf: Path, link_names) -> dict[str, list[Part]]:
     """:func:`link_visuals`, stored beside the merged URDF (its folder is keyed by the robot's
     content) as ``visuals-<links>.npz``: loading and colouring textured meshes is most of the

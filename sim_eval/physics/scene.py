@@ -85,6 +85,8 @@ class SceneIndex:
     neighbour_bodies: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     neighbour_qpos: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     neighbour_geoms: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    # static obstacles (a shelf, a wall, a bin: fixed in the world like the floor): their collision geoms
+    obstacle_geoms: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
 
 
 def joint_couplings(model: mujoco.MjModel) -> np.ndarray:
@@ -254,17 +256,19 @@ def build_scene(
     object_pose: np.ndarray,
     cfg: GraspTrialCfg,
     neighbours: Sequence[tuple[Sequence, np.ndarray]] = (),
+    obstacles: Sequence[tuple[Sequence, np.ndarray]] = (),
 ) -> tuple[mujoco.MjModel, SceneIndex]:
     """Compile the scene: robot from the merged URDF, the object as a free body whose collision
     geoms are ``hulls`` (object frame), resting at ``object_pose``, and a floor at z = 0.
     ``neighbours``: other objects of a cluttered scene, each ``(hulls, pose)`` (hulls in its own
     frame, pose in the world), free bodies with the object's density and contact parameters
-    (support ``"floor"`` only)."""
+    (support ``"floor"`` only).  ``obstacles``: static geometry, each ``(hulls, pose)`` the same
+    way, fixed in the world like the floor (a shelf, a wall)."""
     if neighbours and cfg.support != "floor":
         raise SimulationError("neighbours need support 'floor': a scene's objects rest on its table")
     route_mujoco_warnings()
     with robot_model_file(gripper) as urdf:
-        return _build_scene(gripper, urdf, hulls, object_pose, cfg, neighbours)
+        return _build_scene(gripper, urdf, hulls, object_pose, cfg, neighbours, obstacles=obstacles)
 
 
 def check_gripper(gripper: GripperDescription) -> None:
@@ -310,7 +314,7 @@ def _welded_group(body, hand: str = "flange") -> list:
 
 
 def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg, neighbours=(), mount: Mount = FLOATING,
-                 base_pose: np.ndarray | None = None) -> tuple[mujoco.MjModel, SceneIndex]:
+                 base_pose: np.ndarray | None = None, obstacles=()) -> tuple[mujoco.MjModel, SceneIndex]:
     """The steps of :func:`build_scene` on the merged robot ``urdf``: the robot and its drive,
     the floor, the object, the fingers' contacts, the couplings, then the compiled model and
     its :class:`SceneIndex`.  ``mount``: the joints that carry the hand (the floating mount's, or
@@ -325,6 +329,8 @@ def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg, neighbours=(), mo
         _add_object(spec, n_hulls, n_pose, cfg, name=f"neighbour_{k}")
     if neighbours:
         _neighbours_asleep(spec, len(neighbours))
+    for k, (o_hulls, o_pose) in enumerate(obstacles):
+        _add_obstacle(spec, o_hulls, o_pose, cfg, k)
     finger_groups = _finger_groups(spec, gripper, urdf, drive_force, mount.hand)
     _set_hand_contacts(spec, finger_groups, cfg, mount.hand, whole_robot=mount is not FLOATING)
     # "free": no floor to touch (bit 4 meets nothing; 0/0 would make MuJoCo discard it as a visual)
@@ -334,7 +340,7 @@ def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg, neighbours=(), mo
         model = spec.compile()
     except Exception as exc:
         raise SimulationError(f"MuJoCo failed to compile the scene for {gripper.name}: {exc}") from exc
-    return model, _scene_index(model, gripper, finger_groups, mass, cfg, len(neighbours), mount)
+    return model, _scene_index(model, gripper, finger_groups, mass, cfg, len(neighbours), mount, len(obstacles))
 
 
 def _neighbours_asleep(spec, n: int) -> None:
@@ -442,6 +448,20 @@ def _add_object(spec, hulls, object_pose, cfg, name: str = "object") -> float:
     return mass
 
 
+def _add_obstacle(spec, hulls, pose, cfg, k: int) -> None:
+    """Static obstacle ``obstacle_k``: a body without joints (fixed in the world) at ``pose`` with one
+    mesh geom per hull, colliding as the floor does (with the robot and the objects)."""
+    T = np.asarray(pose, dtype=np.float64)
+    body = spec.worldbody.add_body(name=f"obstacle_{k}", pos=T[:3, 3], quat=_quat_wxyz(T[:3, :3]))
+    for i, (v, f) in enumerate(hulls):
+        spec.add_mesh(name=f"obstacle_{k}_hull_{i}", uservert=np.asarray(v, np.float64).ravel(),
+                      userface=np.asarray(f, np.int32).ravel())
+        g = body.add_geom(name=f"obstacle_{k}_hull_{i}", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"obstacle_{k}_hull_{i}")
+        g.friction = [cfg.floor_friction, cfg.torsional_friction, 1e-4]
+        g.condim = cfg.condim
+        g.contype, g.conaffinity = 1, 3
+
+
 def _finger_groups(spec, gripper, urdf: Path, drive_force: np.ndarray, hand: str = "flange") -> list:
     """Per finger, the spec bodies that touch the object as that finger; also lifts the finger
     joints' actuator force limits to ``drive_force``."""
@@ -486,7 +506,7 @@ def _set_hand_contacts(spec, finger_groups: list, cfg, hand: str = "flange", who
     # collision filters, e.g. drake:collision_filter_group, are not read by MuJoCo): robot geoms
     # are type 2, touching type 1 (object, floor), which touch both
     if hand_root is not None:
-        robot = [b for top in spec.worldbody.bodies if top.name not in ("object",) and not top.name.startswith("neighbour_")
+        robot = [b for top in spec.worldbody.bodies if top.name != "object" and not top.name.startswith(("neighbour_", "obstacle_"))
                  for b in _subtree_bodies(top)] if whole_robot else _subtree_bodies(hand_root)
         for g in (g for b in robot for g in b.geoms):
             g.contype, g.conaffinity = 2, 1
@@ -511,7 +531,7 @@ def _add_couplings(spec, gripper, cfg) -> None:
 
 
 def _scene_index(model: mujoco.MjModel, gripper, finger_groups: list, mass: float, cfg, n_neighbours: int = 0,
-                 mount: Mount = FLOATING) -> SceneIndex:
+                 mount: Mount = FLOATING, n_obstacles: int = 0) -> SceneIndex:
     """The ids a trial needs in the compiled ``model``; :class:`SimulationError` when a finger has no collision geometry."""
 
     def jid(name):
@@ -520,7 +540,8 @@ def _scene_index(model: mujoco.MjModel, gripper, finger_groups: list, mass: floa
     body_of_geom = model.geom_bodyid
     obj_id = model.body("object").id
     nb = np.array([model.body(f"neighbour_{k}").id for k in range(n_neighbours)], dtype=int)
-    others = {0, *nb.tolist()}
+    ob = np.array([model.body(f"obstacle_{k}").id for k in range(n_obstacles)], dtype=int)
+    others = {0, *nb.tolist(), *ob.tolist()}
     robot_bodies = {i for i in range(model.nbody) if model.body_rootid[i] != obj_id and i not in others}
     finger_ids = [[model.body(b.name).id for b in grp] for grp in finger_groups]
     idx = SceneIndex(
@@ -548,6 +569,7 @@ def _scene_index(model: mujoco.MjModel, gripper, finger_groups: list, mass: floa
         neighbour_bodies=nb,
         neighbour_qpos=np.array([model.jnt_qposadr[jid(f"neighbour_{k}_free")] for k in range(n_neighbours)], dtype=int),
         neighbour_geoms=np.nonzero(np.isin(body_of_geom, nb))[0],
+        obstacle_geoms=np.nonzero(np.isin(body_of_geom, ob))[0],
     )
     if any(len(g) == 0 for g in idx.finger_geoms):
         raise SimulationError(f"gripper {gripper.name!r}: a finger body has no collision geometry")

@@ -204,6 +204,7 @@ class TrialRunner:
         self._obstacle = np.zeros(model.ngeom, bool)  # what the approach must not penetrate besides the object
         self._obstacle[index.floor_geom] = True
         self._obstacle[index.neighbour_geoms] = True
+        self._obstacle[index.obstacle_geoms] = True
         self._finger_of = np.full(model.ngeom, -1)
         for k, geoms in enumerate(index.finger_geoms):
             self._finger_of[geoms] = k
@@ -245,8 +246,8 @@ class TrialRunner:
         return (self._robot[g1] & self._object[g2]) | (self._robot[g2] & self._object[g1])
 
     def _contacts(self):
-        """(deepest robot-object penetration, deepest penetration of the robot into the floor or a
-        scene's neighbour, touching fingers)."""
+        """(deepest robot-object penetration, deepest penetration of the robot into the floor, a
+        scene's neighbour or a static obstacle, touching fingers)."""
         d = self.data
         n = d.ncon
         if n == 0:

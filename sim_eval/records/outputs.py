@@ -9,8 +9,8 @@ file and the problem, and the caller skips that object.  What is checked:
 * ``objects/<name>/results.json``: a JSON object; ``status`` ``"ok"`` (also when absent: older
   records) or ``"error"`` with ``error`` ``{"type": str, "message": str}``; an ``ok`` record has a
   ``mesh`` (a path), a positive finite ``scale`` (one number or three), a ``gripper`` name,
-  ``object_pose`` (a finite rigid 4x4), ``counts`` with ``trials`` equal to the number of
-  ``trials``, each trial with its ``rank`` (its index), a known ``outcome``, a finite
+  ``object_pose`` (a finite rigid 4x4), ``counts`` with ``trials`` (+ ``unreachable``, with an
+  arm) equal to the number of ``trials``, each trial with its ``rank`` (its index), a known ``outcome``, a finite
   ``open_length`` >= 0, a finite ``cost`` and a finite rigid ``pose``; ``best_rank`` None or a
   successful trial's index; ``top_k_precision`` None or in [0, 1]; numeric ``timings``;
 * ``objects/<name>/grasps.npz`` (of an ``ok`` record): a readable ``.npz`` without pickles with
@@ -247,8 +247,10 @@ def record_problem(rec: dict) -> str | None:
     trials = rec.get("trials")
     if not isinstance(trials, list):
         return f"'trials' is {_type_name(trials)}, not the list of tried grasps"
-    if counts.get("trials") != len(trials):
-        return f"counts.trials is {_show(counts.get('trials'))} but {len(trials)} trials are listed"
+    # with an arm the list also holds the unreachable grasps (counts.unreachable), never simulated
+    if not _is_count(counts.get("trials")) or counts["trials"] + (counts.get("unreachable") or 0) != len(trials):
+        return (f"counts.trials is {_show(counts.get('trials'))} (+ {counts.get('unreachable', 0)} unreachable) but "
+                f"{len(trials)} trials are listed")
     for i, tr in enumerate(trials):
         problem = _trial_problem(i, tr)
         if problem:

@@ -115,6 +115,11 @@ def _log_scene(rec, extras: dict) -> None:
     for i, (hv, hf) in enumerate(extras["hulls"]):
         rec.log(f"/world/object/hulls/{i}", rr.Mesh3D(vertex_positions=np.asarray(hv) @ R.T + t, triangle_indices=hf,
                                                      albedo_factor=[0.3, 0.6, 0.9, 0.35]), static=True)
+    for k, (hulls, P) in enumerate(extras.get("obstacles", ())):  # static obstacles (world frame)
+        Ro, to = np.asarray(P, np.float64)[:3, :3], np.asarray(P, np.float64)[:3, 3]
+        for i, (hv, hf) in enumerate(hulls):
+            rec.log(f"/world/obstacles/{k}/{i}", rr.Mesh3D(vertex_positions=np.asarray(hv) @ Ro.T + to, triangle_indices=hf,
+                                                          albedo_factor=[0.55, 0.45, 0.35, 0.8]), static=True)
     pairs = np.asarray(extras["pairs"], dtype=np.float64)
     if len(pairs) > MAX_PAIRS:
         pairs = pairs[np.random.default_rng(0).choice(len(pairs), MAX_PAIRS, replace=False)]
@@ -157,7 +162,19 @@ def _trial_text(k: int, tr: dict) -> str:
             f"|---:|---:|---:|---:|---:|---|---:|\n"
             f"| {tr['cost']:.3f} | {tr['open_length'] * 1000:.1f} mm | {tr['lift_height'] * 100:.1f} cm "
             f"| {tr['drift_position'] * 1000:.1f} mm | {np.degrees(tr['drift_angle']):.1f} deg "
-            f"| {tr['left_contact']}, {tr['right_contact']} | {tr['sim_time']:.2f} s |\n\n{tr['detail']}")
+            f"| {tr['left_contact']}, {tr['right_contact']} | {tr['sim_time']:.2f} s |\n\n{tr['detail']}"
+            + _arm_text(tr))
+
+
+def _arm_text(tr: dict) -> str:
+    """The arm's part of a trial's text (``evaluate --robot``): generator rank, reachability cost, joints."""
+    if "generator_rank" not in tr:
+        return ""
+    rc = tr.get("reach_cost")
+    q = tr.get("arm_joints") or []
+    joints = ", ".join("-" if v is None else f"{v:.3f}" for v in q)
+    return (f"\n\nthe arm: generator rank {tr['generator_rank']} (cost {tr['generator_cost']:.3f}), reachability cost "
+            f"{'-' if rc is None else f'{rc:.3f}'}; joints at the grasp [{joints}] rad")
 
 
 def _log_trial(rec, k: int, tr: dict, traj: dict, offset: float, cfg, geometry: replay.GripperGeometry) -> float:
@@ -165,6 +182,12 @@ def _log_trial(rec, k: int, tr: dict, traj: dict, offset: float, cfg, geometry: 
     import rerun as rr
 
     n = len(traj["t"])
+    if n == 0:  # no physics and no approach ran (an arm's unreachable grasp): its text only
+        rec.set_time("sim_time", duration=offset)
+        rec.set_time("trial", sequence=k)
+        rec.log("/trial_info", rr.TextDocument(_trial_text(k, tr), media_type=rr.MediaType.MARKDOWN))
+        rec.log("/log", rr.TextLog(f"trial {k}: {tr['outcome']} {tr['detail']}", level="WARN"))
+        return offset
     times = offset + (np.asarray(traj["t"], dtype=np.float64) - traj["t"][0])
     index = [rr.TimeColumn("sim_time", duration=times), rr.TimeColumn("trial", sequence=np.full(n, k))]
     plot_index = index[:1]
@@ -291,7 +314,10 @@ def log_object_run(path: str | Path, record: dict, extras: dict, application_id:
         _log_grasps(rec, trials, cfg)
         if trials:
             names = [str(s) for s in results[0].trajectory["link_names"]]
-            geometry = replay.load_gripper_geometry(gripper, names)
+            if record.get("robot"):  # the arm in the loop: every link of the robot, the arm's too
+                geometry = replay.load_robot_geometry(record["robot"]["urdf"], names)
+            else:
+                geometry = replay.load_gripper_geometry(gripper, names)
             log_gripper_parts(rec, "/world/sim/hand", geometry.visuals)
             log_gripper_parts(rec, "/world/sim/collision", geometry.collisions)
             rec.log("/world/sim/object/mesh", rr.Mesh3D(vertex_positions=np.asarray(extras["vertices"]),

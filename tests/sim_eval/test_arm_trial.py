@@ -107,6 +107,26 @@ def test_bad_robot_arguments_are_refused(robot):
         GraspEvaluator(V, F, grip, object_pose=T, trial_cfg=GraspTrialCfg(), robot=urdf, robot_base=[1, 2])
     with pytest.raises(InputError, match="no shake"):
         GraspEvaluator(V, F, grip, object_pose=T, trial_cfg=GraspTrialCfg(shake=True), robot=urdf)
+    with pytest.raises(InputError, match=r"robot_seed: ELBOW_JOINT = 9 is outside its limits \[-3.14159, 3.14159\]"):
+        GraspEvaluator(V, F, grip, object_pose=T, robot=urdf, robot_seed=[0, 0, 9, 0, 0, 0])
+
+
+def test_bad_robot_options_on_the_command_line_exit_2(robot, tmp_path, capsys):
+    urdf, grip = robot
+    base = ["--gripper", str(grip.source), "--out", str(tmp_path / "o")]
+    cases = [
+        (["--robot-base", "0", "0", "0", "0"], "robot_base without a robot"),
+        (["--robot-seed", "0", "0"], "robot_seed without a robot"),
+        (["--robot", str(urdf)], "say where its base stands"),
+        (["--robot", str(urdf), "--robot-base", "-0.5", "0", "0", "0", "--reach-weight", "-1"], "reach_weight must be"),
+        (["--robot", str(urdf), "--robot-base", "-0.5", "0", "0", "0", "--robot-seed", "0", "0", "9", "0", "0", "0"],
+         "outside its limits"),
+        (["--obstacle", str(tmp_path / "missing.obj")], "obstacle mesh"),
+    ]
+    for extra, message in cases:
+        assert cli_main(["evaluate", str(BOX), *base, *extra]) == 2, extra
+        assert message in capsys.readouterr().err, extra
+    assert not (tmp_path / "o").exists()  # refused before anything is written
 
 
 def test_evaluate_robot_writes_the_arm_joints_and_says_when_nothing_is_reachable(robot, tmp_path):
@@ -144,7 +164,8 @@ def test_evaluate_robot_writes_the_arm_joints_and_says_when_nothing_is_reachable
     from sim_eval.batch.report import no_grasp_reason
 
     assert no_grasp_reason(rec).startswith("the robot reaches none of the")
-    assert cli_main(["evaluate", str(BOX), "--gripper", "franka_hand", "--robot", str(urdf), "--out", str(tmp_path / "x")]) == 2
+    assert cli_main(["evaluate", str(BOX), "--gripper", "franka_hand", "--robot", str(urdf), "--robot-base", "-0.6", "0", "0",
+                     "0", "--out", str(tmp_path / "x")]) == 2
 
 
 def test_confirm_best_grasp_with_the_robot_passes_over_unreachable_grasps(robot):
@@ -162,3 +183,230 @@ def test_confirm_best_grasp_with_the_robot_passes_over_unreachable_grasps(robot)
     none = confirm_best_grasp(gen, far, T, [0, 0, -1], max_trials=1)
     assert not none.success and len(none.tried) == 5 and {r.outcome for r in none.tried} == {"unreachable"}
     assert "unreachable" in none.reason
+
+
+CYLINDER = BOX.with_name("cylinder.obj")  # 6 cm across, 10 cm tall, on z = 0
+FRONT = (-0.55, 0.1, 0.0, 0.0)  # the robot's base in front of an object at the origin
+
+
+def shelf_board() -> trimesh.Trimesh:
+    """A board 2 cm thick whose underside is 21 cm above the floor, over the object at the origin
+    (x from -0.12 to 0.2 m: the robot at x = -0.55 reaches in under it)."""
+    board = trimesh.creation.box([0.32, 0.5, 0.02])
+    board.apply_translation([0.04, 0.0, 0.22])
+    return board
+
+
+def cylinder_candidates(grip, hulls):
+    """The generator's 5 best grasps from above, then its 5 best from the robot's side (+x)."""
+    m = trimesh.load(CYLINDER, force="mesh")
+    V, F = np.asarray(m.vertices), np.asarray(m.faces)
+    gen = GraspGenerator(V, F, gripper_collision_cfg=grip.collision_cfg(), hulls=hulls)
+    gen.generate()
+    out = []
+    for a in ([0, 0, -1], [1, 0, 0]):
+        ok, P, W, C = gen.get_valid_grasp_poses(np.eye(4), a)
+        assert ok
+        out.append((P[:5].double().numpy(), W[:5].double().numpy(), C[:5].double().numpy()))
+    return [np.concatenate(x) for x in zip(*out)]
+
+
+@pytest.fixture(scope="module")
+def shelf(robot):
+    urdf, grip = robot
+    m = trimesh.load(CYLINDER, force="mesh")
+    V, F = np.asarray(m.vertices), np.asarray(m.faces)
+    board = shelf_board()
+    obstacles = [([(np.asarray(board.vertices), np.asarray(board.faces))], np.eye(4))]
+    ev = GraspEvaluator(V, F, grip, object_pose=np.eye(4), robot=urdf, robot_base=FRONT, robot_seed=SEED, obstacles=obstacles)
+    free = GraspEvaluator(V, F, grip, object_pose=np.eye(4), robot=urdf, robot_base=FRONT, robot_seed=SEED, hulls=ev.hulls)
+    return ev, free, cylinder_candidates(grip, ev.hulls)
+
+
+def is_side(P: np.ndarray) -> bool:
+    return abs(float(P[2, 2])) < math.cos(math.radians(60))  # the approach axis within 30 deg of horizontal
+
+
+def test_under_a_low_shelf_only_side_grasps_are_reachable_and_the_top_grasp_is_one(shelf):
+    from sim_eval.arm.rank import arm_trials, rank_with_arm
+
+    ev, free, (P, W, C) = shelf
+    assert not any(is_side(p) for p in P[:5]) and all(is_side(p) for p in P[5:])
+    # without the shelf the arm's best grasp is one from above (the generator ranks them first too)
+    open_rank = rank_with_arm(free, P, W, C)
+    assert open_rank.reachable[:5].any() and not is_side(P[open_rank.order[0]])
+    # under it no grasp from above is reachable: the hand meets the board (obstacle 0) on the way
+    rank = rank_with_arm(ev, P, W, C)
+    assert not rank.reachable[:5].any() and rank.reachable[5:].any()
+    assert any("meets obstacle 0" in (r or "") for r in rank.reasons[:5])
+    # (top_k 2: its budget of 5 x 2 candidates reaches past the five from above)
+    order, results, _ = arm_trials(ev, P, W, C, top_k=2)
+    assert is_side(P[order[0]]) and results[0].outcome != "unreachable"
+    assert results[0].success, (results[0].outcome, results[0].detail)
+    n = int(rank.reachable.sum())
+    assert [r.outcome for r in results[min(n, 2):]] == ["unreachable"] * (len(results) - min(n, 2))
+    # the hand never ends inside the board: a trial's recorded links stay below its underside
+    rec = ev.evaluate(P[order[:1]], W[order[:1]], record=True)[0]
+    hand = [i for i, n in enumerate(rec.trajectory["link_names"]) if "finger" in str(n)]
+    assert rec.trajectory["links"][:, hand, 2].max() < 0.21
+
+
+def test_the_reachability_cost_matches_an_independent_jacobian_and_orders_the_trials(shelf, robot):
+    """Manipulability by central differences of yourdfpy's forward kinematics of the URDF and the
+    joint margins from the URDF's own limits, against sim_eval.arm.ik; the ranking is generator cost
+    + weight x that cost."""
+    from sim_eval.arm.ik import limit_margin, manipulability, reach_costs
+    from sim_eval.arm.rank import rank_with_arm
+    from scipy.spatial.transform import Rotation
+
+    urdf, grip = robot
+    _, free, (P, W, C) = shelf
+    rank = rank_with_arm(free, P, W, C)
+    Q = rank.q[rank.reachable]
+    assert len(Q) >= 3
+    model = yourdfpy.URDF.load(str(urdf), build_scene_graph=True, load_meshes=False)
+    names = free.arm.joint_names
+
+    def fk(q):
+        model.update_cfg(dict(zip(names, q)))
+        return model.get_transform(grip.root_link, model.base_link)
+
+    ref_w, ref_m = [], []
+    for q in Q:
+        J, h = np.zeros((6, len(q))), 1e-6
+        for j in range(len(q)):
+            dq = np.zeros(len(q))
+            dq[j] = h
+            Tp, Tm = fk(q + dq), fk(q - dq)
+            J[:3, j] = (Tp[:3, 3] - Tm[:3, 3]) / (2 * h)
+            J[3:, j] = Rotation.from_matrix(Tp[:3, :3] @ Tm[:3, :3].T).as_rotvec() / (2 * h)
+        ref_w.append(math.sqrt(abs(np.linalg.det(J @ J.T))))
+        lims = np.array([[model.joint_map[n].limit.lower, model.joint_map[n].limit.upper] for n in names])
+        ref_m.append(np.min(np.minimum(q - lims[:, 0], lims[:, 1] - q) / ((lims[:, 1] - lims[:, 0]) / 2)))
+    np.testing.assert_allclose(manipulability(free.arm, Q), ref_w, rtol=1e-4)  # the base's yaw does not change it
+    np.testing.assert_allclose(limit_margin(free.arm, Q), ref_m, atol=1e-9)
+    ref_cost = 0.5 * (1 - np.array(ref_m)) + 0.5 * (1 - np.array(ref_w) / max(ref_w))
+    np.testing.assert_allclose(reach_costs(free.arm, rank.q)[rank.reachable], ref_cost, atol=1e-4)
+    total = C[rank.reachable] + rank.weight * ref_cost
+    assert list(rank.order[: len(Q)]) == list(np.nonzero(rank.reachable)[0][np.argsort(total, kind="stable")])
+    # weight 0 is the generator's order among the reachable, a large weight the reachability's
+    zero = rank_with_arm(free, P, W, C, weight=0.0)
+    assert list(zero.order[: len(Q)]) == list(np.nonzero(rank.reachable)[0][np.argsort(C[rank.reachable], kind="stable")])
+    big = rank_with_arm(free, P, W, C, weight=1e6)
+    assert list(big.order[: len(Q)]) == list(np.nonzero(rank.reachable)[0][np.argsort(ref_cost, kind="stable")])
+    with pytest.raises(InputError, match="weight must be a finite number"):
+        rank_with_arm(free, P, W, C, weight=-1)
+
+
+def test_arm_trials_in_two_worker_processes_are_the_trials_in_one(shelf):
+    _, free, (P, W, C) = shelf
+    one = free.evaluate(P[5:8], W[5:8])
+    two = free.evaluate(P[5:8], W[5:8], workers=2)
+    assert [r.outcome for r in one] == [r.outcome for r in two]
+    for a, b in zip(one, two):
+        np.testing.assert_allclose(np.array(a.arm_joints, float), np.array(b.arm_joints, float), atol=1e-12)
+        assert a.lift_height == pytest.approx(b.lift_height, abs=1e-9)
+
+
+def test_a_static_obstacle_in_the_floating_trial(robot):
+    """The same board over the cylinder with the floating Franka hand: a grasp from above meets it
+    (``collision_at_start``), the same grasp without it holds; bad obstacles are refused."""
+    m = trimesh.load(CYLINDER, force="mesh")
+    V, F = np.asarray(m.vertices), np.asarray(m.faces)
+    board = shelf_board()
+    hulls = [(np.asarray(board.vertices), np.asarray(board.faces))]
+    open_ev = GraspEvaluator(V, F, "franka_hand", object_pose=np.eye(4))
+    gen = GraspGenerator(V, F, gripper_collision_cfg=load_gripper("franka_hand").collision_cfg(), hulls=open_ev.hulls)
+    gen.generate()
+    _, P, W, _ = gen.get_valid_grasp_poses(np.eye(4), [0, 0, -1])
+    T, w = P[0].double().numpy(), float(W[0])
+    plain = open_ev.evaluate(T[None], [w])[0]
+    assert plain.success, (plain.outcome, plain.detail)
+    boxed = GraspEvaluator(V, F, "franka_hand", object_pose=np.eye(4), obstacles=[(hulls, np.eye(4))], hulls=open_ev.hulls)
+    r = boxed.evaluate(T[None], [w])[0]
+    assert r.outcome == "collision_at_start" and r.start_penetration > 0.01
+    with pytest.raises(InputError, match=r"obstacles\[0\]: the pose must be a finite"):
+        GraspEvaluator(V, F, "franka_hand", obstacles=[(hulls, np.eye(3))])
+    with pytest.raises(InputError, match=r"obstacles\[0\] has no hulls"):
+        GraspEvaluator(V, F, "franka_hand", obstacles=[([], np.eye(4))])
+
+
+def test_evaluate_robot_with_a_shelf_writes_the_ranking_and_a_recording_of_the_whole_arm(robot, tmp_path, capsys):
+    """`graspkit evaluate --robot --obstacle shelf.obj --rerun`: from above nothing is reachable
+    (exit 1, the board named); from the side the first reachable grasp holds, results.json says
+    where each trial stood in the generator's ranking, and the recording poses the arm's links
+    where yourdfpy's forward kinematics of the reported joints puts them."""
+    import json
+
+    from rerun.chunk import RrdReader
+
+    urdf, grip = robot
+    board = tmp_path / "shelf.obj"
+    shelf_board().export(board)
+    common = ["--gripper", str(grip.source), "--robot", str(urdf), "--robot-base", *map(str, FRONT),
+              "--robot-seed", *map(str, SEED), "--top-k", "1", "--obstacle", str(board), "-q"]
+    top = tmp_path / "top"
+    assert cli_main(["evaluate", str(CYLINDER), *common, "--out", str(top)]) == 1
+    rec = json.loads((top / "objects" / "cylinder" / "results.json").read_text())
+    assert rec["counts"]["trials"] == 0 and rec["counts"]["unreachable"] == len(rec["trials"]) == 5
+    assert any("meets obstacle 0" in t["detail"] for t in rec["trials"]) and rec["obstacles"] == [str(board)]
+    side = tmp_path / "side"
+    assert cli_main(["evaluate", str(CYLINDER), *common, "--approach", "1", "0", "0", "--rerun", "--out", str(side)]) == 0
+    rec = json.loads((side / "objects" / "cylinder" / "results.json").read_text())
+    first = rec["trials"][0]
+    assert rec["top1_outcome"] == "success" and first["outcome"] == "success" and rec["counts"]["trials"] == 1
+    assert first["cost"] == pytest.approx(first["generator_cost"] + first["reach_cost"], abs=1e-6)
+    # of the 5 candidates assessed: the one tried, then the unreachable (the reachable ones not tried are not listed)
+    ranks = [t["generator_rank"] for t in rec["trials"]]
+    assert len(set(ranks)) == len(ranks) and set(ranks) <= set(range(5)) and rec["robot"]["assessed"] == 5
+    assert [t["outcome"] for t in rec["trials"][1:]] == ["unreachable"] * (len(ranks) - 1)
+    z = np.load(side / "objects" / "cylinder" / "grasps.npz", allow_pickle=False)
+    assert list(z["generator_ranks"]) == [t["generator_rank"] for t in rec["trials"]]
+    # the recording: the arm's forearm at the end of the approach (the grasp's joints) where FK puts it
+    store = RrdReader(side / "objects" / "cylinder" / "run.rrd").stream().collect()
+    entity = "/world/sim/hand/forearm_link"
+    t = store.reader("sim_time", contents=entity).to_arrow_table()
+    trial = t.column("trial").to_numpy(zero_copy_only=False)
+    pos = np.array([v[0] for v in t.column(f"{entity}:Transform3D:translation").to_pylist()])[trial == 0]
+    model = yourdfpy.URDF.load(str(urdf), build_scene_graph=True, load_meshes=False)
+    model.update_cfg(dict(zip(rec["robot"]["joints"], first["arm_joints"])))
+    x, y, zb, yaw = FRONT
+    B = np.eye(4)
+    B[:3, 3] = [x, y, zb]
+    fk = B @ model.get_transform("forearm_link", model.base_link)
+    steps = GraspTrialCfg().approach_checks
+    assert np.linalg.norm(pos[steps - 1] - fk[:3, 3]) < 0.002
+    assert store.reader(None, contents="/world/obstacles/0/0").to_arrow_table().num_rows == 1
+    # a second run with --resume does nothing again; with another shelf file it runs again
+    before = (side / "objects" / "cylinder" / "results.json").stat().st_mtime_ns
+    again = [str(CYLINDER), *common[:-1], "--approach", "1", "0", "0", "--rerun", "--resume", "--out", str(side)]
+    assert cli_main(["evaluate", *again]) == 0
+    assert "resumed: 1 of 1" in capsys.readouterr().out
+    assert (side / "objects" / "cylinder" / "results.json").stat().st_mtime_ns == before
+    board.write_text(board.read_text() + "\n# moved nothing, but another file\n")
+    assert cli_main(["evaluate", *again]) == 0
+    assert (side / "objects" / "cylinder" / "results.json").stat().st_mtime_ns != before
+
+
+def test_a_neighbour_in_the_arm_trial(shelf, robot):
+    """A cluttered scene's neighbour with the arm: a box standing where the side grasps' approach
+    passes makes them ``unreachable`` (the neighbour named); a grasp from above still runs and
+    reports how far the neighbour moved."""
+    urdf, grip = robot
+    _, free, (P, W, C) = shelf
+    m = trimesh.load(CYLINDER, force="mesh")
+    V, F = np.asarray(m.vertices), np.asarray(m.faces)
+    block = trimesh.creation.box([0.04, 0.2, 0.2])
+    Tn = np.eye(4)
+    Tn[:3, 3] = [-0.09, 0.0, 0.1]  # between the robot (x = -0.55) and the cylinder, 3 cm clear of it
+    near = [([(np.asarray(block.vertices), np.asarray(block.faces))], Tn)]
+    ev = GraspEvaluator(V, F, grip, object_pose=np.eye(4), robot=urdf, robot_base=FRONT, robot_seed=SEED,
+                        hulls=free.hulls, neighbours=near)
+    side = [i for i in range(5, 10) if free._runner.plan(P[i], float(W[i]))["reason"] is None]
+    above = [i for i in range(5) if free._runner.plan(P[i], float(W[i]))["reason"] is None]
+    assert side and above
+    res = ev.evaluate(P[side], W[side])
+    assert all(r.outcome == "unreachable" for r in res) and any("meets neighbour 0" in r.detail for r in res), \
+        [r.detail for r in res]
+    top = ev.evaluate(P[above[:1]], W[above[:1]])[0]
+    assert top.outcome != "unreachable" and top.neighbour_motion is not None and top.neighbour_motion < 0.005

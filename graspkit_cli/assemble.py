@@ -3,13 +3,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .common import sentence, EXIT_CODES_HELP, Formatter, add_common, check_out
+from .common import sentence, Formatter, add_common, check_out
 
 HELP = "merge component URDFs from a spec file into one robot URDF"
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("assemble", help=HELP, formatter_class=Formatter, epilog=EXIT_CODES_HELP,
+    p = sub.add_parser("assemble", help=HELP, formatter_class=Formatter,
+                       epilog="exit codes: 0 written (or up to date); 2 bad arguments, a bad spec or a component URDF "
+                              "that cannot be merged (the message says which and why)",
                        description=f"{sentence(HELP)}: OUT/<robot>.urdf and its meshes under OUT/meshes/ "
                                    "(the spec format is in assembly/spec.py and docs/design.md).")
     p.add_argument("spec", type=Path, help="assembly spec YAML (components and sensors)")

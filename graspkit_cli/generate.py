@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import time
-from pathlib import Path
 
 from .common import (sentence, DEFAULT_OBJECT, EXIT_CODES_HELP, Formatter, add_approach, add_common, check_approach, check_out,
                      bounded_int, check_n_sample_fits, n_sample_arg, positive_float, seed_arg)

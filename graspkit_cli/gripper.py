@@ -1,13 +1,13 @@
 """``graspkit gripper check NAME|YAML``: validate a gripper description before any object."""
 from __future__ import annotations
 
-from .common import EXIT_CODES_HELP, Formatter, add_common, bounded_int, sentence
+from .common import Formatter, add_common, bounded_int, sentence
 
 HELP = "check a gripper description (files, URDF, MuJoCo, a 10-trial self-test) before using it"
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("gripper", help=HELP, formatter_class=Formatter, epilog=EXIT_CODES_HELP,
+    p = sub.add_parser("gripper", help=HELP, formatter_class=Formatter,
                        description=sentence(HELP) + ".")
     actions = p.add_subparsers(dest="gripper_command", metavar="ACTION", required=True)
     c = actions.add_parser("check", help="validate a gripper: exit 1 and one message per problem",
@@ -18,8 +18,8 @@ def add_parser(sub) -> None:
                    help="self-test trials, at most the self-test box's distinct grasps (0: the file checks only)")
     add_common(c, progress=False)
     i = actions.add_parser("init", help="write DIR/gripper.yaml measured from a URDF (forward kinematics)",
-                           formatter_class=Formatter, epilog=EXIT_CODES_HELP + " (1: the URDF cannot be described "
-                           "automatically; the message says why)")
+                           formatter_class=Formatter, epilog="exit codes: 0 written; 2 bad arguments, or a URDF "
+                           "that cannot be described automatically (the message says why and what to do)")
     i.add_argument("urdf", metavar="URDF", help="the gripper's URDF, or a robot's URDF (its hand is found; "
                    "--root-link narrows the search)")
     i.add_argument("--root-link", default=None, help="the hand's root link (default: the URDF's root; for a robot, "

@@ -239,8 +239,9 @@ def self_test_cause(g, outcomes, ev) -> str:
         if cov["worst_outside"] > 1e-3:
             causes.append(f"likely cause: the box model: link {cov['worst_link']!r} sticks out of it by "
                           f"{cov['worst_outside'] * 1000:.1f} mm, so grasps the generator calls free hit the box; "
-                          "enlarge box_model (x_thickness, y_thickness, root_x_width, root_y_thickness, root_z_width) "
-                          "or re-run gripper init")
+                          "enlarge box_model (x_thickness, y_thickness, root_x_width, root_y_thickness, root_z_width; "
+                          "a negative finger_extension raises the palm box between the fingers, for a palm or a link "
+                          "standing between the jaws) or re-run gripper init")
         else:
             causes.append("likely cause: the box model or the TCP depth: the fingers reach the box on the approach "
                           "though the box model covers them; check tcp's z (the pad middle) and finger_length")

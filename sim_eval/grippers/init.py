@@ -941,15 +941,21 @@ def _box_model(points, worlds, ptcp, R, a, b, openings, report, pad_low: float =
     zbs = np.linspace(-top, zmin, 200)  # candidate boundaries, widest row's frame (fixed to the palm)
     cand = _boundaries(frames, openings, dz, zbs, top, reach_dz)
     k = int(np.lexsort((cand[-1], cand[0]))[0])  # cover everything first, then the least volume
-    if cand[0][k] > 0 and pad_low - 1e-3 > -top:
-        # geometry left between the finger boxes at every boundary below them (a rotating jaw's V
-        # toward its hinge): the palm box may rise between the fingers to just below the pads' patch
-        zbs = np.concatenate([np.linspace(pad_low - 1e-3, -top, 100, endpoint=False), zbs])
+    # geometry left between the finger boxes at every boundary below them (a rotating jaw's V
+    # toward its hinge, a palm that stands up between jaws whose pads run their whole length): the
+    # palm box may rise between the fingers, to just below the pads' patch, or where the patch
+    # reaches the fingers' bottom up to half-way to the pad middle (the patch's lowest part is
+    # then not a contact: what the palm box covers, an object must not reach)
+    rise = max(pad_low - 1e-3, -0.5 * top)
+    if cand[0][k] > 0 and rise > -top:
+        zbs = np.concatenate([np.linspace(rise, -top, 100, endpoint=False), zbs])
         cand = _boundaries(frames, openings, dz, zbs, top, reach_dz)
         k = int(np.lexsort((cand[-1], cand[0]))[0])
         if zbs[k] > -top:
-            report.append(f"measured: the jaws come closer than the opening below the pads; the palm box rises between "
-                          f"the fingers to {(-zbs[k]) * 1000:.1f} mm below the pad middle (finger_extension < 0)")
+            over = " (over the lowest part of the pads' patch)" if zbs[k] > pad_low - 1e-3 else ""
+            report.append(f"measured: the jaws come closer than the opening below the pads, or the palm stands between "
+                          f"them; the palm box rises between the fingers to {(-zbs[k]) * 1000:.1f} mm below the pad "
+                          f"middle{over} (finger_extension < 0)")
     zb = zbs[k]
     _, x_th, y_half, px, py, depth, _ = (float(c[k]) for c in cand)
     if x_th > 0.08:

@@ -216,3 +216,26 @@ def test_a_continuous_servo_horn_beside_the_finger_joints_is_held_not_refused(tm
     assert any("'horn_joint'" in line and "held at 0" in line for line in m.report)
     assert main(["gripper", "init", str(urdf), "--out", str(tmp_path / "g"), "-q"]) == 0
     assert main(["gripper", "check", str(tmp_path / "g" / "gripper.yaml"), "-q"]) == 0  # the horn unactuated in sim
+
+
+def test_a_palm_standing_between_jaws_whose_pads_run_their_whole_length_raises_the_palm_box(tmp_path):
+    """The parallel jaw with a 2 x 2 cm boss on its palm rising 8 mm between the fingers (whose pads
+    are their whole inner faces, so no boundary below the pads leaves the jaws' gap empty): the palm
+    box rises between the fingers by the boss's height (finger_extension -8 mm, the boss's top
+    32 mm below the pad middle), the box model covers every hull, and `gripper check` passes."""
+    shipped = load_gripper("parallel_jaw")
+    text = Path(shipped.urdf_path).read_text()
+    boss = ('    <collision>\n      <origin xyz="0 0 0.084" rpy="0 0 0"/>\n'
+            '      <geometry><box size="0.02 0.02 0.008"/></geometry>\n    </collision>\n  </link>\n\n  <link name="left_finger">')
+    variant = tmp_path / "boss_jaw.urdf"
+    variant.write_text(text.replace('  </link>\n\n  <link name="left_finger">', boss, 1))
+    assert variant.read_text().count("<collision>") == text.count("<collision>") + 1
+    m = measure_gripper(variant)
+    assert m.box["finger_extension"] == pytest.approx(-0.008, abs=5e-4)
+    assert any("palm box rises between the fingers to 32." in line for line in m.report), m.report
+    g = load_gripper(_init(tmp_path, variant))
+    from sim_eval.grippers.init import box_model_coverage
+
+    cov = box_model_coverage(g)
+    assert cov["fraction"] == 1.0 and cov["worst_outside"] < 1e-3, cov
+    assert main(["gripper", "check", str(g.source), "-q"]) == 0

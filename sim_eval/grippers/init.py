@@ -946,7 +946,7 @@ def _box_model(points, worlds, ptcp, R, a, b, openings, report, pad_low: float =
     # palm box may rise between the fingers, to just below the pads' patch, or where the patch
     # reaches the fingers' bottom up to half-way to the pad middle (the patch's lowest part is
     # then not a contact: what the palm box covers, an object must not reach)
-    rise = max(pad_low - 1e-3, -0.5 * top)
+    rise = max(pad_low - 1e-3, -0.5 * top) if np.isfinite(pad_low) else -np.inf  # no pads' patch known: none
     if cand[0][k] > 0 and rise > -top:
         zbs = np.concatenate([np.linspace(rise, -top, 100, endpoint=False), zbs])
         cand = _boundaries(frames, openings, dz, zbs, top, reach_dz)

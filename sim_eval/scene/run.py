@@ -112,8 +112,16 @@ def draw_objects(n_inputs: int, k: int, rng: np.random.Generator) -> np.ndarray:
 
 # --- one scene, in a worker -----------------------------------------------------------------
 
-def _load_inputs(job: dict, picks: Sequence[int]) -> list:
+def _input_hulls(V: np.ndarray, F: np.ndarray, gcfg) -> list:
+    """An input object's CoACD hulls with the gripper's decomposition settings (cached, as the
+    generator's and the trial's)."""
     from graspkit.convex import ConvexCollisionChecker
+
+    return ConvexCollisionChecker(V, F, gcfg.max_decomposition_hulls, max_hull_vertices=gcfg.max_hull_vertices,
+                                  max_coacd_faces=gcfg.decomposition_max_faces).hulls
+
+
+def _load_inputs(job: dict, picks: Sequence[int]) -> list:
     from graspkit.gripper import load_gripper
     from sim_eval.batch.pipeline import load_object
     from sim_eval.scene.place import PlacedObject, covering_hulls
@@ -127,8 +135,7 @@ def _load_inputs(job: dict, picks: Sequence[int]) -> list:
             inp = job["inputs"][i]
             v, f, _ = load_object(inp["path"], inp["scale"] if inp["scale"] is not None else 1.0)
             V, F = v.double().numpy(), f.numpy()
-            hulls = ConvexCollisionChecker(V, F, gcfg.max_decomposition_hulls, max_hull_vertices=gcfg.max_hull_vertices,
-                                           max_coacd_faces=gcfg.decomposition_max_faces).hulls
+            hulls = _input_hulls(V, F, gcfg)
             hulls = covering_hulls(V, [(np.asarray(a, np.float64), np.asarray(b, np.int64)) for a, b in hulls])
             cache[i] = (V, F, hulls)
         V, F, hulls = cache[i]
@@ -297,15 +304,13 @@ def _complete(out: Path, k: int, key: str, cameras: int) -> dict | None:
 def decompose_task(job: dict, obj_dir: str, rerun: bool = False) -> tuple[dict, dict]:
     """One input's convex decomposition into the hull cache (the scheduler's work function: the
     inputs are decomposed in parallel before the scenes, which then read them from the cache)."""
-    from graspkit.convex import ConvexCollisionChecker
     from graspkit.gripper import load_gripper
     from sim_eval.batch.pipeline import load_object
 
     t = time.perf_counter()
     gcfg = load_gripper(job["gripper"]).collision_cfg()
     v, f, _ = load_object(job["path"], job["scale"] if job["scale"] is not None else 1.0)
-    hulls = ConvexCollisionChecker(v.double().numpy(), f.numpy(), gcfg.max_decomposition_hulls,
-                                   max_hull_vertices=gcfg.max_hull_vertices, max_coacd_faces=gcfg.decomposition_max_faces).hulls
+    hulls = _input_hulls(v.double().numpy(), f.numpy(), gcfg)
     return {"hulls": len(hulls), "seconds": round(time.perf_counter() - t, 2)}, {}
 
 
@@ -335,7 +340,6 @@ def _prepare_inputs(objects, grip, out: Path, say) -> list[dict]:
     jobs need (path, scale, digest, the mean of the written mesh's vertices as trimesh reads it)."""
     import trimesh
 
-    from graspkit.convex import ConvexCollisionChecker
     from sim_eval.batch.pipeline import load_object
     from sim_eval.batch.store import object_digest
     from sim_eval.scene.files import write_mesh_obj
@@ -346,8 +350,7 @@ def _prepare_inputs(objects, grip, out: Path, say) -> list[dict]:
         t = time.perf_counter()
         v, f, scale = load_object(ob.path, ob.scale)
         V, F = v.double().numpy(), f.numpy()
-        ConvexCollisionChecker(V, F, gcfg.max_decomposition_hulls, max_hull_vertices=gcfg.max_hull_vertices,
-                               max_coacd_faces=gcfg.decomposition_max_faces).hulls  # into the cache, once
+        _input_hulls(V, F, gcfg)  # into the cache, once
         path = write_mesh_obj(out / "meshes" / f"{ob.name}.obj", V, F)
         mean = np.asarray(trimesh.load(str(path), force="mesh").vertices, np.float64).mean(axis=0)
         inputs.append({"name": ob.name, "path": str(Path(ob.path).resolve()), "scale": ob.scale,

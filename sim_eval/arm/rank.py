@@ -19,7 +19,7 @@ from graspkit.errors import InputError
 
 from sim_eval.arm.ik import REACH_WEIGHT, reach_costs
 
-__all__ = ["REACH_TRIES", "ArmRanking", "rank_with_arm", "arm_trials"]
+__all__ = ["REACH_TRIES", "ArmRanking", "rank_with_arm", "arm_trials", "check_reach_weight"]
 
 REACH_TRIES = 5  # candidates assessed per trial asked for (top_k, max_trials)
 
@@ -40,6 +40,24 @@ class ArmRanking:
     def n_reachable(self) -> int:
         return int(self.reachable.sum())
 
+    @property
+    def reachable_order(self) -> np.ndarray:
+        """The reachable candidates, best first (what gets trials)."""
+        return self.order[self.reachable[self.order]]
+
+    @property
+    def unreachable_order(self) -> np.ndarray:
+        """The unreachable candidates, in the generator's order (no physics runs for them)."""
+        return self.order[~self.reachable[self.order]]
+
+
+def check_reach_weight(weight) -> float:
+    """``weight`` as a float, or :class:`InputError` unless it is a finite number >= 0."""
+    if isinstance(weight, bool) or not isinstance(weight, (int, float, np.floating, np.integer)) \
+            or not np.isfinite(weight) or weight < 0:
+        raise InputError(f"reach_weight must be a finite number >= 0, got {weight!r}")
+    return float(weight)
+
 
 def rank_with_arm(evaluator, poses, open_lengths, costs, weight: float = REACH_WEIGHT) -> ArmRanking:
     """Rank candidates ``poses (N, 4, 4)`` world, ``open_lengths (N,)``, their generator ``costs
@@ -47,9 +65,7 @@ def rank_with_arm(evaluator, poses, open_lengths, costs, weight: float = REACH_W
     ``robot=``); the plans are kept, so trials of these grasps do not solve the IK again."""
     if evaluator.arm is None:
         raise InputError("rank_with_arm needs a GraspEvaluator with a robot (GraspEvaluator(..., robot=URDF))")
-    w = float(weight)
-    if not np.isfinite(w) or w < 0:
-        raise InputError(f"the reachability weight must be a finite number >= 0, got {weight!r}")
+    w = check_reach_weight(weight)
     P, W = evaluator.check_grasps(poses, open_lengths)
     C = np.asarray(costs, np.float64).reshape(-1)
     if C.shape != (len(P),) or not np.isfinite(C).all():
@@ -77,8 +93,7 @@ def arm_trials(evaluator, poses, open_lengths, costs, top_k: int, workers: int =
     P = np.asarray(poses, np.float64)
     n = min(len(P), REACH_TRIES * int(top_k))
     rank = rank_with_arm(evaluator, P[:n], np.asarray(open_lengths)[:n], np.asarray(costs)[:n], weight)
-    tried = rank.order[rank.reachable[rank.order]][:top_k]
-    skipped = rank.order[~rank.reachable[rank.order]]
+    tried, skipped = rank.reachable_order[:top_k], rank.unreachable_order
     idx = np.concatenate([tried, skipped]).astype(int)
     W = np.asarray(open_lengths, np.float64)
     results = evaluator.evaluate(P[tried], W[tried], workers=workers, record=record) if len(tried) else []

@@ -67,7 +67,7 @@ class ArmTrialRunner(TrialRunner):
     def _plan(self, pose: np.ndarray, seed: np.ndarray) -> dict:
         """IK of the hand root at the pre-grasp (from ``seed``, then 3 seeded random restarts) and
         at the grasp of grasp frame ``pose`` (the lift: :meth:`_plan_lift`)."""
-        from sim_eval.arm.ik import solve_ik
+        from sim_eval.arm.ik import reach, solve_ik
 
         cfg = self.cfg
         root = pose @ self.tcp_inv
@@ -76,18 +76,13 @@ class ArmTrialRunner(TrialRunner):
         J = len(self.seed)
         plan = {"q_pre": np.full(J, np.nan), "q_grasp": np.full(J, np.nan), "q_lift": np.full((LIFT_WAYPOINTS, J), np.nan),
                 "root_pose": root, "reason": None}
-        r = solve_ik(self.arm, pre, seed)
-        if not r.ok:
-            rng = np.random.default_rng(0)
-            for _ in range(3):
-                r = solve_ik(self.arm, pre, rng.uniform(self.arm.lower, self.arm.upper))
-                if r.ok:
-                    break
-        if not r.ok:
-            plan["reason"] = f"no IK solution at the pre-grasp ({r.position_error * 1000:.1f} mm, {math.degrees(r.rotation_error):.1f} deg off)"
+        q_pre, ok, err = reach(self.arm, pre[None], seed, restarts=3)
+        if not ok[0]:
+            plan["reason"] = (f"no IK solution at the pre-grasp ({err[0, 0] * 1000:.1f} mm, "
+                              f"{math.degrees(err[0, 1]):.1f} deg off at the closest)")
             return plan
-        plan["q_pre"] = r.q
-        g = solve_ik(self.arm, root, r.q)
+        plan["q_pre"] = q_pre[0]
+        g = solve_ik(self.arm, root, q_pre[0])
         if not g.ok:
             plan["reason"] = f"no IK solution at the grasp from the pre-grasp ({g.position_error * 1000:.1f} mm off)"
             return plan

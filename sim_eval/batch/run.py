@@ -24,7 +24,7 @@ from graspkit.fileio import atomic_write_json, check_out_dir
 from sim_eval.batch.inputs import BatchObject
 from sim_eval.batch.outlock import out_lock
 from sim_eval.batch.report import write_summary
-from sim_eval.batch.schedule import BACKENDS, run_jobs
+from sim_eval.batch.schedule import check_backend, check_count, run_jobs
 from sim_eval.batch.store import complete_record, object_digest, prepare_object_dir, result_key, store_outcome
 from sim_eval.batch.task import error_record
 
@@ -62,16 +62,12 @@ def _job_configs(n_sample: int, gripper) -> dict:
 
 def _check_batch_args(objects, workers, top_k, n_sample, timeout, backend) -> None:
     """The arguments :func:`run_batch` checks before it touches anything."""
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise InputError(f"workers must be an integer >= 1, got {workers!r}")
-    if isinstance(top_k, bool) or not isinstance(top_k, int) or top_k < 1:
-        raise InputError(f"top_k must be an integer >= 1, got {top_k!r}")
-    if isinstance(n_sample, bool) or not isinstance(n_sample, int) or n_sample < 1:
-        raise InputError(f"n_sample must be an integer >= 1, got {n_sample!r}")
+    check_count(workers, "workers")
+    check_count(top_k, "top_k")
+    check_count(n_sample, "n_sample")
     if timeout is not None and not timeout > 0:
         raise InputError(f"timeout must be a positive number of seconds, got {timeout!r}")
-    if backend not in BACKENDS:
-        raise InputError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    check_backend(backend)
     if not objects:
         raise InputError("the batch has no object")
 
@@ -116,9 +112,9 @@ def _robot_settings(robot, robot_base, robot_seed, grip, reach_weight: float = 1
     if robot_base is None:
         raise InputError("with a robot, say where its base stands: robot_base (x, y, z, yaw), --robot-base X Y Z YAW "
                          "(each object rests at the origin)")
-    if isinstance(reach_weight, bool) or not isinstance(reach_weight, (int, float)) or not math.isfinite(reach_weight) \
-            or reach_weight < 0:
-        raise InputError(f"reach_weight must be a finite number >= 0, got {reach_weight!r}")
+    from sim_eval.arm.rank import check_reach_weight
+
+    reach_weight = check_reach_weight(reach_weight)
     from graspkit.paths import require_file
     from sim_eval.arm.ik import load_arm
 

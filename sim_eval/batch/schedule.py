@@ -28,9 +28,26 @@ from sim_eval.batch.task import child_main, object_task, ray_task
 
 log = logging.getLogger(__name__)
 
-__all__ = ["BACKENDS", "FORKSERVER_PRELOAD", "run_jobs", "start_forkserver"]
+__all__ = ["BACKENDS", "FORKSERVER_PRELOAD", "run_jobs", "start_forkserver", "check_count", "check_backend"]
 
 BACKENDS = ("local", "ray")
+
+
+def check_count(value, name: str) -> None:
+    """:class:`~graspkit.errors.InputError` unless ``value`` is an integer >= 1 (not a bool): a
+    runner's ``workers``, ``top_k``, ``scenes``."""
+    from graspkit.errors import InputError
+
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise InputError(f"{name} must be an integer >= 1, got {value!r}")
+
+
+def check_backend(backend) -> None:
+    """:class:`~graspkit.errors.InputError` unless ``backend`` is one of :data:`BACKENDS`."""
+    from graspkit.errors import InputError
+
+    if backend not in BACKENDS:
+        raise InputError(f"backend must be one of {BACKENDS}, got {backend!r}")
 
 
 class _LocalBackend:

@@ -183,12 +183,10 @@ def _complete(out: Path, name: str, key: str) -> dict | None:
 
 
 def _check_dataset_args(objects, workers, backend: str, schedule: str) -> None:
-    from sim_eval.batch.schedule import BACKENDS
+    from sim_eval.batch.schedule import check_backend, check_count
 
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise InputError(f"workers must be an integer >= 1, got {workers!r}")
-    if backend not in BACKENDS:
-        raise InputError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    check_count(workers, "workers")
+    check_backend(backend)
     if not objects:
         raise InputError("the dataset has no object")
     if schedule not in ("trials", "objects"):

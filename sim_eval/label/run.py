@@ -214,14 +214,12 @@ def _summary(records: list[dict], totals: dict) -> str:
 
 def _check_label_args(inputs, support: str, backend: str, workers) -> None:
     """The arguments :func:`label_grasps` checks before it reads anything."""
-    from sim_eval.batch.schedule import BACKENDS
+    from sim_eval.batch.schedule import check_backend, check_count
 
     if support not in SUPPORTS:
         raise InputError(f"support must be one of {SUPPORTS}, got {support!r}")
-    if backend not in BACKENDS:
-        raise InputError(f"backend must be one of {BACKENDS}, got {backend!r}")
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise InputError(f"workers must be an integer >= 1, got {workers!r}")
+    check_backend(backend)
+    check_count(workers, "workers")
     if not inputs:
         raise InputError("no grasp file to label")
 

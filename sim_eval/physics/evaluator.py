@@ -27,8 +27,6 @@ __all__ = ["GraspEvaluator", "ConfirmedGrasp", "confirm_best_grasp", "grasp_robu
            "robot_base_pose"]
 
 
-#: with an arm, at most this many ranked candidates per trial budget are tried (the rest unreachable)
-
 
 def robot_base_pose(base: Any) -> np.ndarray:
     """A robot base pose (4, 4) from a (4, 4) transform, ``(x, y, z, yaw)`` (yaw in rad about world
@@ -418,8 +416,7 @@ def confirm_best_grasp(generator, evaluator: GraspEvaluator, object_pose: Any, a
 
         n = min(P.shape[0], REACH_TRIES * max_trials)
         rank = rank_with_arm(evaluator, P[:n], W[:n], C[:n], reach_weight)
-        order = rank.order[rank.reachable[rank.order]][:max_trials]
-        skipped = rank.order[~rank.reachable[rank.order]]
+        order, skipped = rank.reachable_order[:max_trials], rank.unreachable_order
         C = C.copy()
         C[:n] = np.where(rank.reachable, rank.cost, C[:n])
     for i in order:

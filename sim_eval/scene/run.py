@@ -361,16 +361,13 @@ def _prepare_inputs(objects, grip, out: Path, say) -> list[dict]:
 
 def _check_scene_args(paths, cfg, scenes, workers, backend, trial_cfg) -> None:
     """The arguments :func:`build_scenes` checks before it reads anything (InputError)."""
-    from sim_eval.batch.schedule import BACKENDS
+    from sim_eval.batch.schedule import check_backend, check_count
 
     if not isinstance(cfg, SceneCfg):
         raise InputError(f"cfg must be a SceneCfg, got {type(cfg).__name__}")
-    if isinstance(scenes, bool) or not isinstance(scenes, int) or scenes < 1:
-        raise InputError(f"scenes must be an integer >= 1, got {scenes!r}")
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise InputError(f"workers must be an integer >= 1, got {workers!r}")
-    if backend not in BACKENDS:
-        raise InputError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    check_count(scenes, "scenes")
+    check_count(workers, "workers")
+    check_backend(backend)
     if not paths:
         raise InputError("no object to make scenes from: give mesh files, URDFs or folders")
     if trial_cfg.support != "floor":

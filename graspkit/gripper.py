@@ -20,6 +20,8 @@ link) and the simulator (drive joints, opening table, TCP, actuation).
     pads: [left_inner_finger_pad, right_inner_finger_pad]   # links that touch the object
     pad_faces:                        # optional: each pad's facing surface (link frame, m; init measures it)
       left_inner_finger_pad: {box: [[-0.011, -0.001, -0.019], [0.011, 0.004, 0.019]], normal: [0, 1, 0]}
+    convex_pieces: {gripper_link: [1]}   # optional: pad <collision> elements (by index) the simulation
+                                      # collides as convex pieces, not as one hull (init finds them)
     kinematics:                       # forward kinematics, rows from open to closed
       q: [[0.0], [0.04], ...]         # drive joint values (one column per driven joint)
       opening: [0.0857, ...]          # m between the pads' contact surfaces
@@ -88,7 +90,8 @@ _PKG = "pkg://"
 
 #: Top-level keys a gripper.yaml may have (any version, then per version); others are warned about.
 _COMMON_KEYS = ("version", "name", "urdf", "root_link", "tcp", "box_model", "file_frame")
-_VERSION_KEYS = {1: ("fingers", "actuation"), 2: ("axes", "drive", "pads", "pad_faces", "kinematics", "opening_range")}
+_VERSION_KEYS = {1: ("fingers", "actuation"), 2: ("axes", "drive", "pads", "pad_faces", "convex_pieces", "kinematics",
+                                                          "opening_range")}
 
 #: A gripper.yaml is a few levels deep; deeper nesting (or a YAML alias that contains itself) is refused,
 #: and so is a document whose aliases expand to more values than any description needs.
@@ -182,6 +185,9 @@ class GripperDescription:
     pads: tuple[str, ...] = ()  # links that touch the object ((): the driven joints' child links)
     #: pad link -> {"box": (2, 3), "normal": (3,)}: its facing surface, link frame (None: the whole links)
     pad_faces: dict | None = None
+    #: pad link -> indices of its <collision> elements the simulation collides as convex pieces
+    #: (sim_eval.grippers.pieces), not through one convex hull (None: none)
+    convex_pieces: dict | None = None
     mimics: tuple[str, ...] = ()
     coupled: bool = False  # several driven joints move together (one motor): the sim couples them
     file_frame: FileFrame | None = None  # the frame grasp files use (None: built from the tcp, see FileFrame)
@@ -701,6 +707,7 @@ def _parse_v2(data: Mapping[str, Any], path: Path, box_model: GripperBoxModel, t
     speed = _number(drive, "speed", where + ": drive", positive=True)
     pads = _names(data.get("pads"), "pads", where, count=2)
     pad_faces = _pad_faces(data.get("pad_faces"), pads, where)
+    convex_pieces = _convex_pieces(data.get("convex_pieces"), pads, where)
     kin = _section(data, "kinematics", path)
     q = _matrix(kin.get("q"), "kinematics.q", where, cols=len(joints))
     opening = _matrix(kin.get("opening"), "kinematics.opening", where, cols=1)[:, 0]
@@ -742,7 +749,21 @@ def _parse_v2(data: Mapping[str, Any], path: Path, box_model: GripperBoxModel, t
         actuation=GripperActuation(max_finger_force=jaw_force, speed=speed, force=force,
                                    jaw_speed=float(speed * share.min())),
         table_q=q, table_opening=opening, table_tcp=ptcp, pads=pads, pad_faces=pad_faces, mimics=mimics,
-        coupled=coupled)
+        coupled=coupled, convex_pieces=convex_pieces)
+
+
+def _convex_pieces(raw, pads: tuple[str, ...], where: str) -> dict | None:
+    """``convex_pieces: {LINK: [INDEX, ...]}``: per pad link, the indices (0-based, document
+    order) of its ``<collision>`` elements the simulation collides as convex pieces (None when absent)."""
+    if raw is None:
+        return None
+    bad = (not isinstance(raw, Mapping) or set(map(str, raw)) - set(pads)
+           or any(not isinstance(v, list) or any(isinstance(i, bool) or not isinstance(i, int) or i < 0 for i in v)
+                  for v in raw.values()))
+    if bad:
+        raise GripperError(f"{where}: 'convex_pieces' must map pad links {list(pads)} to lists of <collision> "
+                           f"indices (integers >= 0, in the link's document order), got {raw!r:.200}.")
+    return {str(ln): sorted(set(v)) for ln, v in raw.items() if v} or None
 
 
 def _pad_faces(raw, pads: tuple[str, ...], where: str) -> dict | None:

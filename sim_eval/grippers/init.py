@@ -90,6 +90,7 @@ class MeasuredGripper:
     units: str
     report: list[str] = field(default_factory=list)
     pad_faces: dict = field(default_factory=dict)  # pad link -> {"box", "normal"}: its facing surface, link frame
+    convex_pieces: dict = field(default_factory=dict)  # pad link -> collision indices collided as convex pieces
 
 
 HULL_EDGE = 0.004  # m: spacing of the points on each collision geom's convex hull
@@ -103,7 +104,7 @@ def _link_meshes(robot, link, urdf_dir: Path) -> list:
     from sim_eval.assets import urdf_primitive_mesh
 
     out = []
-    for col in robot.link_map[link].collisions:
+    for k, col in enumerate(robot.link_map[link].collisions):
         g = col.geometry
         m = urdf_primitive_mesh(g)
         if m is None and g.mesh is not None:
@@ -116,21 +117,30 @@ def _link_meshes(robot, link, urdf_dir: Path) -> list:
         if m is None or not len(m.vertices):
             continue
         m.apply_transform(col.origin if col.origin is not None else np.eye(4))
+        m.metadata["collision_index"] = k  # its place among the link's <collision> elements (convex_pieces)
         out.append(m)
     return out
 
 
-def _link_points(meshes: list, hull: bool = False) -> np.ndarray | None:
+def _link_points(meshes: list, hull: bool = False, pieces=()) -> np.ndarray | None:
     """Collision geometry of a link (``meshes``: :func:`_link_meshes`) in the link frame (None: none): its vertices, or with
     ``hull`` points covering it as MuJoCo collides it: each geom's convex hull (MuJoCo collides
     a mesh through its hull, which spans a bent knuckle's concave side too), its faces
     subdivided to ``HULL_EDGE``.  The pads' surfaces and the TCP come from the vertices (the
-    real contact surfaces, :mod:`sim_eval.grippers.pads`), the box model and its coverage from the hulls."""
+    real contact surfaces, :mod:`sim_eval.grippers.pads`), the box model and its coverage from the hulls.
+    ``pieces``: the collision indices the simulation collides as convex pieces
+    (:mod:`sim_eval.grippers.pieces`): with ``hull``, their pieces' points instead of their hull."""
     import trimesh
+
+    from sim_eval.grippers.pieces import convex_pieces
 
     pts = []
     for m in meshes:
         verts = np.asarray(m.vertices, dtype=np.float64)
+        if hull and m.metadata.get("collision_index") in pieces:
+            for v, f in convex_pieces(verts, np.asarray(m.faces)):
+                pts.append(trimesh.remesh.subdivide_to_size(v, f, max_edge=HULL_EDGE)[0])
+            continue
         if hull:
             try:
                 h = trimesh.convex.convex_hull(verts)
@@ -248,6 +258,7 @@ class _Hand:
         self.points = {ln: p for ln in sub if (p := _link_points(self.meshes(ln))) is not None}
         self._centre = np.array([p.mean(0) for p in self.points.values()]).reshape(-1, 3)  # link frames
         self._hull: dict[str, np.ndarray] | None = None
+        self._pieces: dict[str, tuple[int, ...]] = {}  # link -> collision indices collided as convex pieces
         self._motions: dict[tuple[str, float], np.ndarray] = {}  # (joint, value) -> its motion
         self._faces: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # link -> subdivided (V, F)
 
@@ -312,10 +323,17 @@ class _Hand:
             out[ln] = p @ T[ln][:3, :3].T + T[ln][:3, 3]
         return out
 
+    def set_pieces(self, pieces: dict[str, list[int]] | None) -> None:
+        """Collide these collision meshes (link -> indices) as their convex pieces from now on
+        (:attr:`hull_points`), as the simulation does with ``convex_pieces``."""
+        self._pieces = {ln: tuple(int(i) for i in v) for ln, v in (pieces or {}).items()}
+        self._hull = None
+
     @property
     def hull_points(self) -> dict[str, np.ndarray]:
         if self._hull is None:
-            self._hull = {ln: _link_points(self.meshes(ln), hull=True) for ln in self.points}
+            self._hull = {ln: _link_points(self.meshes(ln), hull=True, pieces=self._pieces.get(ln, ()))
+                          for ln in self.points}
         return self._hull
 
     def world(self, q: dict[str, float], hull: bool = False) -> dict[str, np.ndarray]:
@@ -602,6 +620,7 @@ def _search(robot, root: str, urdf: Path, progress: Progress | None) -> _Found:
     _, a, b, x = best
     if x[int(np.argmax(np.abs(x)))] < 0:  # deterministic: the closing axis along the root's positive axis
         a, b, x = b, a, -x
+    _check_not_crossing(urdf, driven, a, b, x, open_q, closed_q, w_open, w_closed)
     faces, rates = _measure_faces(hand, a, b, x, open_q, closed_q)
     if faces:  # one moving jaw: close along the fixed pad's normal, before and after the faces are refined
         fixed_x = _fixed_jaw_axis(hand, a, b, open_q, closed_q, faces)
@@ -610,6 +629,28 @@ def _search(robot, root: str, urdf: Path, progress: Progress | None) -> _Found:
         fixed_x = _fixed_jaw_axis(hand, a, b, open_q, closed_q, faces)
         x = x if fixed_x is None else fixed_x
     return _Found(root, sub, driven, mimics, lims, hand, open_q, closed_q, a, b, x, faces, held)
+
+
+def _check_not_crossing(urdf: Path, driven, a: str, b: str, x: np.ndarray, open_q: dict, closed_q: dict,
+                        w_open: dict, w_closed: dict) -> None:
+    """:class:`GripperInitError` when the pads swap sides along the closing axis between the open
+    and the closed end of the drive: the jaws would pass through each other (a mirrored finger
+    ``<axis>`` or ``<origin>`` rotation; no real gripper moves so, and no opening can be told)."""
+    def side(w) -> tuple[int, float]:  # +1: b wholly on +x of a (1 mm overlap allowed), -1: wholly on -x
+        pa, pb = w[a] @ x, w[b] @ x
+        s = 1 if pb.min() > pa.max() - 1e-3 else -1 if pb.max() < pa.min() + 1e-3 else 0
+        return s, float(pb.mean() - pa.mean())
+
+    (s_o, c_o), (s_c, c_c) = side(w_open), side(w_closed)
+    if s_o * s_c < 0:  # open on one side, closed on the other: they went through each other
+        def show(q):
+            return ", ".join(f"{n}={q[n]:.4g}" for n in driven)
+        raise GripperInitError(
+            f"{urdf}: the fingers {a!r} and {b!r} pass through each other as {list(driven)} close: along the closing "
+            f"axis {b!r} lies {c_o * 1000:+.1f} mm from {a!r} at the open end ({show(open_q)}) and {c_c * 1000:+.1f} mm "
+            f"at the closed end ({show(closed_q)}). A finger joint's <axis> (or its <origin> rotation) is likely "
+            "mirrored: flip the sign of the finger joints' <axis> (and their limits) so the fingers close toward "
+            "each other, then run init again")
 
 
 def _find_hand(robot, urdf: Path, progress: Progress | None) -> tuple[_Found, list[str]]:
@@ -636,12 +677,40 @@ def _find_hand(robot, urdf: Path, progress: Progress | None) -> tuple[_Found, li
         return f, [f"guessed: a robot; the hand is the subtree under {f.root!r}, the lowest link carrying the finger "
                    f"joints {f.driven}" + (f" and their mimics {f.mimics}" if f.mimics else "")
                    + f" (give --root-link {f.root} to say so)"]
+    if not found and len(failed) == 1:  # the one candidate is the hand: its own reason is the cause
+        (r, m), = failed.items()
+        raise GripperInitError(f"{urdf}: a robot; the hand under {r!r} (the only candidate root) does not "
+                               f"measure as a parallel gripper: {m}")
     if not found:
         why = "; ".join(f"under {r!r}: {m}" for r, m in failed.items())
         raise GripperInitError(f"{urdf}: a robot (its actuated joints carry others), and no subtree below them "
                                f"measures as a parallel gripper ({why}); give --root-link of the hand")
+    # a robot's head (pan and tilt) measures like a rotating jaw: the hand ends the arm, the longest
+    # chain of actuated joints from the base (a mobile manipulator's torso, arm and wrist: 8; its head: 1-2)
+    depth = [_actuated_above(robot, f.root) for f in found]
+    order = sorted(range(len(found)), key=lambda k: -depth[k])
+    if depth[order[0]] >= depth[order[1]] + 2:
+        f = found[order[0]]
+        others = ", ".join(f"{found[k].root!r} ({depth[k]})" for k in order[1:])
+        return f, [f"guessed: a robot; of the subtrees that measure as parallel grippers, the hand is the one under "
+                   f"{f.root!r}, at the end of the longest chain of actuated joints ({depth[order[0]]} above it; "
+                   f"the others: {others}, a head or a tool) (give --root-link {f.root} to say so, or another's)"]
     raise GripperInitError(f"{urdf}: a robot with {len(found)} subtrees that measure as parallel grippers, under "
-                           f"{[f.root for f in found]}; give --root-link of the one to describe")
+                           f"{[f.root for f in found]} ({', '.join(f'{d} actuated joints above' for d in depth)}); give "
+                           "--root-link of the one to describe")
+
+
+def _actuated_above(robot, link: str) -> int:
+    """How many actuated joints lie on the path from the URDF's root down to ``link``."""
+    parent = {j.child: j for j in robot.joint_map.values()}
+    actuated = set(robot.actuated_joint_names)
+    n, seen = 0, set()
+    while link in parent and link not in seen:
+        seen.add(link)
+        j = parent[link]
+        n += j.name in actuated
+        link = j.parent
+    return n
 
 
 def _hand_of(robot, urdf: Path, root_link: str | None, progress: Progress | None) -> tuple[_Found, list[str]]:
@@ -825,6 +894,7 @@ def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, 
     hi_open = float(openings[0])
     lo_open = float(max(openings[-1], 0.0))
     _report_measured(report, found, openings, ptcp, tcp, z)
+    pieces = _wedges(hand, found, report, progress)
     _stage(progress, "sizing the box model over the table (collision hulls)")
     hull_worlds = [hand.world(r, hull=True) for r in rows]
     box = _box_model(hand.points, hull_worlds, ptcp, R, a, b, openings, report, _pad_low(worlds, ptcp, R, found.faces))
@@ -841,7 +911,31 @@ def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, 
         speed=round(float(speed), 6), jaw_force=round(float(jaw_force), 3),
         jaw_speed=round(float(speed * ratio.min()), 6), pads=(a, b), units=units, report=report,
         pad_faces={ln: {"box": np.round(f["box"], 6), "normal": np.round(f["normal"], 6)}
-                   for ln, f in found.faces.items()})
+                   for ln, f in found.faces.items()}, convex_pieces=pieces)
+
+
+def _wedges(hand: _Hand, found: _Found, report: list[str], progress: Progress | None) -> dict[str, list[int]]:
+    """The pad meshes whose convex hull stands in the gap between the jaws
+    (:mod:`sim_eval.grippers.pieces`): collided as convex pieces from here on (``hand``), said in
+    ``report``; link -> collision indices (``convex_pieces``)."""
+    from sim_eval.grippers.pieces import PIECE_HULLS, wedged_geoms
+
+    out: dict[str, list[int]] = {}
+    for ln in (found.a, found.b):
+        if ln not in found.faces:
+            continue
+        for i, w in wedged_geoms(hand.meshes(ln), found.faces[ln]):
+            if i < 0:
+                continue
+            if not out:
+                _stage(progress, "cutting the pad meshes whose convex hull spans the gap into convex pieces (CoACD)")
+            out.setdefault(ln, []).append(i)
+            report.append(f"measured: {ln!r} collision {i}: MuJoCo collides a mesh through its convex hull, and this "
+                          f"one's stands up to {w * 1000:.1f} mm off the mesh in front of the pad face (a jaw and the "
+                          f"body behind it in one mesh); the simulation collides it as up to {PIECE_HULLS} convex "
+                          "pieces (CoACD; convex_pieces in gripper.yaml)")
+    hand.set_pieces(out)
+    return out
 
 
 def pad_face_angles(worlds: list[dict], a: str, b: str, x: np.ndarray) -> np.ndarray:
@@ -1031,6 +1125,7 @@ def box_model_coverage(gripper, tolerance: float = 0.001) -> dict:
 
     robot = _load(Path(gripper.urdf_path))
     hand = _Hand(robot, gripper.root_link, Path(gripper.urdf_path))
+    hand.set_pieces(gripper.convex_pieces)  # collided as the simulation collides them
     cfg = gripper.collision_cfg().replace(open_check_margin=0.0)
     worst_frac, worst_out, worst_link = 1.0, 0.0, ""
     for q, o in zip(gripper.table_q, gripper.table_opening):
@@ -1070,6 +1165,7 @@ def description_yaml(m: MeasuredGripper, out_dir: Path) -> str:
         **({"pad_faces": {ln: {"box": [[float(v) + 0.0 for v in r] for r in f["box"]],
                                "normal": [float(v) + 0.0 for v in f["normal"]]} for ln, f in m.pad_faces.items()}}
            if m.pad_faces else {}),
+        **({"convex_pieces": {ln: [int(i) for i in v] for ln, v in m.convex_pieces.items()}} if m.convex_pieces else {}),
         "kinematics": {"q": [[float(v) + 0.0 for v in r] for r in m.table_q],
                        "opening": [float(v) + 0.0 for v in m.table_opening],
                        "tcp": [[float(v) + 0.0 for v in r] for r in m.table_tcp]},

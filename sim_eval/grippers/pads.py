@@ -18,7 +18,9 @@ the pad middle are measured between the **facing surfaces** only:
   several poses).
 
 Then, at the pose where those surfaces are most nearly parallel, the facing triangles whose
-gap is within :data:`FACE_DEPTH` of the smallest are the face (:func:`nearest_faces`; the other pad's face is what their rays hit): the
+gap is within :data:`FACE_DEPTH` of the smallest are the face (the smallest counted from where
+the triangles within :data:`FACE_DEPTH` have :data:`MIN_FACE_AREA`, or :data:`MIN_FACE_SHARE`
+of the closing area: a rib of a few mm² standing proud near a hinge is no face) (:func:`nearest_faces`; the other pad's face is what their rays hit): the
 pad's own surface, not the jaw body a few millimetres behind it.
 
 The result is, per pad, a box and a mean normal in the pad link's own frame (``gripper.yaml``'s
@@ -40,6 +42,8 @@ FACE_ROWS = (0.0, 0.25, 0.5, 0.75, 1.0)  # drive fractions (0 open, 1 closed) th
 FACE_NORMAL_COS = 0.5  # a facing-surface triangle's normal is within 60 deg of the face's mean normal
 FACE_DEPTH = 0.003  # m: at the most nearly parallel pose, the facing triangles this close to the nearest are the face
 MIN_FALL = 1e-4  # m: below this nothing closes; no facing surface is told
+MIN_FACE_AREA = 25e-6  # m^2: a face has at least this area (5 x 5 mm) ...
+MIN_FACE_SHARE = 0.05  # ... or this share of the pad's closing area, where that is less
 
 
 def subdivided(meshes) -> tuple[np.ndarray, np.ndarray]:
@@ -139,7 +143,7 @@ def nearest_faces(Va, Fa, Vb, Fb, gaps: tuple, rate_a: np.ndarray, rate_b: np.nd
     g = np.where(rate_a >= FALL_SHARE * ta, ga, np.inf)
     if not np.isfinite(g).any():
         return None
-    keep_a = g <= float(g.min()) + FACE_DEPTH
+    keep_a = g <= _face_gap(g, _normals(Va, Fa)[2]) + FACE_DEPTH
     hit = np.zeros(len(Fb), bool)
     hit[ha[keep_a & (ha >= 0)]] = True
     back = (rate_b >= FALL_SHARE * tb) & (hb >= 0) & keep_a[np.maximum(hb, 0)]
@@ -149,6 +153,20 @@ def nearest_faces(Va, Fa, Vb, Fb, gaps: tuple, rate_a: np.ndarray, rate_b: np.nd
         return None
     fa, fb = _face(Va, Fa, keep_a), _face(Vb, Fb, hit)
     return None if fa is None or fb is None else (fa, fb)
+
+
+def _face_gap(g: np.ndarray, area: np.ndarray) -> float:
+    """The smallest gap of a face: the smallest ``g`` (per triangle, ``inf``: not closing) from
+    which the triangles within :data:`FACE_DEPTH` have :data:`MIN_FACE_AREA`, or
+    :data:`MIN_FACE_SHARE` of the closing area where that is less: a bump of a few mm² standing
+    proud of the pad (a rotating jaw's rib near its hinge) is no face."""
+    ok = np.isfinite(g)
+    order = np.argsort(g[ok])
+    gs, cum = g[ok][order], np.concatenate([[0.0], np.cumsum(area[ok][order])])
+    need = min(MIN_FACE_AREA, MIN_FACE_SHARE * float(cum[-1]))
+    window = cum[np.searchsorted(gs, gs + FACE_DEPTH, side="right")] - cum[:-1]
+    first = np.flatnonzero(window >= need - 1e-15)
+    return float(gs[first[0]] if len(first) else gs[0])
 
 
 def _face(V: np.ndarray, F: np.ndarray, keep: np.ndarray) -> dict | None:

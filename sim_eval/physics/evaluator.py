@@ -211,8 +211,10 @@ class GraspEvaluator:
         import tempfile
         from pathlib import Path
 
+        from graspkit.cache import cache_dir
         from sim_eval.arm.ik import arm_model, mujoco_copy
         from sim_eval.arm.trial import build_arm_scene
+        from sim_eval.physics.scene import hand_urdf, robot_cache_usable
 
         cfg = self.trial_cfg
         if cfg.support != "floor" or cfg.shake:
@@ -222,7 +224,9 @@ class GraspEvaluator:
                              "`graspkit gripper init ROBOT.urdf --root-link HAND_ROOT` writes for the hand in the robot")
         base = robot_base_pose(robot_base)
         with tempfile.TemporaryDirectory(prefix="graspkit-arm-") as tmp:  # one MuJoCo-ready copy: IK model and scene
-            urdf = mujoco_copy(Path(robot), Path(tmp))
+            # the hand's convex_pieces cut as in the floating trial (the copy kept in the robot cache, or here)
+            pieces_root = cache_dir("robots") if robot_cache_usable() else Path(tmp)
+            urdf = mujoco_copy(hand_urdf(self.gripper, pieces_root, Path(robot)), Path(tmp))
             self.arm = arm_model(urdf, robot, self.gripper.root_link, base)
             self._check_seed(robot_seed)
             self.model, self.index = build_arm_scene(self.gripper, urdf, base, body_hulls, self._local_object_pose, cfg,

@@ -27,7 +27,7 @@ from graspkit.cache import cache_dir
 from graspkit.fileio import current_umask
 from graspkit.gripper import GripperDescription
 
-from sim_eval.physics.config import FINGER_ARMATURE_ANGULAR, FINGER_KP, FINGER_KV, MOUNT_KP_ANGULAR, MOUNT_KP_LINEAR, MOUNT_KV_ANGULAR, MOUNT_KV_LINEAR, GraspTrialCfg
+from sim_eval.physics.config import FINGER_ACCEL_LINEAR, FINGER_ARMATURE_ANGULAR, FINGER_KP, FINGER_KV, MOUNT_KP_ANGULAR, MOUNT_KP_LINEAR, MOUNT_KV_ANGULAR, MOUNT_KV_LINEAR, GraspTrialCfg
 from sim_eval.errors import SimulationError
 
 log = logging.getLogger(__name__)
@@ -122,7 +122,7 @@ def route_mujoco_warnings() -> None:
         mujoco.set_mju_user_warning(_log_mujoco_warning)
 
 
-def _robot_manager(gripper: GripperDescription):
+def _robot_manager(gripper: GripperDescription, hand_urdf: Path | None = None):
     from assembly import URDFAssemblyManager
 
     mgr = URDFAssemblyManager(robot_name=f"floating_{gripper.name}")
@@ -130,7 +130,8 @@ def _robot_manager(gripper: GripperDescription):
     mgr.mujoco_meshes = True  # a gripper's COLLADA/PLY/glTF collision meshes as STL
     if not mgr.add_component("arm", MOUNT_URDF, attach_link="flange"):
         raise SimulationError(f"the mount URDF {MOUNT_URDF} was rejected (see the error log)")
-    if not mgr.add_component("hand", gripper.urdf_path, transform=np.linalg.inv(gripper.tcp), root_link=gripper.root_link):
+    if not mgr.add_component("hand", hand_urdf or gripper.urdf_path, transform=np.linalg.inv(gripper.tcp),
+                             root_link=gripper.root_link):
         raise SimulationError(f"the gripper URDF {gripper.urdf_path} was rejected (see the error log)")
     return mgr
 
@@ -156,8 +157,8 @@ def robot_urdf(gripper: GripperDescription, out_root: Path | None = None) -> Pat
     :class:`OSError` when ``out_root`` cannot be written (see :func:`robot_model_file`)."""
     from assembly.manager import output_is_current
 
-    mgr = _robot_manager(gripper)
     root = Path(out_root) if out_root is not None else cache_dir("robots")
+    mgr = _robot_manager(gripper, hand_urdf(gripper, root))
     sig = mgr.signature("robot.urdf")
     final = root / f"{_safe(gripper.name)}-{sig[:16]}"
     path = final / "robot.urdf"
@@ -181,6 +182,27 @@ def robot_urdf(gripper: GripperDescription, out_root: Path | None = None) -> Pat
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return path
+
+
+def hand_urdf(gripper: GripperDescription, root: Path, urdf: Path | None = None) -> Path:
+    """The gripper's URDF (or ``urdf``, a robot holding the gripper's links) as the simulation
+    collides it: the URDF itself, or where the description names ``convex_pieces``, a copy under
+    ``root`` with those meshes cut into convex pieces
+    (:func:`sim_eval.grippers.pieces.urdf_with_pieces`)."""
+    path = Path(gripper.urdf_path if urdf is None else urdf)
+    if not gripper.convex_pieces:
+        return path
+    from sim_eval.grippers.init import _link_meshes, _load
+    from sim_eval.grippers.pieces import urdf_with_pieces
+
+    robot = []
+
+    def meshes_of(link: str) -> list:
+        if not robot:
+            robot.append(_load(path))
+        return _link_meshes(robot[0], link, path.parent)
+
+    return urdf_with_pieces(path, gripper.convex_pieces, meshes_of, root)
 
 
 def _safe(name: str) -> str:
@@ -332,7 +354,9 @@ def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg, neighbours=(), mo
     for k, (o_hulls, o_pose) in enumerate(obstacles):
         _add_obstacle(spec, o_hulls, o_pose, cfg, k)
     finger_groups = _finger_groups(spec, gripper, urdf, drive_force, mount.hand)
-    _set_hand_contacts(spec, finger_groups, cfg, mount.hand, whole_robot=mount is not FLOATING)
+    ratio = np.abs(gripper.jaw_ratio)
+    jaw_force = float(np.max(drive_force[ratio > 0] / ratio[ratio > 0], initial=0.0))  # N at the jaws
+    _set_hand_contacts(spec, finger_groups, cfg, mount.hand, whole_robot=mount is not FLOATING, jaw_force=jaw_force)
     # "free": no floor to touch (bit 4 meets nothing; 0/0 would make MuJoCo discard it as a visual)
     floor.contype, floor.conaffinity = (1, 3) if cfg.support == "floor" else (4, 4)
     _add_couplings(spec, gripper, cfg)
@@ -485,15 +509,21 @@ def _finger_groups(spec, gripper, urdf: Path, drive_force: np.ndarray, hand: str
     return [_welded_group(spec.body(b), hand) for b in finger_bodies]
 
 
-def _set_hand_contacts(spec, finger_groups: list, cfg, hand: str = "flange", whole_robot: bool = False) -> None:
-    """The hand's hinge armature, the fingers' friction, condim and solref of the trial, and
-    collision bits that keep the hand (``whole_robot``: every robot link, an arm's too) from
-    colliding with itself."""
+def _set_hand_contacts(spec, finger_groups: list, cfg, hand: str = "flange", whole_robot: bool = False,
+                       jaw_force: float = 0.0) -> None:
+    """The hand's armature (hinges; slide joints light for ``jaw_force``, N at the jaws), the
+    fingers' friction, condim and solref of the trial, and collision bits that keep the hand
+    (``whole_robot``: every robot link, an arm's too) from colliding with itself."""
     hand_root = spec.body(hand)
     if hand_root is not None:  # the flange's own joint is the mount's yaw: only the bodies below it
         for j in (j for b in _subtree_bodies(hand_root)[1:] for j in b.joints):
             if j.type == mujoco.mjtJoint.mjJNT_HINGE:
                 j.armature = max(float(j.armature), FINGER_ARMATURE_ANGULAR)
+            elif j.type == mujoco.mjtJoint.mjJNT_SLIDE:  # a light finger: its mimic, limits and contacts give way
+                moved = sum(float(b.mass) for b in _subtree_bodies(j.parent))
+                need = jaw_force / FINGER_ACCEL_LINEAR - moved
+                if need > 1e-6:
+                    j.armature = max(float(j.armature), need)
     # finger pads: friction and condim of the trial
     grouped = {b.name for grp in finger_groups for b in grp}
     for body in spec.bodies:

@@ -10,7 +10,8 @@ from graspkit.config import check_int, check_positive, configclass
 from graspkit.errors import ConfigError
 
 __all__ = ["GraspTrialCfg", "OUTCOMES", "SHAKE_MODES", "SUPPORTS", "DATASET_PROTOCOL", "DATASET_FAST", "MOUNT_KP_LINEAR",
-           "MOUNT_KV_LINEAR", "MOUNT_KP_ANGULAR", "MOUNT_KV_ANGULAR", "FINGER_KP", "FINGER_KV", "FINGER_ARMATURE_ANGULAR"]
+           "MOUNT_KV_LINEAR", "MOUNT_KP_ANGULAR", "MOUNT_KV_ANGULAR", "FINGER_KP", "FINGER_KV", "FINGER_ARMATURE_ANGULAR",
+           "FINGER_ACCEL_LINEAR"]
 
 # Tuned constants of the scene's servos (not per-trial settings: they are part of the robot model).
 # Servo gains of the floating mount, tuned for a ~1 kg hand at a 2 ms step: stiff enough that a
@@ -26,8 +27,16 @@ FINGER_KV = 60.0
 # Armature (reflected motor inertia, kg m^2) of the hand's revolute joints: a linkage's parts
 # are light (the Robotiq 2F-85's inner finger: 1.6e-5 kg m^2) and, coupled by mimic equalities
 # and a stiff servo, blow up at a 2 ms step without it (closing on nothing: `unstable`); 1e-3 is
-# stable and adds < 0.1 kg equivalent at the jaws.  Prismatic joints get none (Franka unchanged).
+# stable and adds < 0.1 kg equivalent at the jaws.  Prismatic joints: FINGER_ACCEL_LINEAR.
 FINGER_ARMATURE_ANGULAR = 1e-3
+# Most acceleration (m/s^2) the jaw force may give a slide joint of the hand: MuJoCo's soft
+# constraints (a mimic or coupling equality, a joint limit, a pad contact) are stiff in
+# acceleration, so their force per mm scales with the mass they hold: a 15 g finger (example-robot-
+# data's panda.urdf, 50 N at the jaws) pushed 8 mm off its mimic and out of the box.  A slide
+# joint gets armature (reflected motor inertia) up to jaw force / FINGER_ACCEL_LINEAR with the
+# mass it moves; 700 is the pybullet Franka's 70 N on 0.1 kg fingers (unchanged, as is any
+# finger heavy enough), where they hold within ~2 mm at the 5 ms time constant.
+FINGER_ACCEL_LINEAR = 700.0
 
 
 #: Trial outcomes, in the order they are decided.

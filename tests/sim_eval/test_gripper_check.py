@@ -219,3 +219,31 @@ def test_check_warns_when_the_grip_cannot_carry_the_test_box_with_margin(tmp_pat
     assert "grip" not in strong  # only with the self-test (sim_trials > 0)
     ok = {c.name: c for c in check_gripper_description("parallel_jaw", sim_trials=1)}["grip"]
     assert ok.ok and not ok.warn and "101.9x" in ok.message
+
+
+def test_light_mimic_fingers_hold_their_mimic_under_the_drive_force(tmp_path):
+    """The zoo's pads-only Franka at example-robot-data's effort (100 N on one driven joint, 50 N at
+    the jaws, on 15 g fingers): MuJoCo's mimic equality, stiff in acceleration, gave way by 8 mm
+    under 50 N on so light a pair and the self-test missed or dropped 7 of 10; the slide joints get
+    armature up to jaw force / FINGER_ACCEL_LINEAR (50 / 700 kg with the finger's 15 g) and all hold."""
+    from zoo import PADS_ONLY
+
+    from graspkit.gripper import load_gripper
+    from sim_eval import GraspEvaluator
+    from sim_eval.physics.config import FINGER_ACCEL_LINEAR
+
+    urdf = tmp_path / "hand.urdf"
+    urdf.write_text(PADS_ONLY.replace('effort="20"', 'effort="100"'))
+    assert main(["gripper", "init", str(urdf), "--out", str(tmp_path / "g"), "--root-link", "panda_hand"]) == 0
+    path = tmp_path / "g" / "gripper.yaml"
+    checks = check_gripper_description(path, sim_trials=10)
+    assert all(c.ok for c in checks), [(c.name, c.message) for c in checks if not c.ok]
+    g = load_gripper(path)
+    ev = GraspEvaluator(*self_test_box(g), gripper=g)
+    m = ev._runner.model
+    dofs = [m.jnt_dofadr[m.joint(n).id] for n in ("panda_finger_joint1", "panda_finger_joint2")]
+    assert m.dof_armature[dofs] == pytest.approx(50.0 / FINGER_ACCEL_LINEAR - 0.015)
+    # the pybullet Franka's 0.1 kg fingers at 70 N are heavy enough: no armature
+    franka = load_gripper("franka_hand")
+    ev = GraspEvaluator(*self_test_box(franka), gripper=franka)
+    assert (ev._runner.model.dof_armature[ev._runner.idx.finger_dof] == 0).all()

@@ -239,3 +239,36 @@ def test_a_palm_standing_between_jaws_whose_pads_run_their_whole_length_raises_t
     cov = box_model_coverage(g)
     assert cov["fraction"] == 1.0 and cov["worst_outside"] < 1e-3, cov
     assert main(["gripper", "check", str(g.source), "-q"]) == 0
+
+
+CROSSING = """<robot name="crossing">
+  <link name="palm"><inertial><mass value="0.3"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial>
+    <collision><origin xyz="0 0 -0.01"/><geometry><box size="0.12 0.04 0.02"/></geometry></collision></link>
+  <link name="finger_a"><inertial><mass value="0.05"/><inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/></inertial>
+    <collision><origin xyz="-0.005 0 0.03"/><geometry><box size="0.01 0.02 0.05"/></geometry></collision></link>
+  <link name="finger_b"><inertial><mass value="0.05"/><inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/></inertial>
+    <collision><origin xyz="0.005 0 0.03"/><geometry><box size="0.01 0.02 0.05"/></geometry></collision></link>
+  <joint name="ja" type="prismatic"><parent link="palm"/><child link="finger_a"/><axis xyz="1 0 0"/>
+    <limit lower="0" upper="0.04" effort="20" velocity="0.1"/></joint>
+  <joint name="jb" type="prismatic"><parent link="palm"/><child link="finger_b"/><axis xyz="-1 0 0"/>
+    <limit lower="0" upper="0.04" effort="20" velocity="0.1"/><mimic joint="ja"/></joint>
+</robot>"""
+
+
+def test_fingers_that_pass_through_each_other_are_refused_naming_the_mirrored_axis(tmp_path, capsys):
+    """phosphobot's Piper: at 0 the fingers touch (a on -x, b on +x); as the joints grow each
+    slides through the other to the far side (axes of the wrong sign), so init once measured the
+    outer faces 21 mm apart as 'open' and -49 mm 'closed'.  Refused, exit 2, naming the joints."""
+    urdf = tmp_path / "crossing.urdf"
+    urdf.write_text(CROSSING)
+    with pytest.raises(GripperInitError, match="pass through each other") as exc:
+        measure_gripper(urdf)
+    msg = str(exc.value)
+    assert "'finger_a'" in msg and "'finger_b'" in msg and "<axis>" in msg and "ja=0.04" in msg
+    assert main(["gripper", "init", str(urdf), "--out", str(tmp_path / "g")]) == 2
+    assert "pass through each other" in capsys.readouterr().err and not (tmp_path / "g").exists()
+    # the same fingers with their axes the right way round (closing toward each other) are a gripper
+    fixed = CROSSING.replace('<axis xyz="1 0 0"/>', '<axis xyz="@"/>').replace('<axis xyz="-1 0 0"/>', '<axis xyz="1 0 0"/>')
+    urdf.write_text(fixed.replace('<axis xyz="@"/>', '<axis xyz="-1 0 0"/>'))
+    m = measure_gripper(urdf)
+    assert m.table_opening.max() == pytest.approx(0.08, abs=1e-3) and m.table_opening.min() == pytest.approx(0.0, abs=1e-3)

@@ -41,7 +41,10 @@ def markdown(rows) -> str:
         else:
             status = "ok / ok"
             objs = f"{len(r['confirmed'])} of {len(r['tried'])}: {', '.join(r['confirmed'])}"
-        lines.append(f"| {r['name']} | {r['source']} | {r['kind']} | {status} | {objs} | {r['trials_per_s'] or '-'} |")
+        kind = r["kind"]
+        if r.get("convex_pieces") and "convex pieces" not in kind:
+            kind += f"; convex pieces: {', '.join(r['convex_pieces'])}"
+        lines.append(f"| {r['name']} | {r['source']} | {kind} | {status} | {objs} | {r['trials_per_s'] or '-'} |")
     return "\n".join(lines)
 
 

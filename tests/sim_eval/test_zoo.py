@@ -1,9 +1,9 @@
 """The gripper zoo (issue K, section 3): every gripper of the installed packages and of each kind
 goes ``gripper init`` -> ``gripper check`` -> ``evaluate`` to a confirmed grasp on the project's
-box or bottle (the hinge jaw, 36 mm open, and the Piper on the L bracket), each command as a user
-runs it, or is refused by init with exit 2 and a message that names the cause, or (grippers not
-handled yet: the Koch and SO-101 jaws) fails ``gripper check`` with the likely cause named
-(``tests/sim_eval/zoo.py``)."""
+box or bottle (the grippers too narrow for both: on the mug or the L bracket), each command as a
+user runs it, or is refused by init with exit 2 and a message that names the cause (phosphobot's
+Piper: fingers that pass through each other), or (not handled yet: phosphobot's SO-100) fails
+``gripper check`` with the likely cause named (``tests/sim_eval/zoo.py``)."""
 from __future__ import annotations
 
 import pytest

@@ -97,3 +97,41 @@ def test_init_cuts_a_jaw_and_body_mesh_into_convex_pieces_and_the_simulation_col
     assert depth.min() > -1.5e-3
     # and the gripper works: the self-test holds the box
     assert main(["gripper", "check", str(out / "gripper.yaml"), "-q"]) == 0
+
+
+def test_the_arm_trial_collides_the_same_pieces(tmp_path):
+    """The hand merged under airo-models' UR5e by the project's assembly, described on the merged
+    robot: the arm's MuJoCo model cuts the jaw's mesh into the same pieces as the floating one."""
+    import os
+
+    import airo_models
+    import mujoco
+
+    from assembly import URDFAssemblyManager
+    from sim_eval import GraspEvaluator
+
+    (tmp_path / "hand").mkdir()
+    l_mesh().export(str(tmp_path / "hand" / "l_jaw.obj"))
+    (tmp_path / "hand" / "l_jaw.urdf").write_text(URDF)
+    mgr = URDFAssemblyManager(robot_name="ur5e_l_jaw")
+    assert mgr.add_component("arm", os.path.join(os.path.dirname(airo_models.__file__), "arms", "ur5e", "ur5e.urdf"),
+                             attach_link="tool0")
+    assert mgr.add_component("hand", tmp_path / "hand" / "l_jaw.urdf")
+    robot = tmp_path / "robot" / "ur5e_l_jaw.urdf"
+    mgr.merge_urdfs(str(robot))
+    assert main(["gripper", "init", str(robot), "--root-link", "palm_jaw", "--out", str(tmp_path / "g"), "-q"]) == 0
+    g = load_gripper(tmp_path / "g" / "gripper.yaml")
+    assert g.convex_pieces == {"palm_jaw": [0]}
+    box = trimesh.creation.box([0.04, 0.04, 0.06])
+    box.apply_translation([0, 0, 0.03])
+    pose = np.eye(4)
+    pose[:3, 3] = [0.5, 0.0, 0.0]
+
+    def jaw_geoms(model):
+        body = model.body("palm_jaw").id
+        return sum(model.geom_bodyid[k] == body and model.geom_type[k] == mujoco.mjtGeom.mjGEOM_MESH
+                   for k in range(model.ngeom))
+
+    arm = GraspEvaluator(box.vertices, box.faces, object_pose=pose, gripper=g, robot=robot, robot_base=(0, 0, 0, 0))
+    floating = GraspEvaluator(box.vertices, box.faces, object_pose=pose, gripper=g)
+    assert jaw_geoms(arm.model) == jaw_geoms(floating._runner.model) >= 2

@@ -68,14 +68,16 @@ def _urdf_checks(g) -> list[Check]:
         if j.type not in ("prismatic", "revolute"):
             problems.append(f"finger joint {fj.name!r} is {j.type}, not prismatic or revolute")
             continue
-        if j.limit is None or j.limit.lower is None or j.limit.upper is None:
+        if j.limit is None:
             problems.append(f"finger joint {fj.name!r} has no <limit lower upper>")
             continue
+        lower = 0.0 if j.limit.lower is None else float(j.limit.lower)  # the URDF's defaults, as init reads them
+        upper = 0.0 if j.limit.upper is None else float(j.limit.upper)
         for opening in g.opening_range:
             q = g.joint_values(opening)[fj.name]
-            if not j.limit.lower - 1e-6 <= q <= j.limit.upper + 1e-6:
+            if not lower - 1e-6 <= q <= upper + 1e-6:
                 problems.append(f"opening {opening} m needs {fj.name}={q:.4g}, outside its limits "
-                                f"[{j.limit.lower}, {j.limit.upper}] (check the gains/offset or the kinematics table)")
+                                f"[{lower}, {upper}] (check the gains/offset or the kinematics table)")
         if g.version == 1 and j.mimic is not None and j.mimic.joint in g.drive_joints:
             continue
         if j.mimic is not None:

@@ -563,15 +563,26 @@ def _search(robot, root: str, urdf: Path, progress: Progress | None) -> _Found:
     lims = {}
     for n in driven:
         lim = robot.joint_map[n].limit
-        if lim is None or lim.lower is None or lim.upper is None or not lim.upper > lim.lower:
-            raise GripperInitError(f"{urdf}: joint {n!r} has no usable <limit lower upper>")
-        lims[n] = (float(lim.lower), float(lim.upper))
+        if lim is None:
+            raise GripperInitError(f"{urdf}: joint {n!r} has no <limit lower upper>: add its travel (m or rad)")
+        lower = 0.0 if lim.lower is None else float(lim.lower)  # the URDF's defaults
+        upper = 0.0 if lim.upper is None else float(lim.upper)
+        if not upper > lower:
+            raise GripperInitError(f"{urdf}: joint {n!r} has no range (<limit lower={lower:g} upper={upper:g}>): a "
+                                   "finger joint needs upper > lower; set the finger's travel")
+        lims[n] = (lower, upper)
     _stage(progress, f"reading the collision geometry of the {len(sub)} link(s) under {root!r}")
     hand = _Hand(robot, root, urdf)
     points = hand.points
     bare = [robot.joint_map[n].child for n in driven
             if not any(ln in points for ln in subtree_links(robot, robot.joint_map[n].child))]
     if bare:
+        seen = [ln for ln in bare if any(robot.link_map[k].visuals for k in subtree_links(robot, ln))]
+        if seen:
+            raise GripperInitError(
+                f"{urdf}: the finger link(s) {seen} moved by {driven} have <visual> but no <collision> geometry: the "
+                "simulation and the box model need it; add a <collision> to each (its <visual> geometry, or a box "
+                "around the pad) and run init again")
         raise GripperInitError(
             f"{urdf}: the finger link(s) {bare} moved by {driven} have no collision geometry: a gripper body sold "
             "without fingertips? Attach the fingertips' URDF to them (graspkit assemble, as sensors or parts) and run "
@@ -668,12 +679,24 @@ def _find_hand(robot, urdf: Path, progress: Progress | None) -> tuple[_Found, li
     found, failed = [], {}
     for r in roots:
         try:
-            found.append(_search(robot, r, urdf, progress))
+            f = _search(robot, r, urdf, progress)
+            _opening_table(f, urdf, [], None)  # the test init applies next: a pan-tilt head fails it
+            found.append(f)
         except GripperInitError as exc:
             failed[r] = str(exc).removeprefix(f"{urdf}: ")
             log.info("no hand under %r: %s", r, failed[r])
     if len(found) == 1:
         f = found[0]
+        # the one that measures is short of a chain that does not (a head beside an arm whose hand fails)
+        longer = {r: _actuated_above(robot, r) for r in failed}
+        longer = {r: d for r, d in longer.items() if d >= _actuated_above(robot, f.root) + 2}
+        if longer:
+            r = max(longer, key=longer.get)
+            raise GripperInitError(
+                f"{urdf}: a robot; only the subtree under {f.root!r} ({_actuated_above(robot, f.root)} actuated joints "
+                f"above it: a head or a tool?) measures as a parallel gripper, and the one at the end of the longest "
+                f"chain, under {r!r} ({longer[r]} actuated joints above), does not: {failed[r]}. Mend that hand, or "
+                f"give --root-link {f.root} if that subtree is the gripper")
         return f, [f"guessed: a robot; the hand is the subtree under {f.root!r}, the lowest link carrying the finger "
                    f"joints {f.driven}" + (f" and their mimics {f.mimics}" if f.mimics else "")
                    + f" (give --root-link {f.root} to say so)"]

@@ -272,3 +272,55 @@ def test_fingers_that_pass_through_each_other_are_refused_naming_the_mirrored_ax
     urdf.write_text(fixed.replace('<axis xyz="@"/>', '<axis xyz="-1 0 0"/>'))
     m = measure_gripper(urdf)
     assert m.table_opening.max() == pytest.approx(0.08, abs=1e-3) and m.table_opening.min() == pytest.approx(0.0, abs=1e-3)
+
+
+def test_a_missing_limit_lower_is_the_urdf_default_0_and_an_empty_range_is_told(tmp_path, capsys):
+    from zoo import PADS_ONLY
+
+    urdf = tmp_path / "hand.urdf"
+    urdf.write_text(PADS_ONLY.replace('lower="0.0" ', ""))  # compas_fab's Panda: <limit upper="0.04" ...>
+    m = measure_gripper(urdf, root_link="panda_hand")
+    assert m.table_opening.max() == pytest.approx(0.08, abs=1e-3)
+    urdf.write_text(PADS_ONLY.replace('upper="0.04"', 'upper="0.0"'))  # hello-robot's Stretch SG3: [0, 0]
+    assert main(["gripper", "init", str(urdf), "--out", str(tmp_path / "g"), "--root-link", "panda_hand"]) == 2
+    assert "no range (<limit lower=0 upper=0>)" in capsys.readouterr().err
+
+
+def test_fingers_with_only_visual_geometry_are_told_to_add_a_collision(tmp_path, capsys):
+    from zoo import PADS_ONLY
+
+    text = PADS_ONLY
+    for side in ("0.005", "-0.005"):  # each finger's pad box as a <visual> instead of a <collision>
+        old = f'<collision><origin xyz="0 {side} 0.045"/><geometry><box size="0.0176 0.01 0.0176"/></geometry></collision>'
+        assert old in text
+        text = text.replace(old, old.replace("collision>", "visual>"))
+    urdf = tmp_path / "hand.urdf"
+    urdf.write_text(text)
+    assert main(["gripper", "init", str(urdf), "--out", str(tmp_path / "g"), "--root-link", "panda_hand"]) == 2
+    err = capsys.readouterr().err
+    assert "have <visual> but no <collision> geometry" in err and "without fingertips" not in err
+
+
+def test_a_pan_tilt_head_is_not_taken_for_the_hand(tmp_path):
+    """mani-skill's Fetch (requirements/zoo.lock): its pan-tilt head once measured as a second
+    gripper.  Candidates now pass the same antipodal test init applies next, so the head drops out
+    (its 'pads' are never within 30 deg of parallel) and the hand is found alone; with the hand's
+    travel emptied, init refuses naming the hand's own cause, never describing the head."""
+    import re
+
+    from zoo import _registry
+
+    src = _registry("mani_skill/assets/robots/fetch/fetch.urdf")
+    assert src.is_file(), f"{src} is missing: `make setup` installs requirements/zoo.lock"
+    m = measure_gripper(src)
+    assert m.root_link == "gripper_link" and set(m.pads) == {"l_gripper_finger_link", "r_gripper_finger_link"}
+    text = re.sub(r'filename="([^"/][^"]*)"', lambda g: f'filename="{src.parent / g.group(1)}"', src.read_text())
+    old = '<limit effort="60" lower="0.0" upper="0.05" velocity="0.05"/>'
+    assert text.count(old) == 2
+    broken = tmp_path / "fetch.urdf"
+    broken.write_text(text.replace(old, old.replace('upper="0.05"', 'upper="0.0"')))
+    with pytest.raises(GripperInitError) as exc:
+        measure_gripper(broken)
+    msg = str(exc.value)
+    assert "under 'gripper_link': joint 'r_gripper_finger_joint' has no range" in msg
+    assert "never within 30 deg of parallel" in msg  # the head, and why it is no gripper

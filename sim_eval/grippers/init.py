@@ -182,12 +182,30 @@ def _load(urdf: Path):
 
     if not urdf.is_file():
         raise GripperInitError(f"URDF {str(urdf)!r} does not exist")
+    _check_is_urdf(urdf)
     try:
         robot = load_yourdfpy(urdf, build_scene_graph=False)  # forward kinematics: _Hand; meshes: _link_points
     except Exception as exc:  # yourdfpy raises many kinds
         raise GripperInitError(f"{urdf}: yourdfpy cannot read it ({type(exc).__name__}: {exc})") from exc
     _check_tree(robot, urdf)
     return robot
+
+
+def _check_is_urdf(urdf: Path) -> None:
+    """:class:`GripperInitError` unless the file is XML whose root element is ``<robot>`` (a mesh,
+    an MJCF or a xacro given by mistake is told so, not as yourdfpy's KeyError)."""
+    from lxml import etree
+
+    try:
+        tag = next(etree.iterparse(str(urdf), events=("start",), resolve_entities=False, no_network=True))[1].tag
+    except (etree.XMLSyntaxError, StopIteration, OSError) as exc:
+        raise GripperInitError(f"{urdf}: not a URDF (not XML: {exc}); give the robot's .urdf file") from None
+    name = etree.QName(tag).localname if isinstance(tag, str) else ""
+    if name != "robot":
+        hint = " (an MJCF model: graspkit reads URDF)" if name == "mujoco" else (
+            " (COLLADA: a mesh, not a robot)" if name == "COLLADA" else "")
+        raise GripperInitError(f"{urdf}: not a URDF: its root element is <{name}>, not <robot>{hint}; give the "
+                               "robot's .urdf file (expand a .xacro first)")
 
 
 def _check_tree(robot, urdf: Path) -> None:
@@ -1227,7 +1245,7 @@ def _urdf_reference(urdf: Path, out_dir: Path) -> str:
         return str(urdf)
 
 
-def _unusable_measurement(m: MeasuredGripper, exc: Exception) -> str:
+def _unusable_measurement(m: MeasuredGripper, exc) -> str:
     """Why a measured description fails its own checks, in the URDF's terms, and what to do."""
     a, b = m.pads
     opening = float(m.table_opening[0]) if len(m.table_opening) else float("nan")
@@ -1240,9 +1258,9 @@ def _unusable_measurement(m: MeasuredGripper, exc: Exception) -> str:
                  "cannot be bounded below the fingertips")
     else:
         cause = "a measured value is out of range"
-    return (f"{m.urdf}: gripper init measured a description that does not describe a gripper: {cause} ({exc}). "
+    return (f"{m.urdf}: gripper init measured a description that does not describe a gripper: {cause}. "
             f"Give --root-link of the hand if the subtree holds more, or write gripper.yaml by hand from "
-            f"data/grippers/README.md; nothing was written")
+            f"data/grippers/README.md; nothing was written (the description's own check: {exc})")
 
 
 def write_description(m: MeasuredGripper, out_dir: str | os.PathLike, force: bool = False,
@@ -1264,7 +1282,7 @@ def write_description(m: MeasuredGripper, out_dir: str | os.PathLike, force: boo
     try:
         g = gripper_from_copy(text, path)  # the file as a user will load it
     except GripperError as exc:  # our own measurement is off: say what it measured, write nothing
-        raise GripperInitError(_unusable_measurement(m, exc)) from None
+        raise GripperInitError(_unusable_measurement(m, str(exc).removeprefix(f"{path}: "))) from None
     cov = box_model_coverage(g)
     line = (f"measured: the box model covers {cov['fraction'] * 100:.1f} % of the collision hulls (points 4 mm apart) over the "
             f"{cov['rows']} table rows (worst: {cov['worst_link']!r}, {cov['worst_outside'] * 1000:.1f} mm outside)")

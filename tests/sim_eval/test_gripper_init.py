@@ -196,7 +196,7 @@ def test_a_measurement_that_fails_its_own_checks_is_refused_naming_it_and_nothin
         write_description(m, tmp_path / "g")
     msg = str(err.value)
     assert says in msg and str(m.urdf) in msg and "'left_finger'" in msg and "nothing was written" in msg
-    assert not (tmp_path / "g" / "gripper.yaml").exists()
+    assert not (tmp_path / "g" / "gripper.yaml").exists() and str(tmp_path / "g") not in msg  # no path of a file never written
 
 
 def test_a_continuous_servo_horn_beside_the_finger_joints_is_held_not_refused(tmp_path):
@@ -324,3 +324,16 @@ def test_a_pan_tilt_head_is_not_taken_for_the_hand(tmp_path):
     msg = str(exc.value)
     assert "under 'gripper_link': joint 'r_gripper_finger_joint' has no range" in msg
     assert "never within 30 deg of parallel" in msg  # the head, and why it is no gripper
+
+
+def test_a_mesh_or_another_file_given_as_the_urdf_is_told_so(tmp_path, capsys):
+    import airo_models
+
+    dae = Path(airo_models.__file__).parent / "grippers" / "robotiq_2f_85" / "meshes" / "collision" / \
+        "robotiq_arg2f_85_inner_knuckle.dae"
+    for path, says in ((dae, "its root element is <COLLADA>, not <robot> (COLLADA: a mesh"),
+                       (ROOT / "data" / "objects" / "box.obj", "not a URDF (not XML")):
+        assert main(["gripper", "init", str(path), "--out", str(tmp_path / "g")]) == 2
+        err = capsys.readouterr().err
+        assert says in err and "KeyError" not in err, err
+    assert not (tmp_path / "g").exists()

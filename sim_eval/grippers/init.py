@@ -196,10 +196,13 @@ def _check_is_urdf(urdf: Path) -> None:
     an MJCF or a xacro given by mistake is told so, not as yourdfpy's KeyError)."""
     from lxml import etree
 
-    try:
-        tag = next(etree.iterparse(str(urdf), events=("start",), resolve_entities=False, no_network=True))[1].tag
-    except (etree.XMLSyntaxError, StopIteration, OSError) as exc:
+    try:  # recovering, as yourdfpy reads (pybullet's wsg50 says <?xml version="0.0"?>)
+        root = etree.parse(str(urdf), etree.XMLParser(recover=True, resolve_entities=False, no_network=True)).getroot()
+    except (etree.XMLSyntaxError, OSError) as exc:
         raise GripperInitError(f"{urdf}: not a URDF (not XML: {exc}); give the robot's .urdf file") from None
+    if root is None:
+        raise GripperInitError(f"{urdf}: not a URDF (not XML); give the robot's .urdf file")
+    tag = root.tag
     name = etree.QName(tag).localname if isinstance(tag, str) else ""
     if name != "robot":
         hint = " (an MJCF model: graspkit reads URDF)" if name == "mujoco" else (

@@ -421,7 +421,8 @@ def test_two_hands_are_an_explained_error_asking_for_root_link(tmp_path, capsys)
 
     robot = robot_with_hands(tmp_path / "two.urdf", 1 + 2 * 10, hands=2)
     with pytest.raises(GripperInitError, match=r"2 subtrees that measure as parallel grippers, under "
-                                               r"\['h0_palm', 'h1_palm'\]; give --root-link"):
+                                               r"\['h0_palm', 'h1_palm'\] \(6 actuated joints above, 6 actuated "
+                                               r"joints above\); give --root-link"):  # a tie: no arm is longer
         measure_gripper(robot)
     assert measure_gripper(robot, root_link="h1_palm").pads == ("h1_left_finger", "h1_right_finger")
     assert _init_cli(robot, tmp_path / "g") == 2

@@ -44,7 +44,7 @@ def self_test_box(gripper) -> tuple[np.ndarray, np.ndarray]:
 
 def _urdf_checks(g) -> list[Check]:
     from sim_eval.assets import load_yourdfpy
-    from sim_eval.grippers.init import subtree_links
+    from sim_eval.grippers.init import joint_range, subtree_links
 
     out: list[Check] = []
     try:
@@ -68,11 +68,11 @@ def _urdf_checks(g) -> list[Check]:
         if j.type not in ("prismatic", "revolute"):
             problems.append(f"finger joint {fj.name!r} is {j.type}, not prismatic or revolute")
             continue
-        if j.limit is None:
+        rng = joint_range(j)  # the URDF's defaults, as init reads them
+        if rng is None:
             problems.append(f"finger joint {fj.name!r} has no <limit lower upper>")
             continue
-        lower = 0.0 if j.limit.lower is None else float(j.limit.lower)  # the URDF's defaults, as init reads them
-        upper = 0.0 if j.limit.upper is None else float(j.limit.upper)
+        lower, upper = rng
         for opening in g.opening_range:
             q = g.joint_values(opening)[fj.name]
             if not lower - 1e-6 <= q <= upper + 1e-6:

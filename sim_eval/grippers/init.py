@@ -485,6 +485,8 @@ class _Found:
     x: np.ndarray
     faces: dict = field(default_factory=dict)  # pad link -> {"box", "normal"}: its facing surface (pads.py)
     held: list = field(default_factory=list)  # continuous joints beside the drive (a servo horn), held at 0
+    #: the opening table once made (:func:`_opening_table`): rows, worlds, openings and its report lines
+    table: tuple | None = None
 
     def pads_at(self, q: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
         """The two pads' facing-surface points in the root frame at ``q``."""
@@ -583,11 +585,10 @@ def _search(robot, root: str, urdf: Path, progress: Progress | None) -> _Found:
     mimics = sorted(n for n, j in robot.joint_map.items() if j.mimic is not None and n in inside)
     lims = {}
     for n in driven:
-        lim = robot.joint_map[n].limit
-        if lim is None:
+        rng = joint_range(robot.joint_map[n])
+        if rng is None:
             raise GripperInitError(f"{urdf}: joint {n!r} has no <limit lower upper>: add its travel (m or rad)")
-        lower = 0.0 if lim.lower is None else float(lim.lower)  # the URDF's defaults
-        upper = 0.0 if lim.upper is None else float(lim.upper)
+        lower, upper = rng
         if not upper > lower:
             raise GripperInitError(f"{urdf}: joint {n!r} has no range (<limit lower={lower:g} upper={upper:g}>): a "
                                    "finger joint needs upper > lower; set the finger's travel")
@@ -663,6 +664,15 @@ def _search(robot, root: str, urdf: Path, progress: Progress | None) -> _Found:
     return _Found(root, sub, driven, mimics, lims, hand, open_q, closed_q, a, b, x, faces, held)
 
 
+def joint_range(joint) -> tuple[float, float] | None:
+    """``(lower, upper)`` of a yourdfpy joint's ``<limit>``, a missing bound the URDF's default 0
+    (compas_fab's Panda gives only ``upper``); None without ``<limit>``."""
+    lim = joint.limit
+    if lim is None:
+        return None
+    return (0.0 if lim.lower is None else float(lim.lower), 0.0 if lim.upper is None else float(lim.upper))
+
+
 def _check_not_crossing(urdf: Path, driven, a: str, b: str, x: np.ndarray, open_q: dict, closed_q: dict,
                         w_open: dict, w_closed: dict) -> None:
     """:class:`GripperInitError` when the pads swap sides along the closing axis between the open
@@ -701,7 +711,7 @@ def _find_hand(robot, urdf: Path, progress: Progress | None) -> tuple[_Found, li
     for r in roots:
         try:
             f = _search(robot, r, urdf, progress)
-            _opening_table(f, urdf, [], None)  # the test init applies next: a pan-tilt head fails it
+            _opening_table(f, urdf, [], progress)  # the test init applies next (kept for it): a pan-tilt head fails it
             found.append(f)
         except GripperInitError as exc:
             failed[r] = str(exc).removeprefix(f"{urdf}: ")
@@ -783,7 +793,19 @@ def _hand_of(robot, urdf: Path, root_link: str | None, progress: Progress | None
 def _opening_table(found: _Found, urdf: Path, report: list[str],
                    progress: Progress | None) -> tuple[list[dict], list[tuple], np.ndarray]:
     """Step 4: the joint values, the pads' facing-surface points (root frame) and the opening of
-    each row from open to closed, ending where the opening stops falling (said in ``report``)."""
+    each row from open to closed, ending where the opening stops falling (said in ``report``).
+    Made once per ``found`` (the hand search tests each candidate with it; the measurement reuses it)."""
+    if found.table is None:
+        lines: list[str] = []
+        found.table = (*_tabulate(found, urdf, lines, progress), lines)
+    rows, worlds, openings, lines = found.table
+    report.extend(lines)
+    return rows, worlds, openings
+
+
+def _tabulate(found: _Found, urdf: Path, report: list[str],
+              progress: Progress | None) -> tuple[list[dict], list[tuple], np.ndarray]:
+    """:func:`_opening_table`'s work."""
     driven, open_q, closed_q, a, b, x = found.driven, found.open_q, found.closed_q, found.a, found.b, found.x
     _stage(progress, f"tabulating the opening over {SAMPLES} rows between pads {a!r} and {b!r}")
     ts = _antipodal_window(found, urdf, report)

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from assembly.inertia import MOVING_LINK_MASS
+
 log = logging.getLogger(__name__)
 
 __all__ = ["Check", "check_gripper_description", "self_test_box", "self_test_cause"]
@@ -100,9 +102,12 @@ def _urdf_checks(g) -> list[Check]:
         return m + sum(rigid_mass(c) for c in fixed_kids.get(link, []))
 
     massless = sorted(n for n in moving if not rigid_mass(n) > 0)
-    out.append(Check("masses", not massless, f"moving link(s) {massless} have no <inertial><mass> (nor does anything "
-                     "fixed to them); add one (the assembly computes a missing <inertia> from it)" if massless else
-                     f"{len(moving)} moving link(s) have a mass"))
+    if massless:  # the simulation's merge gives them a small mass (assembly.inertia.complete_moving_masses)
+        out.append(Check("masses", True, f"moving link(s) {massless} have no <inertial><mass> (nor does anything "
+                         f"fixed to them); the simulation gives each {MOVING_LINK_MASS:g} kg with the inertia of its "
+                         "collision geometry: add the real mass to the URDF if you know it", warn=True))
+    else:
+        out.append(Check("masses", True, f"{len(moving)} moving link(s) have a mass"))
     pads = []
     if g.pads:
         for p in g.pads:

@@ -55,6 +55,9 @@ TIE = 0.002  # m: pad pairs approaching within this of the best are told apart b
 PATCH = 0.002  # m: pad vertices this close to the facing surface make the contact patch
 FACE_PATCH = 0.0002  # m: the same for the facing surfaces' dense points (a finger slanted by 3 deg behind its pad is not the pad)
 PAIR_CONE_DEG = 15.0  # the generator's default antipodal cone (AntipodalSamplerCfg.max_angle)
+TURN_DEG = 5.0  # faces whose angle changes more than this over the drive turn (a rotating jaw)
+LONG_FACE = 0.03  # m: turning faces overlapping longer than this along the approach hold an object at their tips ...
+TIP_BAND = 0.015  # m: ... in this last part of their overlap toward the tips
 MAX_JAW_FORCE = 1000.0  # N: an effort giving more than this at the jaws is not a real limit
 GUESS_JAW_FORCE = 100.0  # N
 GUESS_JAW_SPEED = 0.05  # m/s
@@ -808,7 +811,9 @@ def _tabulate(found: _Found, urdf: Path, report: list[str],
     """:func:`_opening_table`'s work."""
     driven, open_q, closed_q, a, b, x = found.driven, found.open_q, found.closed_q, found.a, found.b, found.x
     _stage(progress, f"tabulating the opening over {SAMPLES} rows between pads {a!r} and {b!r}")
-    ts = _antipodal_window(found, urdf, report)
+    ts, best = _antipodal_window(found, urdf, report)
+    if best is not None:
+        _tip_faces(found, best, report)
     rows = [_drive_row(open_q, closed_q, t) for t in ts]
     worlds = [found.pads_at(r) for r in rows]
     openings = np.array([_gap(pa, pb, x) for pa, pb in worlds])
@@ -824,21 +829,26 @@ def _tabulate(found: _Found, urdf: Path, report: list[str],
     return rows, worlds, openings
 
 
-def _antipodal_window(found: _Found, urdf: Path, report: list[str]) -> np.ndarray:
+def _antipodal_window(found: _Found, urdf: Path, report: list[str]) -> tuple[np.ndarray, dict | None]:
     """The table's drive fractions (0 open, 1 closed): the whole drive, or where the pads' facing
     surfaces turn (a rotating jaw), the part of it around the most nearly parallel pose where
     they stay within twice the generator's pair cone: a jaw swung wide open makes no antipodal
-    pair, and a box model sized for it would cover the hand poorly (said in ``report``)."""
+    pair, and a box model sized for it would cover the hand poorly (said in ``report``).  With
+    them, the drive row where the faces are most nearly parallel when they turn by more than
+    :data:`TURN_DEG` over the drive, else None."""
     full = np.linspace(0.0, 1.0, SAMPLES)
     if not found.faces:
-        return full
+        return full, None
     fine = np.linspace(0.0, 1.0, 4 * (SAMPLES - 1) + 1)
     rows = [_drive_row(found.open_q, found.closed_q, t) for t in fine]
     ang = np.degrees(_face_angles(found.hand, found.a, found.b, found.faces, rows))
     limit = 2 * PAIR_CONE_DEG
-    if not np.isfinite(ang).all() or ang.max() <= limit:
-        return full
+    if not np.isfinite(ang).all():
+        return full, None
     k = int(np.argmin(ang))
+    best = rows[k] if ang.max() - ang[k] > TURN_DEG else None
+    if ang.max() <= limit:
+        return full, best
     if ang[k] > limit:
         raise GripperInitError(f"{urdf}: the facing surfaces of pads {found.a!r} and {found.b!r} are never within "
                                f"{limit:g} deg of parallel as {found.driven} close (at best {ang[k]:.0f} deg): the "
@@ -856,7 +866,41 @@ def _antipodal_window(found: _Found, urdf: Path, report: list[str]) -> np.ndarra
                   f"{ang[k]:.1f} deg at best); the table covers the drive where they are within {limit:g} deg "
                   "(twice the generator's pair cone, where the jaws make an antipodal pair): "
                   + ", ".join(f"{n} {q0[n]:+.4g} -> {q1[n]:+.4g}" for n in found.driven))
-    return np.linspace(fine[lo], fine[hi], SAMPLES)
+    return np.linspace(fine[lo], fine[hi], SAMPLES), best
+
+
+def _tip_faces(found: _Found, q: dict, report: list[str]) -> None:
+    """Long faces that turn (a rotating jaw whose face runs the length of the finger) open as a V:
+    the gap between them is smallest at one end and an object sits where the V is as wide as it,
+    so the smallest gap (the opening, :func:`_gap`) would not be where a grasp touches.  Where the
+    faces overlap by more than :data:`LONG_FACE` along the approach at ``q`` (their most nearly
+    parallel pose), each face is cut to its part within :data:`TIP_BAND` of the overlap's end
+    toward the fingertips, where such jaws hold what they grasp (``found.faces`` changed, said
+    in ``report``)."""
+    a, b, x = found.a, found.b, found.x
+    pa, pb = found.pads_at(q)
+    if not len(pa) or not len(pb):
+        return
+    mid = 0.5 * (pa.mean(0) + pb.mean(0))
+    z = mid - (mid @ x) * x
+    if np.linalg.norm(z) < 1e-6:
+        return
+    z /= np.linalg.norm(z)
+    za, zb = pa @ z, pb @ z
+    lo, hi = max(za.min(), zb.min()), min(za.max(), zb.max())
+    if hi - lo <= LONG_FACE:
+        return
+    from sim_eval.grippers.pads import FACE_MARGIN
+
+    T = found.hand.transforms(q)
+    for ln, p, zz in ((a, pa, za), (b, pb, zb)):
+        tip = p[(zz >= hi - TIP_BAND) & (zz <= hi)]
+        local = (tip - T[ln][:3, 3]) @ T[ln][:3, :3]  # root -> link frame
+        found.faces[ln] = {"box": np.stack([local.min(0) - FACE_MARGIN, local.max(0) + FACE_MARGIN]),
+                           "normal": found.faces[ln]["normal"]}
+    report.append(f"measured: the pads' faces turn as the jaws close and overlap by {(hi - lo) * 1000:.0f} mm along "
+                  f"the approach, so they open as a V and hold an object near their tips: the faces are taken as "
+                  f"their last {TIP_BAND * 1000:.0f} mm toward the fingertips")
 
 
 def _grasp_axes(found: _Found, worlds: list[tuple],

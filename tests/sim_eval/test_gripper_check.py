@@ -53,7 +53,6 @@ CASES = {
                             .replace("max_open_length: 0.1", "max_open_length: 0.14"), None,
                             "finger_joints", "outside its limits"),
     "wrong root link": (lambda y: y.replace("root_link: palm", "root_link: hand"), None, "root_link", "'hand'"),
-    "massless finger": (None, _drop_in_link("left_finger", "<inertial>", "</inertial>"), "masses", "left_finger"),
     "finger without collision": (None, _drop_in_link("right_finger", "<collision>", "</collision>"), "pads",
                                  "right_finger_joint"),
     "malformed yaml": (lambda y: y + "\n  bad: [unclosed\n", None, "description", "gripper.yaml"),
@@ -70,6 +69,17 @@ def test_gripper_check_catches(case, tmp_path, capsys):
     assert main(["gripper", "check", str(path), "--trials", "0", "-q"]) == 1
     out = capsys.readouterr().out
     assert out.startswith("FAIL") and message in out
+
+
+def test_a_massless_finger_gets_the_simulations_small_mass_and_a_warning(tmp_path):
+    """A finger without <inertial> (compas_fab's Panda has none): the simulation's merge gives it
+    0.01 kg with its collision geometry's inertia, as it does for an assembled robot; check warns
+    naming the link and the self-test runs on that mass and holds the box."""
+    path = _variant(tmp_path, None, _drop_in_link("left_finger", "<inertial>", "</inertial>"))
+    checks = {c.name: c for c in check_gripper_description(path, sim_trials=4)}
+    assert all(c.ok for c in checks.values()), [(c.name, c.message) for c in checks.values() if not c.ok]
+    assert checks["masses"].warn and "'left_finger'" in checks["masses"].message and "0.01 kg" in checks["masses"].message
+    assert "4/4 grasps" in checks["self_test"].message
 
 
 def test_a_weak_gripper_fails_the_self_test(tmp_path):

@@ -16,7 +16,7 @@ from graspkit_cli.main import main
 
 ROOT = Path(__file__).resolve().parents[2]
 
-from zoo import HINGE, SLIDE  # the URDFs, written from their dimensions
+from zoo import HINGE, LONG_HINGE, SLIDE  # the URDFs, written from their dimensions
 
 
 def _described(tmp_path, text: str):
@@ -84,3 +84,31 @@ def test_init_says_where_a_rotating_jaw_makes_an_antipodal_pair(tmp_path):
     (tmp_path / "s").mkdir()
     slide = _described(tmp_path / "s", SLIDE)
     assert "the pads' faces stay parallel (within 0.0 deg)" in Path(slide.source).read_text()
+
+
+def test_a_long_rotating_jaw_is_measured_at_its_tips_where_its_v_holds_an_object(tmp_path):
+    """LONG_HINGE's 70 mm jaw turns about a hinge 60 mm below its face, so its whole face closes at
+    much the same rate and the faces open as a V.  The opening and the pad middle are measured
+    where such jaws hold an object, the last 15 mm of the faces toward the tips; not at the
+    smallest gap, which lies at the V's narrow end.  Reference, from the URDF's dimensions (palm
+    frame): the moving face's point h along the jaw at hinge angle q is at
+    x = -25 + 5 cos q + h sin q (mm), the fixed face at x = 25 mm, the faces' tips at z = 110 mm."""
+    g = _described(tmp_path, LONG_HINGE)
+    assert "open as a V and hold an object near their tips" in Path(g.source).read_text()
+
+    def x_moving(h, q):
+        return -0.025 + 0.005 * np.cos(q) + h * np.sin(q)
+
+    # closed (q = 0.25, closing past parallel): narrowest at the very tip, h = 130 mm
+    assert g.table_opening[0] == pytest.approx(0.025 - x_moving(0.13, 0.25), abs=5e-4)
+    # open (q = -0.35): narrowest at the band's lower edge, h = 115..118 mm (the faces cut
+    # through 3 mm triangles); at the face's foot (h = 60 mm) the gap is 65.9 mm, not this
+    widest = float(g.table_opening[-1])
+    assert 0.025 - x_moving(0.115, -0.35) - 5e-4 <= widest <= 0.025 - x_moving(0.118, -0.35) + 5e-4
+    assert widest > 0.025 - x_moving(0.06, -0.35) + 0.015
+    # the pad middle stays in the tip band (z 95..110 mm) at every row
+    assert np.all((g.table_tcp[:, 2] > 0.095 - 1e-3) & (g.table_tcp[:, 2] < 0.110 + 1e-3)), g.table_tcp[:, 2]
+    assert main(["gripper", "check", str(g.source), "-q"]) == 0
+    res = _evaluate(tmp_path, g, [ROOT / "data" / "objects" / "box.obj"])
+    outcomes = [t["outcome"] for t in res["box"]["trials"]]
+    assert outcomes and outcomes[0] == "success", outcomes

@@ -44,6 +44,19 @@ HINGE = f"""<robot name="hinge_jaw">
     <axis xyz="0 1 0"/><limit lower="-0.3" upper="0.55" effort="2" velocity="3"/></joint>
 </robot>"""
 
+#: a fixed jaw and a 70 mm jaw hinged 60 mm below its face (a long jaw on a servo far behind it,
+#: like phosphobot's SO-100): its whole face closes at much the same rate, and the faces open as a V.
+#: Palm frame: the fixed face at x = 25 mm, z 40..110 mm; the moving face at x = -25 + 5 cos q + h sin q,
+#: z = -20 - 5 sin q + h cos q for h = 60..130 mm along the jaw (q: the hinge angle, + closing)
+LONG_HINGE = f"""<robot name="long_hinge_jaw">
+  {_link("palm", 0.3, "0 0 0.02", "0.08 0.04 0.04")}
+  {_link("fixed_jaw", 0.05, "0 0 0.035", "0.01 0.02 0.07")}
+  {_link("moving_jaw", 0.05, "0 0 0.095", "0.01 0.02 0.07")}
+  <joint name="fixed" type="fixed"><parent link="palm"/><child link="fixed_jaw"/><origin xyz="0.03 0 0.04"/></joint>
+  <joint name="hinge" type="revolute"><parent link="palm"/><child link="moving_jaw"/><origin xyz="-0.025 0 -0.02"/>
+    <axis xyz="0 1 0"/><limit lower="-0.35" upper="0.25" effort="4" velocity="3"/></joint>
+</robot>"""
+
 #: the Franka hand's kinematics with nothing but the two finger pads as collision geometry
 PADS_ONLY = """<robot name="franka_pads_only">
   <link name="panda_hand"><inertial><origin xyz="0 0 0.04"/><mass value="0.73"/>
@@ -129,10 +142,10 @@ def zoo() -> list[dict]:
              "convex pieces)", source="phosphobot 0.3.134 resources/urdf/koch/robot.urdf",
              urdf=_registry("resources/urdf/koch/robot.urdf"), root_link=None, expect="works",
              objects=("bottle", "mug")),
-        dict(name="so100 (phosphobot)", kind="one moving jaw, rotating, under its arm",
+        dict(name="so100 (phosphobot)", kind="one moving jaw, rotating, under its arm (long faces: held at their tips)",
              source="phosphobot 0.3.134 resources/urdf/so-100/urdf/so-100.urdf",
              urdf=_registry("resources/urdf/so-100/urdf/so-100.urdf"), root_link=None,
-             expect="check fails", reason="likely cause: the box model"),  # long rotating faces: see README
+             expect="works", objects=("box", "bottle")),  # long rotating faces: held at their tips
         dict(name="fetch", kind="prismatic pair, on a mobile manipulator with a pan-tilt head (init picks the hand)",
              source="mani-skill 3.0.1 assets/robots/fetch/fetch.urdf",
              urdf=_registry("mani_skill/assets/robots/fetch/fetch.urdf"), root_link=None, expect="works"),

@@ -22,6 +22,8 @@ link) and the simulator (drive joints, opening table, TCP, actuation).
       left_inner_finger_pad: {box: [[-0.011, -0.001, -0.019], [0.011, 0.004, 0.019]], normal: [0, 1, 0]}
     convex_pieces: {gripper_link: [1]}   # optional: pad <collision> elements (by index) the simulation
                                       # collides as convex pieces, not as one hull (init finds them)
+    collision_proxies: [hand_sc]      # optional: links whose collision geometry is a planner's
+                                      # self-collision envelope; neither simulated nor boxed (init finds them)
     kinematics:                       # forward kinematics, rows from open to closed
       q: [[0.0], [0.04], ...]         # drive joint values (one column per driven joint)
       opening: [0.0857, ...]          # m between the pads' contact surfaces
@@ -90,7 +92,7 @@ _PKG = "pkg://"
 
 #: Top-level keys a gripper.yaml may have (any version, then per version); others are warned about.
 _COMMON_KEYS = ("version", "name", "urdf", "root_link", "tcp", "box_model", "file_frame")
-_VERSION_KEYS = {1: ("fingers", "actuation"), 2: ("axes", "drive", "pads", "pad_faces", "convex_pieces", "kinematics",
+_VERSION_KEYS = {1: ("fingers", "actuation"), 2: ("axes", "drive", "pads", "pad_faces", "convex_pieces", "collision_proxies", "kinematics",
                                                           "opening_range")}
 
 #: A gripper.yaml is a few levels deep; deeper nesting (or a YAML alias that contains itself) is refused,
@@ -188,6 +190,9 @@ class GripperDescription:
     #: pad link -> indices of its <collision> elements the simulation collides as convex pieces
     #: (sim_eval.grippers.pieces), not through one convex hull (None: none)
     convex_pieces: dict | None = None
+    #: links whose collision geometry is a motion planner's self-collision envelope of another link
+    #: (``*_sc``): the simulation and the box model leave it out (empty: none)
+    collision_proxies: tuple[str, ...] = ()
     mimics: tuple[str, ...] = ()
     coupled: bool = False  # several driven joints move together (one motor): the sim couples them
     file_frame: FileFrame | None = None  # the frame grasp files use (None: built from the tcp, see FileFrame)
@@ -708,6 +713,10 @@ def _parse_v2(data: Mapping[str, Any], path: Path, box_model: GripperBoxModel, t
     pads = _names(data.get("pads"), "pads", where, count=2)
     pad_faces = _pad_faces(data.get("pad_faces"), pads, where)
     convex_pieces = _convex_pieces(data.get("convex_pieces"), pads, where)
+    proxies = _names(data.get("collision_proxies", []), "collision_proxies", where)
+    if set(proxies) & set(pads):
+        raise GripperError(f"{where}: 'collision_proxies' names the pad link(s) {sorted(set(proxies) & set(pads))}: "
+                           "a pad's collision geometry is what touches the object.")
     kin = _section(data, "kinematics", path)
     q = _matrix(kin.get("q"), "kinematics.q", where, cols=len(joints))
     opening = _matrix(kin.get("opening"), "kinematics.opening", where, cols=1)[:, 0]
@@ -749,7 +758,7 @@ def _parse_v2(data: Mapping[str, Any], path: Path, box_model: GripperBoxModel, t
         actuation=GripperActuation(max_finger_force=jaw_force, speed=speed, force=force,
                                    jaw_speed=float(speed * share.min())),
         table_q=q, table_opening=opening, table_tcp=ptcp, pads=pads, pad_faces=pad_faces, mimics=mimics,
-        coupled=coupled, convex_pieces=convex_pieces)
+        coupled=coupled, convex_pieces=convex_pieces, collision_proxies=tuple(proxies))
 
 
 def _convex_pieces(raw, pads: tuple[str, ...], where: str) -> dict | None:

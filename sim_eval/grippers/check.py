@@ -123,7 +123,11 @@ def _urdf_checks(g) -> list[Check]:
             if j is not None and not any(robot.link_map[n].collisions for n in subtree_links(robot, j.child)):
                 pads.append(f"finger joint {fj.name!r}: no link at or below {j.child!r} has collision geometry "
                             "(a gripper body sold without fingertips?)")
-    out.append(Check("pads", not pads, "; ".join(pads) or "every pad has collision geometry"))
+    for ln in g.collision_proxies:
+        if ln not in sub:
+            pads.append(f"collision_proxies: link {ln!r} is not below root_link {g.root_link!r} in {g.urdf_path}")
+    out.append(Check("pads", not pads, "; ".join(pads) or "every pad has collision geometry" + (
+        f"; collision geometry of {list(g.collision_proxies)} left out (collision_proxies)" if g.collision_proxies else "")))
     if problems or pads:
         return out
     out += _kinematics_checks(g)

@@ -94,6 +94,7 @@ class MeasuredGripper:
     report: list[str] = field(default_factory=list)
     pad_faces: dict = field(default_factory=dict)  # pad link -> {"box", "normal"}: its facing surface, link frame
     convex_pieces: dict = field(default_factory=dict)  # pad link -> collision indices collided as convex pieces
+    collision_proxies: list = field(default_factory=list)  # links whose collision geometry is left out
 
 
 HULL_EDGE = 0.004  # m: spacing of the points on each collision geom's convex hull
@@ -152,6 +153,45 @@ def _link_points(meshes: list, hull: bool = False, pieces=()) -> np.ndarray | No
                 pass
         pts.append(np.asarray(verts))
     return np.concatenate(pts) if pts else None
+
+
+PROXY_SHARE = 0.9  # a collision-only link enclosing this share of its parent's collision vertices is a proxy
+PROXY_TOL = 0.01  # m: how far outside the envelope's hull a vertex still counts as enclosed (envelopes are rough)
+
+
+def collision_proxies(robot, links, points: dict[str, np.ndarray]) -> list[str]:
+    """The links of ``links`` whose collision geometry is a motion planner's self-collision
+    envelope of another link (franka_description's and compas_fab's ``panda_hand_sc``: a
+    cylinder and spheres around the hand), not a surface that touches anything: a link with
+    collision geometry and no ``<visual>``, fixed to a link with both, whose collision geometry's
+    convex hull is larger than that link's and encloses at least :data:`PROXY_SHARE` of its
+    collision vertices (within :data:`PROXY_TOL`).
+    ``points``: each link's collision vertices in its frame (:func:`_link_points`)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    above = {j.child: j for j in robot.joint_map.values()}
+    out = []
+    for ln in links:
+        j = above.get(ln)
+        if (ln not in points or robot.link_map[ln].visuals or j is None or j.type != "fixed"
+                or j.parent not in points or not robot.link_map[j.parent].visuals or j.parent in out):
+            continue
+        try:
+            hull, inner = ConvexHull(points[ln]), ConvexHull(points[j.parent])
+        except (QhullError, ValueError):  # flat or too few points: no envelope
+            continue
+        T = j.origin if j.origin is not None else np.eye(4)  # the link's frame in its parent's
+        theirs = (points[j.parent] - T[:3, 3]) @ T[:3, :3]
+        eq = hull.equations
+        enclosed = np.mean(np.all(theirs @ eq[:, :3].T + eq[:, 3] <= PROXY_TOL, axis=1))
+        if hull.volume > inner.volume and enclosed >= PROXY_SHARE:
+            out.append(ln)
+    return out
+
+
+def _joint_above(robot, link: str) -> str:
+    """The name of the joint whose child is ``link``."""
+    return next(j.name for j in robot.joint_map.values() if j.child == link)
 
 
 def subtree_links(robot, root: str) -> list[str]:
@@ -262,7 +302,9 @@ class _Hand:
     The joints of the subtree are kept in an order where every joint comes after the one above
     it, so one pass gives every link's transform at a configuration (linear in the links)."""
 
-    def __init__(self, robot, root: str, urdf: Path):
+    def __init__(self, robot, root: str, urdf: Path, proxies=None):
+        """``proxies``: links whose collision geometry the hand leaves out (``collision_proxies``);
+        None: those :func:`collision_proxies` finds."""
         self.robot, self.root, self.urdf = robot, root, urdf
         kids: dict[str, list] = {}
         for j in robot.joint_map.values():
@@ -280,6 +322,11 @@ class _Hand:
                         for j in self.joints if j.mimic is not None}
         self._meshes: dict[str, list] = {}  # link -> its collision meshes, read once
         self.points = {ln: p for ln in sub if (p := _link_points(self.meshes(ln))) is not None}
+        #: links left out: a planner's self-collision envelopes (:func:`collision_proxies`)
+        self.proxies = tuple(collision_proxies(robot, sub, self.points) if proxies is None else
+                             (ln for ln in proxies if ln in self.points))
+        for ln in self.proxies:
+            self.points.pop(ln)
         self._centre = np.array([p.mean(0) for p in self.points.values()]).reshape(-1, 3)  # link frames
         self._hull: dict[str, np.ndarray] | None = None
         self._pieces: dict[str, tuple[int, ...]] = {}  # link -> collision indices collided as convex pieces
@@ -1005,6 +1052,11 @@ def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, 
     lo_open = float(max(openings[-1], 0.0))
     _report_measured(report, found, openings, ptcp, tcp, z)
     pieces = _wedges(hand, found, report, progress)
+    for ln in hand.proxies:
+        report.append(f"measured: link {ln!r} has collision geometry and no visual, and encloses its parent "
+                      f"{robot.joint_map[_joint_above(robot, ln)].parent!r}: a motion planner's self-collision "
+                      "envelope, not the hand's surface; the simulation and the box model leave it out "
+                      "(collision_proxies in gripper.yaml: remove it there to collide it)")
     _stage(progress, "sizing the box model over the table (collision hulls)")
     hull_worlds = [hand.world(r, hull=True) for r in rows]
     box = _box_model(hand.points, hull_worlds, ptcp, R, a, b, openings, report, _pad_low(worlds, ptcp, R, found.faces))
@@ -1021,7 +1073,7 @@ def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, 
         speed=round(float(speed), 6), jaw_force=round(float(jaw_force), 3),
         jaw_speed=round(float(speed * ratio.min()), 6), pads=(a, b), units=units, report=report,
         pad_faces={ln: {"box": np.round(f["box"], 6), "normal": np.round(f["normal"], 6)}
-                   for ln, f in found.faces.items()}, convex_pieces=pieces)
+                   for ln, f in found.faces.items()}, convex_pieces=pieces, collision_proxies=list(hand.proxies))
 
 
 def _wedges(hand: _Hand, found: _Found, report: list[str], progress: Progress | None) -> dict[str, list[int]]:
@@ -1186,7 +1238,7 @@ def fk_openings(gripper) -> tuple[np.ndarray, np.ndarray]:
     facing surfaces (``pad_faces``; the whole pad links where the file has none) along its
     closing axis (what the table should say)."""
     robot = _load(Path(gripper.urdf_path))
-    hand = _Hand(robot, gripper.root_link, Path(gripper.urdf_path))
+    hand = _Hand(robot, gripper.root_link, Path(gripper.urdf_path), proxies=gripper.collision_proxies)
     R = gripper.tcp[:3, :3]
     a, b = _pads_of(gripper, robot)
     faces = dict(gripper.pad_faces or {})
@@ -1234,7 +1286,7 @@ def box_model_coverage(gripper, tolerance: float = 0.001) -> dict:
     from graspkit.collision import gripper_boxes
 
     robot = _load(Path(gripper.urdf_path))
-    hand = _Hand(robot, gripper.root_link, Path(gripper.urdf_path))
+    hand = _Hand(robot, gripper.root_link, Path(gripper.urdf_path), proxies=gripper.collision_proxies)
     hand.set_pieces(gripper.convex_pieces)  # collided as the simulation collides them
     cfg = gripper.collision_cfg().replace(open_check_margin=0.0)
     worst_frac, worst_out, worst_link = 1.0, 0.0, ""
@@ -1276,6 +1328,7 @@ def description_yaml(m: MeasuredGripper, out_dir: Path) -> str:
                                "normal": [float(v) + 0.0 for v in f["normal"]]} for ln, f in m.pad_faces.items()}}
            if m.pad_faces else {}),
         **({"convex_pieces": {ln: [int(i) for i in v] for ln, v in m.convex_pieces.items()}} if m.convex_pieces else {}),
+        **({"collision_proxies": list(m.collision_proxies)} if m.collision_proxies else {}),
         "kinematics": {"q": [[float(v) + 0.0 for v in r] for r in m.table_q],
                        "opening": [float(v) + 0.0 for v in m.table_opening],
                        "tcp": [[float(v) + 0.0 for v in r] for r in m.table_tcp]},

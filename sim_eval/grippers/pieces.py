@@ -98,12 +98,13 @@ def convex_pieces(vertices: np.ndarray, faces: np.ndarray) -> list[tuple[np.ndar
     return parts
 
 
-def urdf_with_pieces(urdf: Path, pieces: dict[str, list[int]], meshes_of, root: Path) -> Path:
+def urdf_with_pieces(urdf: Path, pieces: dict[str, list[int]], meshes_of, root: Path, drop=()) -> Path:
     """A copy of ``urdf`` where each ``<collision>`` named in ``pieces`` (link -> indices in the
-    link's ``<collision>`` order) is replaced by its convex pieces (STL files, link frame) and
-    every other mesh is referred to by its absolute path.  ``meshes_of(link)``: the link's
-    collision meshes as :func:`~sim_eval.grippers.init._link_meshes` gives them.  Written once
-    under ``root/<urdf stem>-pieces-<key>/`` (a content key of the URDF and ``pieces``),
+    link's ``<collision>`` order) is replaced by its convex pieces (STL files, link frame), the
+    links ``drop`` (``collision_proxies``) lose their ``<collision>`` elements, and every other
+    mesh is referred to by its absolute path.  ``meshes_of(link)``: the link's collision meshes
+    as :func:`~sim_eval.grippers.init._link_meshes` gives them.  Written once under
+    ``root/<urdf stem>-pieces-<key>/`` (a content key of the URDF, ``pieces`` and ``drop``),
     built in a temporary folder and renamed into place."""
     import trimesh
     from lxml import etree
@@ -112,7 +113,8 @@ def urdf_with_pieces(urdf: Path, pieces: dict[str, list[int]], meshes_of, root: 
 
     urdf = Path(urdf)
     raw = urdf.read_bytes()
-    spec = {str(k): sorted(int(i) for i in v) for k, v in sorted(pieces.items())}
+    spec = {str(k): sorted(int(i) for i in v) for k, v in sorted((pieces or {}).items())}
+    drop = sorted(set(map(str, drop)))
     tree = etree.fromstring(raw, etree.XMLParser(remove_blank_text=False, resolve_entities=False))
     stamps = []  # the cut meshes' files: a changed mesh gives another copy
     for link in tree.findall("link"):
@@ -122,7 +124,8 @@ def urdf_with_pieces(urdf: Path, pieces: dict[str, list[int]], meshes_of, root: 
                 if path is not None:
                     st = path.stat()
                     stamps.append([str(path), st.st_size, st.st_mtime_ns])
-    key = hashlib.sha256(raw + json.dumps([spec, str(urdf.parent), stamps, PIECES_VERSION]).encode()).hexdigest()[:16]
+    key = hashlib.sha256(raw + json.dumps([spec, str(urdf.parent), stamps, PIECES_VERSION] + ([drop] if drop else []))
+                         .encode()).hexdigest()[:16]
     final = Path(root) / f"{urdf.stem[:40]}-pieces-{key}"
     out = final / urdf.name
     if out.is_file():
@@ -136,6 +139,9 @@ def urdf_with_pieces(urdf: Path, pieces: dict[str, list[int]], meshes_of, root: 
                 mesh.set("filename", str(path))
         for link in tree.findall("link"):
             name = link.get("name")
+            if name in drop:  # a planner's self-collision envelope: nothing of it is simulated
+                for col in link.findall("collision"):
+                    link.remove(col)
             if name not in spec:
                 continue
             by_index = {int(m.metadata.get("collision_index", -1)): m for m in meshes_of(name)}

@@ -186,11 +186,11 @@ def robot_urdf(gripper: GripperDescription, out_root: Path | None = None) -> Pat
 
 def hand_urdf(gripper: GripperDescription, root: Path, urdf: Path | None = None) -> Path:
     """The gripper's URDF (or ``urdf``, a robot holding the gripper's links) as the simulation
-    collides it: the URDF itself, or where the description names ``convex_pieces``, a copy under
-    ``root`` with those meshes cut into convex pieces
-    (:func:`sim_eval.grippers.pieces.urdf_with_pieces`)."""
+    collides it: the URDF itself, or where the description names ``convex_pieces`` or
+    ``collision_proxies``, a copy under ``root`` with those meshes cut into convex pieces and the
+    proxies' collision geometry left out (:func:`sim_eval.grippers.pieces.urdf_with_pieces`)."""
     path = Path(gripper.urdf_path if urdf is None else urdf)
-    if not gripper.convex_pieces:
+    if not gripper.convex_pieces and not gripper.collision_proxies:
         return path
     from sim_eval.grippers.init import _link_meshes, _load
     from sim_eval.grippers.pieces import urdf_with_pieces
@@ -202,7 +202,7 @@ def hand_urdf(gripper: GripperDescription, root: Path, urdf: Path | None = None)
             robot.append(_load(path))
         return _link_meshes(robot[0], link, path.parent)
 
-    return urdf_with_pieces(path, gripper.convex_pieces, meshes_of, root)
+    return urdf_with_pieces(path, gripper.convex_pieces or {}, meshes_of, root, drop=gripper.collision_proxies)
 
 
 def _safe(name: str) -> str:

@@ -337,3 +337,42 @@ def test_a_mesh_or_another_file_given_as_the_urdf_is_told_so(tmp_path, capsys):
         err = capsys.readouterr().err
         assert says in err and "KeyError" not in err, err
     assert not (tmp_path / "g").exists()
+
+
+def test_a_planners_self_collision_envelope_is_left_out_of_the_box_model_and_the_simulation(tmp_path, capsys):
+    """compas_fab's and franka_description's ``panda_hand_sc``: a collision-only link fixed to the
+    hand whose cylinder and spheres envelop it, for motion planners' self-collision checks.  Here
+    the project's parallel_jaw gets one, a 9 cm sphere around its palm that reaches 2 cm past the
+    TCP (between the fingers, where the object is), and a 1 cm collision-only box inside the palm
+    (a sensor mount: no envelope).  init names the sphere in ``collision_proxies``, measures the
+    same box model as without it, and the simulation's URDF has no collision on it: check's
+    self-test holds the box (the sphere would be in it from the approach on)."""
+    from lxml import etree
+
+    from sim_eval.physics.scene import hand_urdf
+
+    shipped = load_gripper("parallel_jaw")
+    text = Path(shipped.urdf_path).read_text().replace("</robot>", """
+  <link name="palm_sc"><collision><origin xyz="0 0 0.05"/><geometry><sphere radius="0.09"/></geometry></collision></link>
+  <joint name="palm_sc_joint" type="fixed"><parent link="palm"/><child link="palm_sc"/></joint>
+  <link name="sensor"><collision><origin xyz="0 0 0.005"/><geometry><box size="0.01 0.01 0.01"/></geometry></collision></link>
+  <joint name="sensor_joint" type="fixed"><parent link="palm"/><child link="sensor"/></joint>
+</robot>""")
+    urdf = tmp_path / "pj_sc.urdf"
+    urdf.write_text(text)
+    g = load_gripper(_init(tmp_path, urdf))
+    assert g.collision_proxies == ("palm_sc",)
+    assert "'palm_sc' has collision geometry and no visual, and encloses its parent 'palm'" in Path(g.source).read_text()
+    for f in ("max_open_length", "finger_length", "y_thickness", "x_thickness", "root_z_width"):
+        assert getattr(g.box_model, f) == pytest.approx(getattr(shipped.box_model, f), abs=1e-6), f
+    sim = etree.parse(str(hand_urdf(g, tmp_path / "cache")))
+    assert sim.find("link[@name='palm_sc']/collision") is None
+    assert sim.find("link[@name='sensor']/collision") is not None and sim.find("link[@name='palm']/collision") is not None
+    capsys.readouterr()
+    assert main(["gripper", "check", str(g.source)]) == 0
+    assert "10/10 grasps of the self-test box" in capsys.readouterr().out
+    # a pad named as a proxy is refused by the loader
+    bad = Path(g.source).with_name("bad.yaml")
+    bad.write_text(Path(g.source).read_text().replace("collision_proxies: [palm_sc]", "collision_proxies: [left_finger]"))
+    with pytest.raises(ValueError, match="collision_proxies.*pad link"):
+        load_gripper(bad)

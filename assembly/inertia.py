@@ -1,5 +1,5 @@
-"""Completing ``<inertial>`` elements that give a mass but no ``<inertia>``, and giving massless
-moving links a small mass.
+"""Completing ``<inertial>`` elements that give a mass but no ``<inertia>``, giving massless
+moving links a small mass, and making inertias that are not positive definite so.
 
 URDF requires ``<inertia>``; yourdfpy tolerates its absence, MuJoCo refuses the file
 ("missing element: 'inertia'").  The assembly writes one computed from the link's collision
@@ -25,7 +25,7 @@ from assembly.transforms import matrix_from_xyz_rpy
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["complete_inertials", "complete_moving_masses", "collision_inertia", "MOVING_LINK_MASS"]
+__all__ = ["complete_inertials", "complete_moving_masses", "repair_inertias", "collision_inertia", "MOVING_LINK_MASS"]
 
 FALLBACK_RADIUS = 0.01  # m: the sphere used for a link without collision geometry
 MOVING_LINK_MASS = 0.01  # kg given to a massless moving link: a small finger mount's order of magnitude
@@ -119,6 +119,45 @@ def complete_inertials(robot: etree._Element, mesh_source: Callable[[str], Path 
     if done:
         logger.warning("%s: link(s) %s give a mass but no <inertia>; wrote one computed from their collision "
                        "geometry at that mass (MuJoCo needs it)", source, done)
+    return done
+
+
+MIN_EIGEN_SHARE = 1e-4  # an inertia's principal moments are raised to at least this share of the largest
+
+
+def repair_inertias(robot: etree._Element, source: str) -> list[str]:
+    """Make every ``<inertia>`` that is not safely positive definite (a CAD export's thin disc with
+    one moment of 1e-15 and off-diagonal terms larger than it: hello-robot's Stretch RE1
+    ``link_puller``, smallest principal moment 1e-8 of the others) so: its principal moments below
+    :data:`MIN_EIGEN_SHARE` of the largest are raised to that, about the same principal axes
+    (MuJoCo refuses the model otherwise: "inertia must have positive eigenvalues").  Returns the links repaired (one
+    warning names them)."""
+    keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+    done = []
+    for link in robot.findall("link"):
+        el = link.find("inertial/inertia")
+        if el is None:
+            continue
+        try:
+            xx, xy, xz, yy, yz, zz = (float(el.get(k, "0")) for k in keys)
+        except ValueError:
+            continue
+        I = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+        if not np.isfinite(I).all():
+            continue
+        w, V = np.linalg.eigh(I)
+        if w.max() <= 0 or w.min() > MIN_EIGEN_SHARE * w.max():
+            continue
+        J = V @ np.diag(np.maximum(w, MIN_EIGEN_SHARE * w.max())) @ V.T
+        J = 0.5 * (J + J.T)
+        for k, v in zip(keys, (J[0, 0], J[0, 1], J[0, 2], J[1, 1], J[1, 2], J[2, 2])):
+            el.set(k, f"{v:.9g}")
+        done.append(str(link.get("name")))
+    if done:
+        logger.warning("%s: the <inertia> of link(s) %s is not positive definite or nearly so (a principal moment "
+                       "below %g of the largest); raised those moments to it about the same axes (MuJoCo refuses it "
+                       "otherwise)",
+                       source, done, MIN_EIGEN_SHARE)
     return done
 
 

@@ -32,7 +32,7 @@ import numpy as np
 from lxml import etree
 
 from assembly.errors import AssemblyError, URDFError
-from assembly.inertia import complete_inertials, complete_moving_masses
+from assembly.inertia import complete_inertials, complete_moving_masses, repair_inertias
 from assembly.meshes import MUJOCO_UNREADABLE, MeshPlanner, PackageDirs, normalize_package_dirs, resolve_mesh_path
 from assembly.naming import NameRegistry, apply_case, normalize_name_case, validate_prefix
 from assembly.paths import resolve_input_path
@@ -45,7 +45,8 @@ __all__ = ["URDFAssemblyManager", "AssemblyComponent", "AttachedSensor", "signat
 logger = logging.getLogger(__name__)
 
 #: Bump when the output layout or the signature contents change: old outputs are then rebuilt.
-SIGNATURE_VERSION = 3  # 2: mass-only <inertial>s completed, undeclared prefixes dropped; 3: massless moving links
+SIGNATURE_VERSION = 4  # 2: mass-only <inertial>s completed, undeclared prefixes dropped; 3: massless moving links;
+# 4: inertias that are not positive definite repaired
 
 #: Written as ``<mujoco><compiler .../></mujoco>`` into the merged URDF so that MuJoCo's URDF
 #: importer loads it as is: keep mesh sub-folders (``strippath``), skip visual meshes (formats
@@ -398,6 +399,7 @@ class URDFAssemblyManager:
 
         complete_inertials(robot, mesh_source, str(out_path))
         complete_moving_masses(robot, mesh_source, str(out_path))
+        repair_inertias(robot, str(out_path))
         validate_robot(robot, str(out_path), mesh_exists=lambda f: f in mesh_files)
 
         signature = self._signature(out_path, inputs, planner)

@@ -199,3 +199,52 @@ def test_a_massless_moving_link_whose_fixed_child_has_mass_is_left_as_it_is():
     assert complete_moving_masses(robot, lambda f: None, "t.urdf") == ["idle"]
     assert robot.find("link[@name='mount']/inertial") is None
     assert robot.find("link[@name='idle']/inertial/mass").get("value") == "0.01"
+
+
+def test_an_inertia_that_is_not_positive_definite_is_repaired_about_its_axes(tmp_path, caplog):
+    """hello-robot's Stretch RE1 ``link_puller`` (a CAD export): iyy = 1.1e-15 with off-diagonal
+    terms of 1e-12, so its smallest principal moment is 1e-8 of the others and MuJoCo refuses the
+    model ("inertia must have positive eigenvalues").  The merge raises the principal moments below 1e-4 of the
+    largest to it about the same axes and warns naming the link; a sound inertia is untouched."""
+    import numpy as np
+    from lxml import etree
+
+    from assembly import URDFAssemblyManager
+    from assembly.inertia import MIN_EIGEN_SHARE
+
+    puller = dict(ixx=1.09317111513898e-07, ixy=-9.31929125413026e-13, ixz=-3.36065188387015e-16,
+                  iyy=1.10835075609816e-15, iyz=1.43669784789342e-12, izz=1.09317110675672e-07)
+    sound = dict(ixx=1.1e-05, ixy=3.6e-05, ixz=0, iyy=0.000214, iyz=0, izz=0.000224)
+
+    def inertia(d):
+        return " ".join(f'{k}="{v!r}"' for k, v in d.items())
+    hand = tmp_path / "hand.urdf"
+    hand.write_text(f"""<robot name="h">
+      <link name="base"><inertial><mass value="0.5"/><inertia ixx="1e-3" ixy="0" ixz="0" iyy="1e-3" iyz="0" izz="1e-3"/></inertial></link>
+      <link name="puller"><inertial><mass value="0.0029"/><inertia {inertia(puller)}/></inertial>
+        <collision><geometry><cylinder radius="0.01" length="0.002"/></geometry></collision></link>
+      <link name="finger"><inertial><mass value="0.06"/><inertia {inertia(sound)}/></inertial></link>
+      <joint name="p" type="prismatic"><parent link="base"/><child link="puller"/><axis xyz="1 0 0"/>
+        <limit lower="0" upper="0.01" effort="10" velocity="1"/></joint>
+      <joint name="f" type="revolute"><parent link="base"/><child link="finger"/><axis xyz="0 0 1"/>
+        <limit lower="0" upper="1" effort="10" velocity="1"/></joint></robot>""")
+    mgr = URDFAssemblyManager()
+    mgr.add_component("hand", str(hand), root_link="base")
+    out = tmp_path / "out" / "h.urdf"
+    with caplog.at_level("WARNING"):
+        mgr.merge_urdfs(str(out))
+    assert "link(s) ['puller'] is not positive definite or nearly so" in caplog.text
+    mujoco.MjModel.from_xml_path(str(out))  # raised "inertia must have positive eigenvalues" before
+
+    def tensor(link):
+        el = etree.parse(str(out)).find(f"link[@name='{link}']/inertial/inertia")
+        xx, xy, xz, yy, yz, zz = (float(el.get(k)) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"))
+        return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+    before = np.array([[puller["ixx"], puller["ixy"], puller["ixz"]], [puller["ixy"], puller["iyy"], puller["iyz"]],
+                       [puller["ixz"], puller["iyz"], puller["izz"]]])
+    w0, V0 = np.linalg.eigh(before)
+    assert w0.min() < 1e-7 * w0.max()  # the file's tensor: positive definite in name only
+    w = np.diag(V0.T @ tensor("puller") @ V0)  # the same principal axes ...
+    np.testing.assert_allclose(V0.T @ tensor("puller") @ V0, np.diag(w), atol=1e-15)
+    np.testing.assert_allclose(w, np.maximum(w0, MIN_EIGEN_SHARE * w0.max()), rtol=1e-6)  # ... moments raised
+    np.testing.assert_allclose(tensor("finger"), [[1.1e-05, 3.6e-05, 0], [3.6e-05, 0.000214, 0], [0, 0, 0.000224]])

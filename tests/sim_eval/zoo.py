@@ -24,38 +24,33 @@ def _link(name, mass, origin, size):
     return f'<link name="{name}">{_INERTIAL.format(m=mass)}{_BOX.format(o=origin, s=size)}</link>'
 
 
-#: a fixed jaw (its face at x = 40 mm) and a jaw sliding toward it (its face at 40 mm - opening)
-SLIDE = f"""<robot name="slide_jaw">
-  {_link("palm", 0.3, "0 0 0.02", "0.12 0.04 0.04")}
-  {_link("fixed_jaw", 0.05, "0 0 0.03", "0.01 0.02 0.06")}
-  {_link("moving_jaw", 0.05, "0 0 0.03", "0.01 0.02 0.06")}
-  <joint name="fixed" type="fixed"><parent link="palm"/><child link="fixed_jaw"/><origin xyz="0.045 0 0.04"/></joint>
-  <joint name="slide" type="prismatic"><parent link="palm"/><child link="moving_jaw"/><origin xyz="0.035 0 0.04"/>
-    <axis xyz="-1 0 0"/><limit lower="0" upper="0.07" effort="40" velocity="0.05"/></joint>
+def _one_jaw(name, palm, jaw_len, fixed_x, moving_z, joint, moving_origin, axis, limit) -> str:
+    """A palm (box ``palm``), a fixed jaw at ``fixed_x`` and a moving jaw (boxes 1 x 2 x
+    ``jaw_len`` cm, the moving one's centred ``moving_z`` above its joint) on ``joint``."""
+    return f"""<robot name="{name}">
+  {_link("palm", 0.3, "0 0 0.02", f"{palm} 0.04 0.04")}
+  {_link("fixed_jaw", 0.05, f"0 0 {jaw_len / 2}", f"0.01 0.02 {jaw_len}")}
+  {_link("moving_jaw", 0.05, f"0 0 {moving_z}", f"0.01 0.02 {jaw_len}")}
+  <joint name="fixed" type="fixed"><parent link="palm"/><child link="fixed_jaw"/><origin xyz="{fixed_x} 0 0.04"/></joint>
+  <joint name="{joint[0]}" type="{joint[1]}"><parent link="palm"/><child link="moving_jaw"/><origin xyz="{moving_origin}"/>
+    <axis xyz="{axis}"/><limit {limit}/></joint>
 </robot>"""
 
+
+#: a fixed jaw (its face at x = 40 mm) and a jaw sliding toward it (its face at 40 mm - opening)
+SLIDE = _one_jaw("slide_jaw", 0.12, 0.06, 0.045, 0.03, ("slide", "prismatic"), "0.035 0 0.04", "-1 0 0",
+                 'lower="0" upper="0.07" effort="40" velocity="0.05"')
+
 #: a fixed jaw and a jaw hinged at the palm that rotates toward it (the low-cost arms' kind)
-HINGE = f"""<robot name="hinge_jaw">
-  {_link("palm", 0.3, "0 0 0.02", "0.08 0.04 0.04")}
-  {_link("fixed_jaw", 0.05, "0 0 0.035", "0.01 0.02 0.07")}
-  {_link("moving_jaw", 0.05, "0 0 0.035", "0.01 0.02 0.07")}
-  <joint name="fixed" type="fixed"><parent link="palm"/><child link="fixed_jaw"/><origin xyz="0.03 0 0.04"/></joint>
-  <joint name="hinge" type="revolute"><parent link="palm"/><child link="moving_jaw"/><origin xyz="-0.025 0 0.04"/>
-    <axis xyz="0 1 0"/><limit lower="-0.3" upper="0.55" effort="2" velocity="3"/></joint>
-</robot>"""
+HINGE = _one_jaw("hinge_jaw", 0.08, 0.07, 0.03, 0.035, ("hinge", "revolute"), "-0.025 0 0.04", "0 1 0",
+                 'lower="-0.3" upper="0.55" effort="2" velocity="3"')
 
 #: a fixed jaw and a 70 mm jaw hinged 60 mm below its face (a long jaw on a servo far behind it,
 #: like phosphobot's SO-100): its whole face closes at much the same rate, and the faces open as a V.
 #: Palm frame: the fixed face at x = 25 mm, z 40..110 mm; the moving face at x = -25 + 5 cos q + h sin q,
 #: z = -20 - 5 sin q + h cos q for h = 60..130 mm along the jaw (q: the hinge angle, + closing)
-LONG_HINGE = f"""<robot name="long_hinge_jaw">
-  {_link("palm", 0.3, "0 0 0.02", "0.08 0.04 0.04")}
-  {_link("fixed_jaw", 0.05, "0 0 0.035", "0.01 0.02 0.07")}
-  {_link("moving_jaw", 0.05, "0 0 0.095", "0.01 0.02 0.07")}
-  <joint name="fixed" type="fixed"><parent link="palm"/><child link="fixed_jaw"/><origin xyz="0.03 0 0.04"/></joint>
-  <joint name="hinge" type="revolute"><parent link="palm"/><child link="moving_jaw"/><origin xyz="-0.025 0 -0.02"/>
-    <axis xyz="0 1 0"/><limit lower="-0.35" upper="0.25" effort="4" velocity="3"/></joint>
-</robot>"""
+LONG_HINGE = _one_jaw("long_hinge_jaw", 0.08, 0.07, 0.03, 0.095, ("hinge", "revolute"), "-0.025 0 -0.02", "0 1 0",
+                      'lower="-0.35" upper="0.25" effort="4" velocity="3"')
 
 #: the Franka hand's kinematics with nothing but the two finger pads as collision geometry
 PADS_ONLY = """<robot name="franka_pads_only">

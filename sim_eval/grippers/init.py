@@ -58,6 +58,7 @@ PAIR_CONE_DEG = 15.0  # the generator's default antipodal cone (AntipodalSampler
 TURN_DEG = 5.0  # faces whose angle changes more than this over the drive turn (a rotating jaw)
 LONG_FACE = 0.03  # m: turning faces overlapping longer than this along the approach hold an object at their tips ...
 TIP_BAND = 0.015  # m: ... in this last part of their overlap toward the tips
+TIP_REGION = 0.03  # m: a nearest face wholly this far behind the fingertips is not where an object is held
 MAX_JAW_FORCE = 1000.0  # N: an effort giving more than this at the jaws is not a real limit
 GUESS_JAW_FORCE = 100.0  # N
 GUESS_JAW_SPEED = 0.05  # m/s
@@ -596,9 +597,42 @@ def _nearest_faces(hand: _Hand, a: str, b: str, x: np.ndarray, open_q: dict, clo
 
     rows = [_drive_row(open_q, closed_q, t) for t in np.linspace(0, 1, SAMPLES)]
     q = rows[int(np.argmin(np.round(np.degrees(_face_angles(hand, a, b, faces, rows)), 1)))]
-    near = nearest_faces(*hand.face_mesh(a), *hand.face_mesh(b), _pose_gaps(hand, a, b, x, q, hits=True),
-                         rates[a], rates[b])
+    gaps = _pose_gaps(hand, a, b, x, q, hits=True)
+    near = nearest_faces(*hand.face_mesh(a), *hand.face_mesh(b), gaps, rates[a], rates[b])
+    if near is not None:
+        tip = _tip_region(hand, a, x, q, gaps[0], rates[a], near[0])
+        if tip is not None:  # the nearest faces lie far behind the fingertips: the tips' faces
+            near = nearest_faces(*hand.face_mesh(a), *hand.face_mesh(b), gaps, np.where(tip, rates[a], 0.0),
+                                 rates[b]) or near
     return faces if near is None else dict(zip((a, b), near))
+
+
+def _tip_region(hand: _Hand, a: str, x: np.ndarray, q: dict, gaps_a: np.ndarray, rate_a: np.ndarray,
+                face_a: dict) -> np.ndarray | None:
+    """Pad ``a``'s triangles within :data:`TIP_REGION` of its closing triangles' far end along the
+    approach (toward the fingertips) at ``q``, when its nearest face ``face_a`` lies wholly
+    behind that region (fingers whose base blocks pass each other as they close: Baxter's
+    electric gripper, the blocks 10 cm behind the paddle tips); else None.  An object enters
+    between the fingertips and is held there: it cannot reach a narrower gap behind them."""
+    from sim_eval.grippers.pads import FALL_SHARE, face_points
+
+    V, F = hand.face_mesh(a)
+    T = hand.transforms(q)[a]
+    c = V[F].mean(axis=1) @ T[:3, :3].T + T[:3, 3]
+    closing = np.isfinite(gaps_a) & (rate_a >= FALL_SHARE * max(float(rate_a.max()), 1e-12))
+    if not closing.any():
+        return None
+    mid = c[closing].mean(0)
+    z = mid - (mid @ x) * x
+    if np.linalg.norm(z) < 1e-6:
+        return None
+    z /= np.linalg.norm(z)
+    depth = c @ z
+    far = float(depth[closing].max())
+    pts = face_points(V, F, face_a) @ T[:3, :3].T + T[:3, 3]
+    if not len(pts) or float((pts @ z).max()) >= far - TIP_REGION:
+        return None
+    return depth >= far - TIP_REGION
 
 
 def _fixed_jaw_axis(hand: _Hand, a: str, b: str, open_q: dict, closed_q: dict, faces: dict) -> np.ndarray | None:

@@ -376,3 +376,36 @@ def test_a_planners_self_collision_envelope_is_left_out_of_the_box_model_and_the
     bad.write_text(Path(g.source).read_text().replace("collision_proxies: [palm_sc]", "collision_proxies: [left_finger]"))
     with pytest.raises(ValueError, match="collision_proxies.*pad link"):
         load_gripper(bad)
+
+
+#: two sliding fingers (bars 10 cm long) whose base blocks stand 8 mm proud of them toward the
+#: other finger, side by side (x < 0 on one, x > 0 on the other: like Baxter's electric gripper,
+#: whose blocks pass each other).  Palm frame: the bars' inner faces at y = +-(5 mm + q) from
+#: z = 30 to 130 mm; a block's face 2 mm + 2 q from the other finger's bar, z = 30..45 mm.
+PASSING_BLOCKS = """<robot name="passing_blocks">
+  <link name="palm"><visual><geometry><box size="0.1 0.04 0.03"/></geometry></visual>
+    <inertial><mass value="0.3"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial>
+    <collision><origin xyz="0 0 0.015"/><geometry><box size="0.1 0.04 0.03"/></geometry></collision></link>
+  <link name="left"><inertial><mass value="0.05"/><inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/></inertial>
+    <collision><origin xyz="0 0 0.05"/><geometry><box size="0.01 0.01 0.1"/></geometry></collision>
+    <collision><origin xyz="-0.005 -0.0065 0.0075"/><geometry><box size="0.01 0.013 0.015"/></geometry></collision></link>
+  <link name="right"><inertial><mass value="0.05"/><inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/></inertial>
+    <collision><origin xyz="0 0 0.05"/><geometry><box size="0.01 0.01 0.1"/></geometry></collision>
+    <collision><origin xyz="0.005 0.0065 0.0075"/><geometry><box size="0.01 0.013 0.015"/></geometry></collision></link>
+  <joint name="left_joint" type="prismatic"><parent link="palm"/><child link="left"/><origin xyz="0 0.01 0.03"/>
+    <axis xyz="0 1 0"/><limit lower="0" upper="0.02" effort="40" velocity="0.1"/></joint>
+  <joint name="right_joint" type="prismatic"><parent link="palm"/><child link="right"/><origin xyz="0 -0.01 0.03"/>
+    <axis xyz="0 -1 0"/><limit lower="0" upper="0.02" effort="40" velocity="0.1"/><mimic joint="left_joint"/></joint>
+</robot>"""
+
+
+def test_fingers_whose_base_blocks_pass_each_other_are_measured_at_their_tips(tmp_path):
+    """The nearest facing surfaces are the base blocks (42 -> 2 mm apart), 85 mm behind the
+    fingertips; an object entering between the tips is held there, so the faces are the bars'
+    last 30 mm: opening 2 (5 mm + q), 50 -> 10 mm, with the pad middle between z = 100 and 130 mm."""
+    urdf = tmp_path / "passing.urdf"
+    urdf.write_text(PASSING_BLOCKS)
+    g = load_gripper(_init(tmp_path, urdf))
+    assert g.table_opening[-1] == pytest.approx(0.05, abs=5e-4) and g.table_opening[0] == pytest.approx(0.01, abs=5e-4)
+    assert np.all((g.table_tcp[:, 2] > 0.10) & (g.table_tcp[:, 2] < 0.13)), g.table_tcp[:, 2]
+    assert main(["gripper", "check", str(g.source), "-q"]) == 0

@@ -667,6 +667,7 @@ def _search(robot, root: str, urdf: Path, progress: Progress | None) -> _Found:
         raise GripperInitError(f"{urdf}: joint(s) {odd} below {root!r} are {[robot.joint_map[n].type for n in odd]}, "
                                "not prismatic or revolute with limits; a parallel gripper's drive cannot be told")
     mimics = sorted(n for n, j in robot.joint_map.items() if j.mimic is not None and n in inside)
+    _check_fixed_mimics(robot, urdf, mimics)
     lims = {}
     for n in driven:
         rng = joint_range(robot.joint_map[n])
@@ -746,6 +747,20 @@ def _search(robot, root: str, urdf: Path, progress: Progress | None) -> _Found:
         fixed_x = _fixed_jaw_axis(hand, a, b, open_q, closed_q, faces)
         x = x if fixed_x is None else fixed_x
     return _Found(root, sub, driven, mimics, lims, hand, open_q, closed_q, a, b, x, faces, held)
+
+
+def _check_fixed_mimics(robot, urdf: Path, mimics: list[str]) -> None:
+    """Refuse ``<mimic>`` joints of type fixed that carry collision geometry: they never move, so
+    the fingers on them stay put (example-robot-data's ``talos_left_arm.urdf``: its fingertips'
+    joints mimic the gripper joint but are fixed; the full TALOS model has them revolute)."""
+    stuck = [n for n in mimics if robot.joint_map[n].type == "fixed"
+             and any(robot.link_map[ln].collisions for ln in subtree_links(robot, robot.joint_map[n].child))]
+    if stuck:
+        lead = sorted({robot.joint_map[n].mimic.joint for n in stuck})
+        raise GripperInitError(
+            f"{urdf}: joint(s) {stuck} follow {lead} by <mimic> but are type=\"fixed\", so they never move and the "
+            "fingers on them stay where they are; give each the type of the joint it mimics (revolute or prismatic) "
+            "with a <limit>, or use the robot's model whose finger joints move")
 
 
 def joint_range(joint) -> tuple[float, float] | None:

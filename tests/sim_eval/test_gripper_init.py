@@ -409,3 +409,18 @@ def test_fingers_whose_base_blocks_pass_each_other_are_measured_at_their_tips(tm
     assert g.table_opening[-1] == pytest.approx(0.05, abs=5e-4) and g.table_opening[0] == pytest.approx(0.01, abs=5e-4)
     assert np.all((g.table_tcp[:, 2] > 0.10) & (g.table_tcp[:, 2] < 0.13)), g.table_tcp[:, 2]
     assert main(["gripper", "check", str(g.source), "-q"]) == 0
+
+
+def test_mimic_joints_of_type_fixed_are_refused_naming_them(tmp_path, capsys):
+    """example-robot-data's ``talos_left_arm.urdf`` gives its fingertips' joints a <mimic> of the
+    gripper joint but type="fixed": they never move.  The project's parallel_jaw with its right
+    finger's mimic joint made fixed is refused (exit 2) naming the joint and what to change."""
+    text = Path(load_gripper("parallel_jaw").urdf_path).read_text()
+    edited = re.sub(r'(<joint name="right_finger_joint" type=")prismatic(")', r"\1fixed\2", text)
+    assert edited != text
+    urdf = tmp_path / "pj_fixed_mimic.urdf"
+    urdf.write_text(edited)
+    assert main(["gripper", "init", str(urdf), "--out", str(tmp_path / "g"), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert "['right_finger_joint'] follow ['left_finger_joint'] by <mimic> but are type=\"fixed\"" in err
+    assert not (tmp_path / "g").exists()

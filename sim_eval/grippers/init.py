@@ -190,6 +190,14 @@ def collision_proxies(robot, links, points: dict[str, np.ndarray]) -> list[str]:
     return out
 
 
+def _approach_through(mid: np.ndarray, x: np.ndarray) -> np.ndarray | None:
+    """The unit approach axis toward ``mid`` (a point between the pads, root frame) across the
+    closing axis ``x``: ``mid`` less its ``x`` part; None when ``mid`` lies on the axis."""
+    z = mid - (mid @ x) * x
+    n = float(np.linalg.norm(z))
+    return None if n < 1e-6 else z / n
+
+
 def _joint_above(robot, link: str) -> str:
     """The name of the joint whose child is ``link``."""
     return next(j.name for j in robot.joint_map.values() if j.child == link)
@@ -622,11 +630,9 @@ def _tip_region(hand: _Hand, a: str, x: np.ndarray, q: dict, gaps_a: np.ndarray,
     closing = np.isfinite(gaps_a) & (rate_a >= FALL_SHARE * max(float(rate_a.max()), 1e-12))
     if not closing.any():
         return None
-    mid = c[closing].mean(0)
-    z = mid - (mid @ x) * x
-    if np.linalg.norm(z) < 1e-6:
+    z = _approach_through(c[closing].mean(0), x)
+    if z is None:
         return None
-    z /= np.linalg.norm(z)
     depth = c @ z
     far = float(depth[closing].max())
     pts = face_points(V, F, face_a) @ T[:3, :3].T + T[:3, 3]
@@ -977,20 +983,20 @@ def _tip_faces(found: _Found, q: dict, report: list[str]) -> None:
     pa, pb = found.pads_at(q)
     if not len(pa) or not len(pb):
         return
-    mid = 0.5 * (pa.mean(0) + pb.mean(0))
-    z = mid - (mid @ x) * x
-    if np.linalg.norm(z) < 1e-6:
+    z = _approach_through(0.5 * (pa.mean(0) + pb.mean(0)), x)
+    if z is None:
         return
-    z /= np.linalg.norm(z)
     za, zb = pa @ z, pb @ z
     lo, hi = max(za.min(), zb.min()), min(za.max(), zb.max())
     if hi - lo <= LONG_FACE:
         return
+    tips = [p[(zz >= hi - TIP_BAND) & (zz <= hi)] for p, zz in ((pa, za), (pb, zb))]
+    if any(len(t) < 3 for t in tips):  # a face with no surface in the band: leave both whole
+        return
     from sim_eval.grippers.pads import FACE_MARGIN
 
     T = found.hand.transforms(q)
-    for ln, p, zz in ((a, pa, za), (b, pb, zb)):
-        tip = p[(zz >= hi - TIP_BAND) & (zz <= hi)]
+    for ln, tip in zip((a, b), tips):
         local = (tip - T[ln][:3, 3]) @ T[ln][:3, :3]  # root -> link frame
         found.faces[ln] = {"box": np.stack([local.min(0) - FACE_MARGIN, local.max(0) + FACE_MARGIN]),
                            "normal": found.faces[ln]["normal"]}
@@ -1005,11 +1011,9 @@ def _grasp_axes(found: _Found, worlds: list[tuple],
     rotation and the TCP (the pad middle when open) in the root link (``worlds``: each row's
     two pads' facing-surface points)."""
     a, b, x = found.a, found.b, found.x
-    mid_open = 0.5 * (worlds[0][0].mean(0) + worlds[0][1].mean(0))
-    z = mid_open - (mid_open @ x) * x
-    if np.linalg.norm(z) < 1e-6:
+    z = _approach_through(0.5 * (worlds[0][0].mean(0) + worlds[0][1].mean(0)), x)
+    if z is None:
         raise GripperInitError(f"{urdf}: the pads ({a!r}, {b!r}) sit at the root link's origin; cannot tell the approach axis")
-    z /= np.linalg.norm(z)
     y = np.cross(z, x)
     ptcp = np.array([_pad_middle(pa, pb, x, y, z, _patch(found.faces)) for pa, pb in worlds])
     R = np.stack([x, y, z], axis=1)

@@ -93,10 +93,17 @@ def collision_inertia(link: etree._Element, mass: float, mesh_source: Callable[[
     return 0.5 * (I + I.T)
 
 
+_INERTIA_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")  # <inertia>'s attributes, the tensor's upper triangle
+
+
+def _inertia_attrs(I: np.ndarray) -> dict[str, str]:
+    """``<inertia>``'s attributes for the tensor ``I (3, 3)``."""
+    return {k: f"{v:.9g}" for k, v in zip(_INERTIA_KEYS, (I[0, 0], I[0, 1], I[0, 2], I[1, 1], I[1, 2], I[2, 2]))}
+
+
 def _add_inertia(inertial: etree._Element, I: np.ndarray) -> None:
     """Append ``<inertia>`` with the tensor ``I (3, 3)`` to ``inertial``."""
-    etree.SubElement(inertial, "inertia", {k: f"{v:.9g}" for k, v in zip(
-        ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"), (I[0, 0], I[0, 1], I[0, 2], I[1, 1], I[1, 2], I[2, 2]))})
+    etree.SubElement(inertial, "inertia", _inertia_attrs(I))
 
 
 def complete_inertials(robot: etree._Element, mesh_source: Callable[[str], Path | None], source: str) -> list[str]:
@@ -132,14 +139,13 @@ def repair_inertias(robot: etree._Element, source: str) -> list[str]:
     :data:`MIN_EIGEN_SHARE` of the largest are raised to that, about the same principal axes
     (MuJoCo refuses the model otherwise: "inertia must have positive eigenvalues").  Returns the links repaired (one
     warning names them)."""
-    keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
     done = []
     for link in robot.findall("link"):
         el = link.find("inertial/inertia")
         if el is None:
             continue
         try:
-            xx, xy, xz, yy, yz, zz = (float(el.get(k, "0")) for k in keys)
+            xx, xy, xz, yy, yz, zz = (float(el.get(k, "0")) for k in _INERTIA_KEYS)
         except ValueError:
             continue
         I = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
@@ -149,9 +155,8 @@ def repair_inertias(robot: etree._Element, source: str) -> list[str]:
         if w.max() <= 0 or w.min() > MIN_EIGEN_SHARE * w.max():
             continue
         J = V @ np.diag(np.maximum(w, MIN_EIGEN_SHARE * w.max())) @ V.T
-        J = 0.5 * (J + J.T)
-        for k, v in zip(keys, (J[0, 0], J[0, 1], J[0, 2], J[1, 1], J[1, 2], J[2, 2])):
-            el.set(k, f"{v:.9g}")
+        for k, v in _inertia_attrs(0.5 * (J + J.T)).items():
+            el.set(k, v)
         done.append(str(link.get("name")))
     if done:
         logger.warning("%s: the <inertia> of link(s) %s is not positive definite or nearly so (a principal moment "

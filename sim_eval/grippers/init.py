@@ -824,12 +824,13 @@ def _find_hand(robot, urdf: Path, progress: Progress | None) -> tuple[_Found, li
     if len(found) == 1:
         f = found[0]
         # the one that measures is short of a chain that does not (a head beside an arm whose hand fails)
+        mine = _actuated_above(robot, f.root)
         longer = {r: _actuated_above(robot, r) for r in failed}
-        longer = {r: d for r, d in longer.items() if d >= _actuated_above(robot, f.root) + 2}
+        longer = {r: d for r, d in longer.items() if d >= mine + 2}
         if longer:
             r = max(longer, key=longer.get)
             raise GripperInitError(
-                f"{urdf}: a robot; only the subtree under {f.root!r} ({_actuated_above(robot, f.root)} actuated joints "
+                f"{urdf}: a robot; only the subtree under {f.root!r} ({mine} actuated joints "
                 f"above it: a head or a tool?) measures as a parallel gripper, and the one at the end of the longest "
                 f"chain, under {r!r} ({longer[r]} actuated joints above), does not: {failed[r]}. Mend that hand, or "
                 f"give --root-link {f.root} if that subtree is the gripper")

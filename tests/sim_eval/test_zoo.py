@@ -2,8 +2,9 @@
 goes ``gripper init`` -> ``gripper check`` -> ``evaluate`` to a confirmed grasp on the project's
 box or bottle (the grippers too narrow for both: on the mug or the L bracket), each command as a
 user runs it, or is refused by init with exit 2 and a message that names the cause (phosphobot's
-Piper: fingers that pass through each other), or (not handled yet: phosphobot's SO-100) fails
-``gripper check`` with the likely cause named (``tests/sim_eval/zoo.py``)."""
+Piper: fingers that pass through each other), or (an entry marked "check fails", none at present:
+phosphobot's SO-100 was until its long faces were measured at their tips) fails ``gripper check``
+with the likely cause named (``tests/sim_eval/zoo.py``)."""
 from __future__ import annotations
 
 import pytest

@@ -59,6 +59,9 @@ TURN_DEG = 5.0  # faces whose angle changes more than this over the drive turn (
 LONG_FACE = 0.03  # m: turning faces overlapping longer than this along the approach hold an object at their tips ...
 TIP_BAND = 0.015  # m: ... in this last part of their overlap toward the tips
 TIP_REGION = 0.03  # m: a nearest face wholly this far behind the fingertips is not where an object is held
+BETWEEN_TOL = 0.001  # m: another link's geometry this far inside both facing surfaces and above their foot stands between the jaws ...
+CLEAR_ABOVE = 0.002  # m: ... and the faces are taken from this far above its top toward the fingertips ...
+MIN_CLEAR_FACE = 0.005  # m: ... where as much as this of each face is left (else they are left whole)
 MAX_JAW_FORCE = 1000.0  # N: an effort giving more than this at the jaws is not a real limit
 GUESS_JAW_FORCE = 100.0  # N
 GUESS_JAW_SPEED = 0.05  # m/s
@@ -918,6 +921,7 @@ def _tabulate(found: _Found, urdf: Path, report: list[str],
     if best is not None:
         _tip_faces(found, best, report)
     rows = [_drive_row(open_q, closed_q, t) for t in ts]
+    _clear_faces(found, rows, report)
     worlds = [found.pads_at(r) for r in rows]
     openings = np.array([_gap(pa, pb, x) for pa, pb in worlds])
     step = np.diff(openings)
@@ -1004,6 +1008,80 @@ def _tip_faces(found: _Found, q: dict, report: list[str]) -> None:
     report.append(f"measured: the pads' faces turn as the jaws close and overlap by {(hi - lo) * 1000:.0f} mm along "
                   f"the approach, so they open as a V and hold an object near their tips: the faces are taken as "
                   f"their last {TIP_BAND * 1000:.0f} mm toward the fingertips")
+
+
+def _clear_faces(found: _Found, rows: list[dict], report: list[str]) -> None:
+    """Where another link of the hand stands between the facing surfaces (a bar or rail the
+    fingers slide on, a palm between jaws: Interbotix's gripper bar stands 5 mm above the foot of
+    its fingers' faces), an object cannot reach the faces below its top: over the table ``rows``,
+    each face is cut to its part more than :data:`CLEAR_ABOVE` above the highest point (along the
+    approach) of the collision hulls of the links that are not part of a moving jaw (fixed to its pad)
+    lying between the two faces (more than
+    :data:`BETWEEN_TOL` inside both along the closing axis and above the higher of their feet,
+    within both faces' extent across it; a palm flush with the feet is the palm box's).  The
+    faces are left whole where less than :data:`MIN_CLEAR_FACE` of either would be left
+    (``found.faces`` changed, said in ``report``)."""
+    a, b, x, hand = found.a, found.b, found.x, found.hand
+    if not found.faces or not rows:
+        return
+    T0, T1 = hand.transforms(rows[0]), hand.transforms(rows[-1])
+
+    def rigid(u: str, v: str) -> bool:
+        return np.allclose(np.linalg.solve(T0[u], T0[v]), np.linalg.solve(T1[u], T1[v]), atol=1e-6)
+
+    moving = [p for p in (a, b) if not rigid(hand.root, p)]
+
+    def jaw(ln: str) -> bool:  # moves with a moving pad: part of that jaw (Baxter's fingertips), not between the jaws
+        return any(rigid(p, ln) for p in moving)
+
+    others = [ln for ln in hand.points if ln not in (a, b) and not jaw(ln)]
+    if not others:
+        return
+    blocked, standing, rise, axis = None, set(), 0.0, None
+    for r in rows:
+        pa, pb = found.pads_at(r)
+        if not len(pa) or not len(pb):
+            return
+        z = _approach_through(0.5 * (pa.mean(0) + pb.mean(0)), x)
+        if z is None:
+            return
+        y = np.cross(z, x)
+        w = hand.world(r, hull=True)
+        foot = max(float((pa @ z).min()), float((pb @ z).min()))
+        for ln in others:
+            p = w[ln]
+            inside = ((p @ x > (pa @ x).max() + BETWEEN_TOL) & (p @ x < (pb @ x).min() - BETWEEN_TOL)
+                      & (p @ z > foot + BETWEEN_TOL) & (p @ z <= min(float((pa @ z).max()), float((pb @ z).max()))))
+            for f, g in ((pa, pb), (pb, pa)):
+                inside &= (p @ y >= max((f @ y).min(), (g @ y).min())) & (p @ y <= min((f @ y).max(), (g @ y).max()))
+            if not inside.any():
+                continue
+            level = float((p[inside] @ z).max())
+            standing.add(ln)
+            if level - foot >= rise:
+                rise, axis = level - foot, z
+            cut = level + CLEAR_ABOVE - 1e-7  # a vertex on the cut stays
+            low = [(pa @ z) < cut, (pb @ z) < cut]  # out of an object's reach
+            blocked = low if blocked is None else [u | v for u, v in zip(blocked, low)]
+    if blocked is None:
+        return
+    from sim_eval.grippers.pads import FACE_MARGIN, face_points
+
+    T = hand.transforms(rows[0])
+    kept = {}
+    for ln, cut in zip((a, b), blocked):
+        local = face_points(*hand.face_mesh(ln), found.faces[ln])[~cut]
+        if len(local) < 3 or float(np.ptp((local @ T[ln][:3, :3].T) @ axis)) < MIN_CLEAR_FACE:
+            report.append(f"measured: {_some(standing, 4)} stand(s) between the pads' faces up to {rise * 1000:.1f} mm "
+                          "above their foot, leaving too little of them free; the faces are kept whole")
+            return
+        kept[ln] = local
+    for ln, local in kept.items():
+        found.faces[ln] = {"box": np.stack([local.min(0) - FACE_MARGIN, local.max(0) + FACE_MARGIN]),
+                           "normal": found.faces[ln]["normal"]}
+    report.append(f"measured: {_some(standing, 4)} stand(s) between the pads' faces up to {rise * 1000:.1f} mm above "
+                  "their foot, where an object cannot reach them: the faces are taken from "
+                  f"{CLEAR_ABOVE * 1000:.0f} mm above it, toward the fingertips")
 
 
 def _grasp_axes(found: _Found, worlds: list[tuple],

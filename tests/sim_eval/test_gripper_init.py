@@ -12,7 +12,7 @@ import pytest
 
 from graspkit.gripper import load_gripper
 from graspkit_cli.main import main
-from sim_eval.grippers.init import GripperInitError, measure_gripper
+from sim_eval.grippers.init import GripperInitError, box_model_coverage, measure_gripper
 
 ROOT = Path(__file__).resolve().parents[2]
 PANDA = Path(pybullet_data.getDataPath()) / "franka_panda" / "panda.urdf"
@@ -218,11 +218,12 @@ def test_a_continuous_servo_horn_beside_the_finger_joints_is_held_not_refused(tm
     assert main(["gripper", "check", str(tmp_path / "g" / "gripper.yaml"), "-q"]) == 0  # the horn unactuated in sim
 
 
-def test_a_palm_standing_between_jaws_whose_pads_run_their_whole_length_raises_the_palm_box(tmp_path):
+def test_a_palm_standing_between_jaws_whose_pads_run_their_whole_length_moves_the_faces_above_it(tmp_path):
     """The parallel jaw with a 2 x 2 cm boss on its palm rising 8 mm between the fingers (whose pads
-    are their whole inner faces, so no boundary below the pads leaves the jaws' gap empty): the palm
-    box rises between the fingers by the boss's height (finger_extension -8 mm, the boss's top
-    32 mm below the pad middle), the box model covers every hull, and `gripper check` passes."""
+    are their whole 80 mm inner faces): an object reaches the faces only above the boss, so they are
+    taken from 2 mm above its top (10 mm above their foot): the pad middle 5 mm higher (z = 125 mm),
+    the finger boxes 70 mm long (the pad middle to the tips, twice), the boss in the palm box,
+    which covers every hull, and `gripper check` passes."""
     shipped = load_gripper("parallel_jaw")
     text = Path(shipped.urdf_path).read_text()
     boss = ('    <collision>\n      <origin xyz="0 0 0.084" rpy="0 0 0"/>\n'
@@ -231,8 +232,9 @@ def test_a_palm_standing_between_jaws_whose_pads_run_their_whole_length_raises_t
     variant.write_text(text.replace('  </link>\n\n  <link name="left_finger">', boss, 1))
     assert variant.read_text().count("<collision>") == text.count("<collision>") + 1
     m = measure_gripper(variant)
-    assert m.box["finger_extension"] == pytest.approx(-0.008, abs=5e-4)
-    assert any("palm box rises between the fingers to 32." in line for line in m.report), m.report
+    assert m.table_tcp[:, 2] == pytest.approx(0.125, abs=1e-6)  # 0.12 without the boss
+    assert m.box["finger_length"] == pytest.approx(0.07, abs=1e-6) and m.box["finger_extension"] >= 0
+    assert any("palm stand(s) between the pads' faces up to 8.0 mm above their foot" in line for line in m.report), m.report
     g = load_gripper(_init(tmp_path, variant))
     from sim_eval.grippers.init import box_model_coverage
 
@@ -408,6 +410,48 @@ def test_fingers_whose_base_blocks_pass_each_other_are_measured_at_their_tips(tm
     g = load_gripper(_init(tmp_path, urdf))
     assert g.table_opening[-1] == pytest.approx(0.05, abs=5e-4) and g.table_opening[0] == pytest.approx(0.01, abs=5e-4)
     assert np.all((g.table_tcp[:, 2] > 0.10) & (g.table_tcp[:, 2] < 0.13)), g.table_tcp[:, 2]
+    assert main(["gripper", "check", str(g.source), "-q"]) == 0
+
+
+_RAIL = """  <link name="rail"><visual><geometry><box size="0.08 0.008 0.015"/></geometry></visual>
+    <collision><origin xyz="0 0 0.0075"/><geometry><box size="0.08 0.008 0.015"/></geometry></collision></link>
+  <joint name="rail_mount" type="fixed"><parent link="palm"/><child link="rail"/><origin xyz="0 0 0.03"/></joint>
+"""
+RAIL_JAWS = """<robot name="rail_jaws">
+  <link name="palm"><visual><geometry><box size="0.1 0.04 0.03"/></geometry></visual>
+    <inertial><mass value="0.3"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial>
+    <collision><origin xyz="0 0 0.015"/><geometry><box size="0.1 0.04 0.03"/></geometry></collision></link>
+  <link name="left"><inertial><mass value="0.05"/><inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/></inertial>
+    <collision><origin xyz="0 0 0.03"/><geometry><box size="0.02 0.01 0.06"/></geometry></collision></link>
+  <link name="right"><inertial><mass value="0.05"/><inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/></inertial>
+    <collision><origin xyz="0 0 0.03"/><geometry><box size="0.02 0.01 0.06"/></geometry></collision></link>
+  <joint name="left_joint" type="prismatic"><parent link="palm"/><child link="left"/><origin xyz="0 0.01 0.03"/>
+    <axis xyz="0 1 0"/><limit lower="0" upper="0.02" effort="40" velocity="0.1"/></joint>
+  <joint name="right_joint" type="prismatic"><parent link="palm"/><child link="right"/><origin xyz="0 -0.01 0.03"/>
+    <axis xyz="0 -1 0"/><limit lower="0" upper="0.02" effort="40" velocity="0.1"/><mimic joint="left_joint"/></joint>
+RAIL</robot>"""
+
+
+def test_a_rail_standing_between_the_fingers_faces_moves_the_pad_middle_above_it(tmp_path):
+    """Sliding fingers whose 60 mm faces start at the palm (z = 30 mm), with a rail fixed to the
+    palm standing 15 mm up between them (Interbotix's gripper bar): an object reaches the faces
+    only above the rail, so they are taken from 2 mm above its top (47 mm) to the tips (90 mm):
+    the pad middle at z = 68.5 mm (60 mm without the rail; up to 1 mm higher, the faces being cut
+    at their vertices), the same 50 -> 10 mm opening, and the
+    box model covers the rail (check passes, its self-test included)."""
+    plain = tmp_path / "plain"
+    plain.mkdir()
+    (plain / "jaws.urdf").write_text(RAIL_JAWS.replace("RAIL", ""))
+    g0 = load_gripper(_init(plain, plain / "jaws.urdf"))
+    assert g0.table_tcp[:, 2] == pytest.approx(0.06, abs=5e-4)
+    urdf = tmp_path / "rail.urdf"
+    urdf.write_text(RAIL_JAWS.replace("RAIL", _RAIL))
+    g = load_gripper(_init(tmp_path, urdf))
+    assert g.table_opening[-1] == pytest.approx(0.05, abs=5e-4) and g.table_opening[0] == pytest.approx(0.01, abs=5e-4)
+    # the cut falls on the faces' vertices (subdivided to <= 3 mm edges: 1.875 mm apart here), at or above 47 mm
+    assert np.all((g.table_tcp[:, 2] >= 0.0685 - 1e-6) & (g.table_tcp[:, 2] <= 0.0685 + 0.001)), g.table_tcp[:, 2]
+    assert "rail stand(s) between the pads' faces up to 15.0 mm above their foot" in g.source.read_text()
+    assert box_model_coverage(g)["fraction"] == pytest.approx(1.0)
     assert main(["gripper", "check", str(g.source), "-q"]) == 0
 
 

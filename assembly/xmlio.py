@@ -101,7 +101,9 @@ def parse_xml_bytes(data: bytes, source: str = "<bytes>") -> etree._Element:
             raise URDFError(
                 f"{source}: malformed XML ({exc2}); fix the file so that it is well-formed XML."
             ) from exc2
+        _reject_xacro(tree.getroot(), source)
         _drop_namespaces(tree.getroot(), undeclared, source)
+    _reject_xacro(tree.getroot(), source)
     dtd = tree.docinfo.internalDTD
     if dtd is not None and any(True for _ in dtd.iterentities()):
         raise URDFError(
@@ -170,6 +172,35 @@ def _declare_prefixes(data: bytes, prefixes: list[str]) -> bytes:
         return data
     decl = b"".join(f' xmlns:{p}="{_UNDECLARED_NS}{p}"'.encode() for p in prefixes)
     return data[: m.end()] + decl + data[m.end():]
+
+
+def xacro_macros(root: etree._Element) -> list[str]:
+    """The xacro elements of a parsed document, as ``<xacro:NAME>`` (sorted, each once): those in
+    xacro's namespace (``http://www.ros.org/wiki/xacro``, with or without ``www.``) or under an
+    undeclared ``xacro:`` prefix; empty for a URDF (xacro's output keeps the namespace
+    declaration and no such element)."""
+    found = set()
+    for el in root.iter():
+        if not isinstance(el.tag, str):
+            continue
+        q = etree.QName(el)
+        ns = q.namespace or ""
+        if ns.rstrip("/").endswith("ros.org/wiki/xacro") or ns == f"{_UNDECLARED_NS}xacro":
+            found.add(f"<xacro:{q.localname}>")
+    return sorted(found)
+
+
+def _reject_xacro(root: etree._Element, source: str) -> None:
+    """:class:`URDFError` for a xacro file that was not expanded: its macros would be ignored
+    (a robot of its few plain links, the arm of ``<xacro:fr3_robot/>`` missing)."""
+    macros = xacro_macros(root)
+    if macros:
+        raise URDFError(
+            f"{source}: a xacro file, not a URDF: it uses {', '.join(macros[:4])}"
+            + (f" and {len(macros) - 4} more" if len(macros) > 4 else "")
+            + "; expand it first: `pip install xacro`, then `xacro FILE -o robot.urdf` (NAME:=VALUE sets its "
+            "<xacro:arg>s; `$(find PKG)` needs PKG's folder on ROS_PACKAGE_PATH)"
+        )
 
 
 def _drop_namespaces(root: etree._Element, prefixes: list[str], source: str) -> None:

@@ -264,6 +264,14 @@ def _check_is_urdf(urdf: Path) -> None:
             " (COLLADA: a mesh, not a robot)" if name == "COLLADA" else "")
         raise GripperInitError(f"{urdf}: not a URDF: its root element is <{name}>, not <robot>{hint}; give the "
                                "robot's .urdf file (expand a .xacro first)")
+    from assembly.errors import URDFError
+    from assembly.xmlio import parse_xml_bytes
+
+    try:  # the project's reader: a xacro file not expanded is told so (its macros would be ignored)
+        parse_xml_bytes(urdf.read_bytes(), str(urdf))
+    except URDFError as exc:
+        if "a xacro file" in str(exc):
+            raise GripperInitError(str(exc)) from None
 
 
 def _check_tree(robot, urdf: Path) -> None:

@@ -43,6 +43,12 @@ BAD_URDFS = {
     "bad_mimic": (f"<robot name='x'>{LINK.format('a')}{LINK.format('b')}"
                   "<joint name='j' type='prismatic'><parent link='a'/><child link='b'/>"
                   "<mimic joint='nope'/></joint></robot>", "mimics joint 'nope'"),
+    # a xacro given unexpanded: its macros would be ignored (declared namespace, or an undeclared prefix)
+    "xacro": ('<robot xmlns:xacro="http://www.ros.org/wiki/xacro" name="x"><xacro:include filename="arm.xacro"/>'
+              f'{LINK.format("world")}<xacro:arm parent="world"/></robot>',
+              "a xacro file, not a URDF: it uses <xacro:arm>, <xacro:include>; expand it first"),
+    "xacro_undeclared": (f"<robot name='x'>{LINK.format('a')}<xacro:property name='w' value='1'/></robot>",
+                         "it uses <xacro:property>"),
     "billion_laughs": ("""<?xml version="1.0"?>
 <!DOCTYPE lolz [
  <!ENTITY lol "lol">

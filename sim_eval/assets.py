@@ -126,19 +126,52 @@ def load_yourdfpy(urdf: Path, **kwargs):
     import yourdfpy
     from lxml import etree
 
-    data = etree.tostring(read_urdf(Path(urdf)))
+    root = read_urdf(Path(urdf))
+    capsules = _capsules_as_cylinders(root)
+    data = etree.tostring(root)
     kwargs.setdefault("filename_handler", yourdfpy.filename_handler_null)
     kwargs.setdefault("load_meshes", False)
     kwargs.setdefault("load_collision_meshes", False)
-    return yourdfpy.URDF.load(io.BytesIO(data), mesh_dir=str(Path(urdf).parent), **kwargs)
+    robot = yourdfpy.URDF.load(io.BytesIO(data), mesh_dir=str(Path(urdf).parent), **kwargs)
+    for (link, kind, k), size in capsules.items():
+        getattr(robot.link_map[link], kind)[k].geometry.capsule = size
+    return robot
+
+
+def _capsules_as_cylinders(root) -> dict[tuple[str, str, int], tuple[float, float]]:
+    """``<capsule radius length>`` geometry (not in the URDF spec, but SAPIEN's and MuJoCo's
+    readers take it: a cylinder of ``length`` capped by hemispheres) replaced in ``root`` by a
+    ``<cylinder>`` of the same size, which yourdfpy reads; ``{(link, "collisions" | "visuals",
+    index among the link's elements of that kind): (radius, length)}`` so the caller marks them
+    (:func:`urdf_primitive_mesh` meshes them as capsules).  The URDF file itself is not changed:
+    the simulation reads it, and MuJoCo collides the capsules as capsules."""
+    out = {}
+    for link in root.findall("link"):
+        for kind, tag in (("collisions", "collision"), ("visuals", "visual")):
+            for k, el in enumerate(link.findall(tag)):
+                cap = el.find("geometry/capsule")
+                if cap is None:
+                    continue
+                try:
+                    size = (float(cap.get("radius")), float(cap.get("length")))
+                except (TypeError, ValueError):
+                    raise MeshError(f"link {link.get('name')!r}: <capsule> needs numeric radius and length, got "
+                                    f"radius={cap.get('radius')!r} length={cap.get('length')!r}") from None
+                cap.tag = "cylinder"
+                out[(link.get("name"), kind, k)] = size
+    return out
 
 
 def urdf_primitive_mesh(geometry):
     """A ``trimesh.Trimesh`` of a yourdfpy ``Geometry``'s primitive (in its own frame: a box of
-    ``size``, a cylinder of ``radius`` and ``length`` along z, a level-2 icosphere of
+    ``size``, a cylinder of ``radius`` and ``length`` along z (a capsule :func:`load_yourdfpy`
+    marked: that cylinder with hemispherical caps), a level-2 icosphere of
     ``radius``), or None when it is none of those (a mesh, or empty)."""
     import trimesh
 
+    capsule = getattr(geometry, "capsule", None)  # (radius, length): load_yourdfpy marks them
+    if capsule is not None:
+        return trimesh.creation.capsule(height=capsule[1], radius=capsule[0])  # along z, centred
     if geometry.box is not None:
         return trimesh.creation.box(extents=geometry.box.size)
     if geometry.cylinder is not None:

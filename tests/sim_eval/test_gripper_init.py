@@ -474,6 +474,40 @@ def test_an_unexpanded_xacro_is_refused_saying_how_to_expand_it(tmp_path, capsys
     assert measure_gripper(expanded).opening_range == pytest.approx((0.0, 0.1), abs=1e-6)
 
 
+CAPSULE_JAWS = """<robot name="capsule_jaws">
+  <link name="palm"><visual><geometry><box size="0.1 0.04 0.03"/></geometry></visual>
+    <inertial><mass value="0.3"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial>
+    <collision><origin xyz="0 0 0.015"/><geometry><box size="0.1 0.04 0.03"/></geometry></collision></link>
+  <link name="left"><inertial><mass value="0.05"/><inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/></inertial>
+    <visual><origin xyz="0 0 0.028"/><geometry><capsule radius="0.008" length="0.04"/></geometry></visual>
+    <collision><origin xyz="0 0 0.028"/><geometry><capsule radius="0.008" length="0.04"/></geometry></collision></link>
+  <link name="right"><inertial><mass value="0.05"/><inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/></inertial>
+    <visual><origin xyz="0 0 0.028"/><geometry><capsule radius="0.008" length="0.04"/></geometry></visual>
+    <collision><origin xyz="0 0 0.028"/><geometry><capsule radius="0.008" length="0.04"/></geometry></collision></link>
+  <joint name="left_joint" type="prismatic"><parent link="palm"/><child link="left"/><origin xyz="0 0.008 0.03"/>
+    <axis xyz="0 1 0"/><limit lower="0" upper="0.03" effort="40" velocity="0.1"/></joint>
+  <joint name="right_joint" type="prismatic"><parent link="palm"/><child link="right"/><origin xyz="0 -0.008 0.03"/>
+    <axis xyz="0 -1 0"/><limit lower="0" upper="0.03" effort="40" velocity="0.1"/><mimic joint="left_joint"/></joint>
+</robot>"""
+
+
+def test_capsule_fingers_are_measured_and_simulated_as_capsules(tmp_path):
+    """<capsule> is not in the URDF spec, but SAPIEN's and MuJoCo's readers take it (mani-skill's
+    panda_pinch has capsule fingers) and yourdfpy refused it ("Unknown tag: capsule").  Sliding
+    capsule fingers (radius 8 mm, 40 mm between the caps' centres, centred 28 mm above the finger
+    origin 30 mm up the palm), written from their dimensions: the opening is the gap between the
+    two cylinders' sides, 2 (q + 8 mm - 8 mm) = 60 -> 0 mm; the pad middle at z = 58 mm; the
+    finger boxes reach the top cap, 28 mm above it (finger_length 56 mm: a cylinder's ends would
+    give 40); check passes, its self-test in MuJoCo included."""
+    urdf = tmp_path / "capsule_jaws.urdf"
+    urdf.write_text(CAPSULE_JAWS)
+    g = load_gripper(_init(tmp_path, urdf))
+    assert g.table_opening[-1] == pytest.approx(0.06, abs=5e-4) and g.table_opening[0] == pytest.approx(0.0, abs=5e-4)
+    assert g.table_tcp[:, 2] == pytest.approx(0.058, abs=5e-4)
+    assert g.collision_cfg().finger_length == pytest.approx(0.056, abs=5e-4)
+    assert main(["gripper", "check", str(g.source), "-q"]) == 0
+
+
 def test_mimic_joints_of_type_fixed_are_refused_naming_them(tmp_path, capsys):
     """example-robot-data's ``talos_left_arm.urdf`` gives its fingertips' joints a <mimic> of the
     gripper joint but type="fixed": they never move.  The project's parallel_jaw with its right

@@ -227,9 +227,16 @@ def _base_link(robot) -> str | None:
 
 
 def _rpy(R: np.ndarray) -> list[float]:
+    """URDF roll-pitch-yaw (extrinsic xyz) of ``R``; at gimbal lock (pitch +-90 deg, a gripper
+    pointing along an axis) scipy's choice of a zero third angle still gives ``R``, so its
+    warning is not passed on."""
+    import warnings
+
     from scipy.spatial.transform import Rotation
 
-    return [float(a) for a in Rotation.from_matrix(R).as_euler("xyz")]
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Gimbal lock detected")
+        return [float(a) for a in Rotation.from_matrix(R).as_euler("xyz")]
 
 
 def _load(urdf: Path):
@@ -714,6 +721,7 @@ def _search(robot, root: str, urdf: Path, progress: Progress | None) -> _Found:
     if len(points) < 2:
         raise GripperInitError(f"{urdf}: fewer than two links with collision geometry below {root!r}")
     mid = {n: 0.5 * (lo + hi) for n, (lo, hi) in lims.items()}
+    _check_not_in_lockstep(robot, urdf, hand, mimics, mid, lims)
     # 1. each driven joint alone: how the distance between every two links' centres changes
     _stage(progress, f"sweeping {len(driven)} driven joint(s) under {root!r} "
                      f"({len(points)} links with collision geometry)")
@@ -778,6 +786,29 @@ def _check_fixed_mimics(robot, urdf: Path, mimics: list[str]) -> None:
             f"{urdf}: joint(s) {stuck} follow {lead} by <mimic> but are type=\"fixed\", so they never move and the "
             "fingers on them stay where they are; give each the type of the joint it mimics (revolute or prismatic) "
             "with a <limit>, or use the robot's model whose finger joints move")
+
+
+def _check_not_in_lockstep(robot, urdf: Path, hand: _Hand, mimics: list[str], mid: dict,
+                           lims: dict[str, tuple[float, float]]) -> None:
+    """Refuse a ``<mimic>`` finger joint that moves its finger exactly as its leader moves the other
+    (the same motion in the root frame over the leader's travel, both hung from the same link):
+    the two fingers keep their distance, so the hand never closes.  roboplan's reachback (an
+    OnRobot gripper): ``arm_finger_b_joint`` has the axis opposite to its leader's *and*
+    multiplier -1, which cancel (the search then took a finger and the palm for the pads)."""
+    for n in mimics:
+        j = robot.joint_map[n]
+        lead = robot.joint_map.get(j.mimic.joint)
+        if j.type not in ("prismatic", "revolute") or lead is None or lead.name not in lims or lead.parent != j.parent:
+            continue
+        lo, hi = lims[lead.name]
+        T0, T1 = hand.transforms({**mid, lead.name: lo}), hand.transforms({**mid, lead.name: hi})
+        motion = [T1[c] @ np.linalg.inv(T0[c]) for c in (lead.child, j.child)]
+        if np.abs(motion[0] - np.eye(4)).max() > 1e-6 and np.allclose(motion[0], motion[1], atol=1e-7):
+            raise GripperInitError(
+                f"{urdf}: joint {n!r} follows {lead.name!r} by <mimic multiplier={j.mimic.multiplier:g}> and moves "
+                f"{j.child!r} exactly as {lead.name!r} moves {lead.child!r}: the two fingers move together and never "
+                f"close (axis {(np.round(j.axis, 3) + 0.0).tolist()} against the leader's "
+                f"{(np.round(lead.axis, 3) + 0.0).tolist()}); flip the sign of the multiplier or of one axis")
 
 
 def joint_range(joint) -> tuple[float, float] | None:

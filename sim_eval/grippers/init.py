@@ -681,6 +681,11 @@ def _search(robot, root: str, urdf: Path, progress: Progress | None) -> _Found:
     driven = [n for n in robot.actuated_joint_names
               if n in inside and robot.joint_map[n].type in ("prismatic", "revolute")]
     if not driven:
+        spin = [n for n in robot.actuated_joint_names if n in inside and robot.joint_map[n].type == "continuous"]
+        if spin:
+            raise GripperInitError(
+                f"{urdf}: the only moving joint(s) below {root!r}, {spin}, are type=\"continuous\": a jaw joint has a "
+                "travel; make it type=\"revolute\" with <limit lower upper> (rad) from open to closed")
         raise GripperInitError(f"{urdf}: no prismatic or revolute joint below {root!r}; give --root-link of the hand")
     odd = [n for n in robot.actuated_joint_names if n in inside and n not in driven]
     # a continuous joint beside the finger joints (Interbotix: the servo horn that drives the finger

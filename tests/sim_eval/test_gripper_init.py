@@ -528,6 +528,21 @@ def test_a_mimic_finger_moving_with_its_leader_is_refused_naming_it(tmp_path, ca
     assert not (tmp_path / "g").exists()
 
 
+def test_a_continuous_jaw_joint_is_refused_saying_to_give_its_travel(tmp_path, capsys):
+    """A one-moving-jaw hinge whose jaw joint is type continuous (no travel: the issue's sample had
+    one) was told "no prismatic or revolute joint below 'palm'"; now init names the joint and what
+    to change (exit 2, nothing written)."""
+    from zoo import HINGE
+
+    urdf = tmp_path / "hinge_continuous.urdf"
+    urdf.write_text(HINGE.replace('<joint name="hinge" type="revolute"', '<joint name="hinge" type="continuous"'))
+    assert 'type="continuous"' in urdf.read_text()
+    assert main(["gripper", "init", str(urdf), "--out", str(tmp_path / "g"), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert "the only moving joint(s) below 'palm', ['hinge'], are type=\"continuous\"" in err
+    assert 'make it type="revolute" with <limit lower upper>' in err and not (tmp_path / "g").exists()
+
+
 def test_mimic_joints_of_type_fixed_are_refused_naming_them(tmp_path, capsys):
     """example-robot-data's ``talos_left_arm.urdf`` gives its fingertips' joints a <mimic> of the
     gripper joint but type="fixed": they never move.  The project's parallel_jaw with its right

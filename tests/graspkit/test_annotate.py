@@ -186,11 +186,18 @@ def test_annotation_cache_needs_cache_and_valid_file(box_mesh, tmp_path, monkeyp
     assert not nocache.last_from_annotation
 
 
+def _sigint_default() -> None:
+    # a suite started as a background job (`make test &`, nohup ... &) runs with SIGINT ignored, and
+    # a child inherits that: Python then installs no KeyboardInterrupt handler and the Ctrl-C test
+    # waits out its timeout; the CLI under test gets the disposition an interactive shell gives it
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _cli(*args):
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     return subprocess.Popen(
         [sys.executable, "-m", "graspkit_cli.main", "annotate", *args], cwd=ROOT, env=env,
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=_sigint_default,
     )
 
 

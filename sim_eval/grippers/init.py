@@ -570,6 +570,15 @@ class _Found:
         w = self.hand.pad_world(q, (self.a, self.b), self.faces)
         return w[self.a], w[self.b]
 
+    def pads_across(self, q: dict[str, float]) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """``(pa, pb, z)``: :meth:`pads_at` and the approach axis through their middle
+        (:func:`_approach_through`); None where a pad has no points or the middle is on the axis."""
+        pa, pb = self.pads_at(q)
+        if not len(pa) or not len(pb):
+            return None
+        z = _approach_through(0.5 * (pa.mean(0) + pb.mean(0)), self.x)
+        return None if z is None else (pa, pb, z)
+
 
 def _drive_row(open_q: dict, closed_q: dict, t: float) -> dict[str, float]:
     """The driven joints' values at drive fraction ``t`` (0 open, 1 closed)."""
@@ -1028,13 +1037,11 @@ def _tip_faces(found: _Found, q: dict, report: list[str]) -> None:
     parallel pose), each face is cut to its part within :data:`TIP_BAND` of the overlap's end
     toward the fingertips, where such jaws hold what they grasp (``found.faces`` changed, said
     in ``report``)."""
-    a, b, x = found.a, found.b, found.x
-    pa, pb = found.pads_at(q)
-    if not len(pa) or not len(pb):
+    a, b = found.a, found.b
+    across = found.pads_across(q)
+    if across is None:
         return
-    z = _approach_through(0.5 * (pa.mean(0) + pb.mean(0)), x)
-    if z is None:
-        return
+    pa, pb, z = across
     za, zb = pa @ z, pb @ z
     lo, hi = max(za.min(), zb.min()), min(za.max(), zb.max())
     if hi - lo <= LONG_FACE:
@@ -1083,12 +1090,10 @@ def _clear_faces(found: _Found, rows: list[dict], report: list[str]) -> None:
         return
     blocked, standing, rise, axis = None, set(), 0.0, None
     for r in rows:
-        pa, pb = found.pads_at(r)
-        if not len(pa) or not len(pb):
+        across = found.pads_across(r)
+        if across is None:
             return
-        z = _approach_through(0.5 * (pa.mean(0) + pb.mean(0)), x)
-        if z is None:
-            return
+        pa, pb, z = across
         y = np.cross(z, x)
         w = hand.world(r, hull=True)
         foot = max(float((pa @ z).min()), float((pb @ z).min()))

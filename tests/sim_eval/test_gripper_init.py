@@ -380,25 +380,44 @@ def test_a_planners_self_collision_envelope_is_left_out_of_the_box_model_and_the
         load_gripper(bad)
 
 
+_PALM = """  <link name="palm"><visual><geometry><box size="0.1 0.04 0.03"/></geometry></visual>
+    <inertial><mass value="0.3"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial>
+    <collision><origin xyz="0 0 0.015"/><geometry><box size="0.1 0.04 0.03"/></geometry></collision></link>
+"""
+_FINGER_INERTIAL = ('<inertial><mass value="0.05"/><inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/>'
+                    '</inertial>')
+
+
+def _sliding_jaws(name: str, left: str, right: str, y0: float, upper: float, extra: str = "") -> str:
+    """A URDF written from its dimensions: a 10 x 4 x 3 cm palm (top at z = 30 mm) and two fingers
+    on mirrored prismatic joints along y from y = +-``y0`` at z = 30 mm (the right one a mimic),
+    travel 0..``upper`` m opening; ``left``/``right``: each finger link's geometry elements;
+    ``extra``: more links and joints."""
+    def finger(side: str, body: str) -> str:
+        return f'  <link name="{side}">{_FINGER_INERTIAL}\n{body}</link>\n'
+
+    def joint(side: str, sign: str, mimic: str) -> str:
+        return (f'  <joint name="{side}_joint" type="prismatic"><parent link="palm"/><child link="{side}"/>'
+                f'<origin xyz="0 {sign}{y0:g} 0.03"/>\n    <axis xyz="0 {sign}1 0"/><limit lower="0" upper="{upper:g}" '
+                f'effort="40" velocity="0.1"/>{mimic}</joint>\n')
+
+    mimic = '<mimic joint="left_joint"/>'
+    return (f'<robot name="{name}">\n{_PALM}{finger("left", left)}{finger("right", right)}'
+            f'{joint("left", "", "")}{joint("right", "-", mimic)}{extra}</robot>')
+
+
 #: two sliding fingers (bars 10 cm long) whose base blocks stand 8 mm proud of them toward the
 #: other finger, side by side (x < 0 on one, x > 0 on the other: like Baxter's electric gripper,
 #: whose blocks pass each other).  Palm frame: the bars' inner faces at y = +-(5 mm + q) from
 #: z = 30 to 130 mm; a block's face 2 mm + 2 q from the other finger's bar, z = 30..45 mm.
-PASSING_BLOCKS = """<robot name="passing_blocks">
-  <link name="palm"><visual><geometry><box size="0.1 0.04 0.03"/></geometry></visual>
-    <inertial><mass value="0.3"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial>
-    <collision><origin xyz="0 0 0.015"/><geometry><box size="0.1 0.04 0.03"/></geometry></collision></link>
-  <link name="left"><inertial><mass value="0.05"/><inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/></inertial>
-    <collision><origin xyz="0 0 0.05"/><geometry><box size="0.01 0.01 0.1"/></geometry></collision>
-    <collision><origin xyz="-0.005 -0.0065 0.0075"/><geometry><box size="0.01 0.013 0.015"/></geometry></collision></link>
-  <link name="right"><inertial><mass value="0.05"/><inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/></inertial>
-    <collision><origin xyz="0 0 0.05"/><geometry><box size="0.01 0.01 0.1"/></geometry></collision>
-    <collision><origin xyz="0.005 0.0065 0.0075"/><geometry><box size="0.01 0.013 0.015"/></geometry></collision></link>
-  <joint name="left_joint" type="prismatic"><parent link="palm"/><child link="left"/><origin xyz="0 0.01 0.03"/>
-    <axis xyz="0 1 0"/><limit lower="0" upper="0.02" effort="40" velocity="0.1"/></joint>
-  <joint name="right_joint" type="prismatic"><parent link="palm"/><child link="right"/><origin xyz="0 -0.01 0.03"/>
-    <axis xyz="0 -1 0"/><limit lower="0" upper="0.02" effort="40" velocity="0.1"/><mimic joint="left_joint"/></joint>
-</robot>"""
+PASSING_BLOCKS = _sliding_jaws(
+    "passing_blocks",
+    """    <collision><origin xyz="0 0 0.05"/><geometry><box size="0.01 0.01 0.1"/></geometry></collision>
+    <collision><origin xyz="-0.005 -0.0065 0.0075"/><geometry><box size="0.01 0.013 0.015"/></geometry></collision>
+""",
+    """    <collision><origin xyz="0 0 0.05"/><geometry><box size="0.01 0.01 0.1"/></geometry></collision>
+    <collision><origin xyz="0.005 0.0065 0.0075"/><geometry><box size="0.01 0.013 0.015"/></geometry></collision>
+""", 0.01, 0.02)
 
 
 def test_fingers_whose_base_blocks_pass_each_other_are_measured_at_their_tips(tmp_path):
@@ -417,19 +436,11 @@ _RAIL = """  <link name="rail"><visual><geometry><box size="0.08 0.008 0.015"/><
     <collision><origin xyz="0 0 0.0075"/><geometry><box size="0.08 0.008 0.015"/></geometry></collision></link>
   <joint name="rail_mount" type="fixed"><parent link="palm"/><child link="rail"/><origin xyz="0 0 0.03"/></joint>
 """
-RAIL_JAWS = """<robot name="rail_jaws">
-  <link name="palm"><visual><geometry><box size="0.1 0.04 0.03"/></geometry></visual>
-    <inertial><mass value="0.3"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial>
-    <collision><origin xyz="0 0 0.015"/><geometry><box size="0.1 0.04 0.03"/></geometry></collision></link>
-  <link name="left"><inertial><mass value="0.05"/><inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/></inertial>
-    <collision><origin xyz="0 0 0.03"/><geometry><box size="0.02 0.01 0.06"/></geometry></collision></link>
-  <link name="right"><inertial><mass value="0.05"/><inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/></inertial>
-    <collision><origin xyz="0 0 0.03"/><geometry><box size="0.02 0.01 0.06"/></geometry></collision></link>
-  <joint name="left_joint" type="prismatic"><parent link="palm"/><child link="left"/><origin xyz="0 0.01 0.03"/>
-    <axis xyz="0 1 0"/><limit lower="0" upper="0.02" effort="40" velocity="0.1"/></joint>
-  <joint name="right_joint" type="prismatic"><parent link="palm"/><child link="right"/><origin xyz="0 -0.01 0.03"/>
-    <axis xyz="0 -1 0"/><limit lower="0" upper="0.02" effort="40" velocity="0.1"/><mimic joint="left_joint"/></joint>
-RAIL</robot>"""
+_RAIL_FINGER = '    <collision><origin xyz="0 0 0.03"/><geometry><box size="0.02 0.01 0.06"/></geometry></collision>\n'
+
+
+def _rail_jaws(extra: str = "") -> str:
+    return _sliding_jaws("rail_jaws", _RAIL_FINGER, _RAIL_FINGER, 0.01, 0.02, extra)
 
 
 def test_a_rail_standing_between_the_fingers_faces_moves_the_pad_middle_above_it(tmp_path):
@@ -441,11 +452,11 @@ def test_a_rail_standing_between_the_fingers_faces_moves_the_pad_middle_above_it
     box model covers the rail (check passes, its self-test included)."""
     plain = tmp_path / "plain"
     plain.mkdir()
-    (plain / "jaws.urdf").write_text(RAIL_JAWS.replace("RAIL", ""))
+    (plain / "jaws.urdf").write_text(_rail_jaws())
     g0 = load_gripper(_init(plain, plain / "jaws.urdf"))
     assert g0.table_tcp[:, 2] == pytest.approx(0.06, abs=5e-4)
     urdf = tmp_path / "rail.urdf"
-    urdf.write_text(RAIL_JAWS.replace("RAIL", _RAIL))
+    urdf.write_text(_rail_jaws(_RAIL))
     g = load_gripper(_init(tmp_path, urdf))
     assert g.table_opening[-1] == pytest.approx(0.05, abs=5e-4) and g.table_opening[0] == pytest.approx(0.01, abs=5e-4)
     # the cut falls on the faces' vertices (subdivided to <= 3 mm edges: 1.875 mm apart here), at or above 47 mm
@@ -474,21 +485,10 @@ def test_an_unexpanded_xacro_is_refused_saying_how_to_expand_it(tmp_path, capsys
     assert measure_gripper(expanded).opening_range == pytest.approx((0.0, 0.1), abs=1e-6)
 
 
-CAPSULE_JAWS = """<robot name="capsule_jaws">
-  <link name="palm"><visual><geometry><box size="0.1 0.04 0.03"/></geometry></visual>
-    <inertial><mass value="0.3"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial>
-    <collision><origin xyz="0 0 0.015"/><geometry><box size="0.1 0.04 0.03"/></geometry></collision></link>
-  <link name="left"><inertial><mass value="0.05"/><inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/></inertial>
-    <visual><origin xyz="0 0 0.028"/><geometry><capsule radius="0.008" length="0.04"/></geometry></visual>
-    <collision><origin xyz="0 0 0.028"/><geometry><capsule radius="0.008" length="0.04"/></geometry></collision></link>
-  <link name="right"><inertial><mass value="0.05"/><inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/></inertial>
-    <visual><origin xyz="0 0 0.028"/><geometry><capsule radius="0.008" length="0.04"/></geometry></visual>
-    <collision><origin xyz="0 0 0.028"/><geometry><capsule radius="0.008" length="0.04"/></geometry></collision></link>
-  <joint name="left_joint" type="prismatic"><parent link="palm"/><child link="left"/><origin xyz="0 0.008 0.03"/>
-    <axis xyz="0 1 0"/><limit lower="0" upper="0.03" effort="40" velocity="0.1"/></joint>
-  <joint name="right_joint" type="prismatic"><parent link="palm"/><child link="right"/><origin xyz="0 -0.008 0.03"/>
-    <axis xyz="0 -1 0"/><limit lower="0" upper="0.03" effort="40" velocity="0.1"/><mimic joint="left_joint"/></joint>
-</robot>"""
+_CAPSULE = ('    <visual><origin xyz="0 0 0.028"/><geometry><capsule radius="0.008" length="0.04"/></geometry></visual>\n'
+            '    <collision><origin xyz="0 0 0.028"/><geometry><capsule radius="0.008" length="0.04"/></geometry>'
+            '</collision>\n')
+CAPSULE_JAWS = _sliding_jaws("capsule_jaws", _CAPSULE, _CAPSULE, 0.008, 0.03)
 
 
 def test_capsule_fingers_are_measured_and_simulated_as_capsules(tmp_path):

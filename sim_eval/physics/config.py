@@ -33,9 +33,11 @@ FINGER_ARMATURE_ANGULAR = 1e-3
 # constraints (a mimic or coupling equality, a joint limit, a pad contact) are stiff in
 # acceleration, so their force per mm scales with the mass they hold: a 15 g finger (example-robot-
 # data's panda.urdf, 50 N at the jaws) pushed 8 mm off its mimic and out of the box.  A slide
-# joint gets armature (reflected motor inertia) up to jaw force / FINGER_ACCEL_LINEAR with the
-# mass it moves; 700 is the pybullet Franka's 70 N on 0.1 kg fingers (unchanged, as is any
-# finger heavy enough), where they hold within ~2 mm at the 5 ms time constant.
+# joint gets armature (reflected motor inertia) up to force / FINGER_ACCEL_LINEAR with the mass
+# it moves, the force being the larger of the jaw force and the slide servos' force limits (one
+# servo on a mimic pair pushes its own finger with both jaws' force before the mimic passes half
+# on); 700 is the pybullet Franka's 70 N on 0.1 kg fingers (unchanged, as is any finger heavy
+# enough), where they hold within ~2 mm at the 5 ms time constant.
 FINGER_ACCEL_LINEAR = 700.0
 
 

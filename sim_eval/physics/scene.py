@@ -356,7 +356,12 @@ def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg, neighbours=(), mo
     finger_groups = _finger_groups(spec, gripper, urdf, drive_force, mount.hand)
     ratio = np.abs(gripper.jaw_ratio)
     jaw_force = float(np.max(drive_force[ratio > 0] / ratio[ratio > 0], initial=0.0))  # N at the jaws
-    _set_hand_contacts(spec, finger_groups, cfg, mount.hand, whole_robot=mount is not FLOATING, jaw_force=jaw_force)
+    # one servo driving a mimic pair pushes its own finger with both jaws' force before the mimic
+    # passes half on: the slide joints are made light for the largest slide servo's force
+    slide = [float(f) for fj, f in zip(gripper.finger_joints, drive_force)
+             if spec.joint(fj.name) is not None and spec.joint(fj.name).type == mujoco.mjtJoint.mjJNT_SLIDE]
+    _set_hand_contacts(spec, finger_groups, cfg, mount.hand, whole_robot=mount is not FLOATING,
+                       jaw_force=max([jaw_force, *slide]))
     # "free": no floor to touch (bit 4 meets nothing; 0/0 would make MuJoCo discard it as a visual)
     floor.contype, floor.conaffinity = (1, 3) if cfg.support == "floor" else (4, 4)
     _add_couplings(spec, gripper, cfg)
@@ -511,7 +516,7 @@ def _finger_groups(spec, gripper, urdf: Path, drive_force: np.ndarray, hand: str
 
 def _set_hand_contacts(spec, finger_groups: list, cfg, hand: str = "flange", whole_robot: bool = False,
                        jaw_force: float = 0.0) -> None:
-    """The hand's armature (hinges; slide joints light for ``jaw_force``, N at the jaws), the
+    """The hand's armature (hinges; slide joints light for ``jaw_force``, N), the
     fingers' friction, condim and solref of the trial, and collision bits that keep the hand
     (``whole_robot``: every robot link, an arm's too) from colliding with itself."""
     hand_root = spec.body(hand)

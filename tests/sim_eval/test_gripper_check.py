@@ -5,6 +5,7 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from graspkit_cli.main import main
@@ -234,10 +235,14 @@ def test_check_warns_when_the_grip_cannot_carry_the_test_box_with_margin(tmp_pat
 def test_light_mimic_fingers_hold_their_mimic_under_the_drive_force(tmp_path):
     """The zoo's pads-only Franka at example-robot-data's effort (100 N on one driven joint, 50 N at
     the jaws, on 15 g fingers): MuJoCo's mimic equality, stiff in acceleration, gave way by 8 mm
-    under 50 N on so light a pair and the self-test missed or dropped 7 of 10; the slide joints get
-    armature up to jaw force / FINGER_ACCEL_LINEAR (50 / 700 kg with the finger's 15 g) and all hold."""
+    under 50 N on so light a pair and the self-test missed or dropped 7 of 10.  The slide joints
+    get armature up to the largest slide servo's force / FINGER_ACCEL_LINEAR (100 / 700 kg with the
+    finger's 15 g: the one servo pushes its own finger with both jaws' force before the mimic
+    passes half on; with 50 N the mimic still gave way by 6.5 mm, and roboplan's FR3, 29 g box
+    fingers, missed 1 of 8), all hold and the fingers stay within 4 mm of symmetric."""
     from zoo import PADS_ONLY
 
+    from graspkit import GraspGenerator
     from graspkit.gripper import load_gripper
     from sim_eval import GraspEvaluator
     from sim_eval.physics.config import FINGER_ACCEL_LINEAR
@@ -249,10 +254,20 @@ def test_light_mimic_fingers_hold_their_mimic_under_the_drive_force(tmp_path):
     checks = check_gripper_description(path, sim_trials=10)
     assert all(c.ok for c in checks), [(c.name, c.message) for c in checks if not c.ok]
     g = load_gripper(path)
-    ev = GraspEvaluator(*self_test_box(g), gripper=g)
+    v, f = self_test_box(g)
+    ev = GraspEvaluator(v, f, gripper=g)
     m = ev._runner.model
     dofs = [m.jnt_dofadr[m.joint(n).id] for n in ("panda_finger_joint1", "panda_finger_joint2")]
-    assert m.dof_armature[dofs] == pytest.approx(50.0 / FINGER_ACCEL_LINEAR - 0.015)
+    assert m.dof_armature[dofs] == pytest.approx(100.0 / FINGER_ACCEL_LINEAR - 0.015)
+    gen = GraspGenerator(v, f, gripper_collision_cfg=g.collision_cfg(), hulls=ev.hulls, use_cache=False)
+    gen.generate()
+    ok, P, W, _ = gen.get_valid_grasp_poses(ev.object_pose, [0, 0, -1])
+    P, W = P[:10].cpu().numpy(), W[:10].cpu().numpy()
+    for pose, r in zip(P, ev.evaluate(P, W, record=True)):
+        names, L = list(r.trajectory["link_names"]), np.asarray(r.trajectory["links"])
+        hand, a, b = (names.index(n) for n in ("panda_hand", "panda_leftfinger", "panda_rightfinger"))
+        xa, xb = (((L[:, k, :3] - L[:, hand, :3]) @ pose[:3, :3])[:, 0] for k in (a, b))
+        assert r.success and np.abs(xa + xb).max() < 0.004, (r.outcome, np.abs(xa + xb).max())
     # the pybullet Franka's 0.1 kg fingers at 70 N are heavy enough: no armature
     franka = load_gripper("franka_hand")
     ev = GraspEvaluator(*self_test_box(franka), gripper=franka)

@@ -1063,15 +1063,15 @@ def _tip_faces(found: _Found, q: dict, report: list[str]) -> None:
 
 def _clear_faces(found: _Found, rows: list[dict], report: list[str]) -> None:
     """Where another link of the hand stands between the facing surfaces (a bar or rail the
-    fingers slide on, a palm between jaws: Interbotix's gripper bar stands 5 mm above the foot of
-    its fingers' faces), an object cannot reach the faces below its top: over the table ``rows``,
-    each face is cut to its part more than :data:`CLEAR_ABOVE` above the highest point (along the
-    approach) of the collision hulls of the links that are not part of a moving jaw (fixed to its pad)
-    lying between the two faces (more than
+    fingers slide on, a palm between jaws: Interbotix's gripper bar stands 10 mm above the foot
+    of its fingers' faces), an object cannot reach the faces below its top.  Over the table
+    ``rows``, each face is cut to its part more than :data:`CLEAR_ABOVE` above the highest point
+    (along the approach) of the collision hulls lying between the two faces: more than
     :data:`BETWEEN_TOL` inside both along the closing axis and above the higher of their feet,
-    within both faces' extent across it; a palm flush with the feet is the palm box's).  The
-    faces are left whole where less than :data:`MIN_CLEAR_FACE` of either would be left
-    (``found.faces`` changed, said in ``report``)."""
+    within both faces' extent across it, on links that are not part of a moving jaw (rigid with
+    its pad).  A palm flush with the feet is the palm box's.  The faces are left whole where
+    less than :data:`MIN_CLEAR_FACE` of either would be left (``found.faces`` changed, said in
+    ``report``)."""
     a, b, x, hand = found.a, found.b, found.x, found.hand
     if not found.faces or not rows:
         return

@@ -109,7 +109,10 @@ def result_key(job: dict[str, Any]) -> str:
     from graspkit import __version__
 
     scale = job["scale"] if np.isscalar(job["scale"]) else [float(s) for s in job["scale"]]
-    payload = {"version": RESULT_KEY_VERSION, "graspkit": __version__, "object": job["object_sha256"],
+    from sim_eval.physics.config import TRIAL_MODEL_VERSION
+
+    payload = {"version": RESULT_KEY_VERSION, "graspkit": __version__, "model": TRIAL_MODEL_VERSION,
+               "object": job["object_sha256"],
                "urdf_scale": str(job["mesh"]).lower().endswith(".urdf"), "scale": scale,
                "gripper": job["gripper_sha256"], "approach": [float(a) for a in job["approach"]],
                "top_k": int(job["top_k"]), "n_sample": int(job["n_sample"]), "configs": job["configs"]}

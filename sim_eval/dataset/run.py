@@ -125,7 +125,10 @@ class DatasetResult(dict):
 def _key(job: dict) -> str:
     from graspkit import __version__
 
-    payload = {"version": DATASET_VERSION, "graspkit": __version__, "object": job["object_sha256"],
+    from sim_eval.physics.config import TRIAL_MODEL_VERSION
+
+    payload = {"version": DATASET_VERSION, "graspkit": __version__, "model": TRIAL_MODEL_VERSION,
+               "object": job["object_sha256"],
                "scale": job["scale"] if np.isscalar(job["scale"]) else list(job["scale"]),
                "gripper": job["gripper_sha256"], "dataset": job["dataset_cfg"], "trial": job["trial_cfg"],
                "object_file": os.path.relpath(Path(job["mesh"]).resolve(), job["object_root"])}  # written into the files

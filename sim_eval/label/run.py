@@ -43,7 +43,10 @@ LABEL_VERSION = 1
 
 
 def _file_key(job: dict) -> str:
-    payload = {"version": LABEL_VERSION, "input": job["input_sha256"], "mesh": job["object_sha256"],
+    from sim_eval.physics.config import TRIAL_MODEL_VERSION
+
+    payload = {"version": LABEL_VERSION, "model": TRIAL_MODEL_VERSION, "input": job["input_sha256"],
+               "mesh": job["object_sha256"],
                "scale": job["scale"], "gripper": job["gripper_sha256"], "trial": job["trial_cfg"],
                "robustness": job["robustness"], "seed": job["seed"], "file_physics": job.get("file_physics", True)}
     return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()

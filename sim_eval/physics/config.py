@@ -10,7 +10,7 @@ from graspkit.config import check_int, check_positive, configclass
 from graspkit.errors import ConfigError
 
 __all__ = ["GraspTrialCfg", "OUTCOMES", "SHAKE_MODES", "SUPPORTS", "DATASET_PROTOCOL", "DATASET_FAST", "MOUNT_KP_LINEAR",
-           "MOUNT_KV_LINEAR", "MOUNT_KP_ANGULAR", "MOUNT_KV_ANGULAR", "FINGER_KP", "FINGER_KV", "FINGER_ARMATURE_ANGULAR",
+           "MOUNT_KV_LINEAR", "MOUNT_KP_ANGULAR", "MOUNT_KV_ANGULAR", "FINGER_KP", "FINGER_KV", "FINGER_ARMATURE_ANGULAR", "TRIAL_MODEL_VERSION",
            "FINGER_ACCEL_LINEAR"]
 
 # Tuned constants of the scene's servos (not per-trial settings: they are part of the robot model).
@@ -39,6 +39,11 @@ FINGER_ARMATURE_ANGULAR = 1e-3
 # on); 700 is the pybullet Franka's 70 N on 0.1 kg fingers (unchanged, as is any finger heavy
 # enough), where they hold within ~2 mm at the 5 ms time constant.
 FINGER_ACCEL_LINEAR = 700.0
+#: The simulated model's version beyond GraspTrialCfg (armature rules, equality and contact
+#: settings that are not trial settings): part of every stored result's key (batch, dataset,
+#: label, scene), so ``--resume`` re-runs what an older model judged.  2: slide joints light for
+#: the largest slide servo's force.
+TRIAL_MODEL_VERSION = 2
 
 
 #: Trial outcomes, in the order they are decided.

@@ -272,7 +272,10 @@ def scene_task(job: dict, obj_dir: str, rerun: bool = False) -> tuple[dict, dict
 # --- the driver -----------------------------------------------------------------------------
 
 def _scene_key(job: dict) -> str:
-    payload = {"version": SCENE_VERSION, "inputs": [(i["sha256"], i["scale"]) for i in job["inputs"]],
+    from sim_eval.physics.config import TRIAL_MODEL_VERSION
+
+    payload = {"version": SCENE_VERSION, "model": TRIAL_MODEL_VERSION,
+               "inputs": [(i["sha256"], i["scale"]) for i in job["inputs"]],
                "gripper": job["gripper_sha256"], "cfg": job["cfg"], "trial": job["trial_cfg"], "scene": job["scene"]}
     return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()
 

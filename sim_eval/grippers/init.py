@@ -245,8 +245,14 @@ def _load(urdf: Path):
     if not urdf.is_file():
         raise GripperInitError(f"URDF {str(urdf)!r} does not exist")
     _check_is_urdf(urdf)
+    from assembly.errors import URDFError
+    from graspkit.errors import MeshError
+
     try:
         robot = load_yourdfpy(urdf, build_scene_graph=False)  # forward kinematics: _Hand; meshes: _link_points
+    except MeshError as exc:  # the project's reader refused it, saying why (an unexpanded xacro, a bad <capsule>)
+        cause = exc.__cause__  # the XML reader's own message names the file already
+        raise GripperInitError(str(cause if isinstance(cause, URDFError) else exc)) from None
     except Exception as exc:  # yourdfpy raises many kinds
         raise GripperInitError(f"{urdf}: yourdfpy cannot read it ({type(exc).__name__}: {exc})") from exc
     _check_tree(robot, urdf)
@@ -271,14 +277,6 @@ def _check_is_urdf(urdf: Path) -> None:
             " (COLLADA: a mesh, not a robot)" if name == "COLLADA" else "")
         raise GripperInitError(f"{urdf}: not a URDF: its root element is <{name}>, not <robot>{hint}; give the "
                                "robot's .urdf file (expand a .xacro first)")
-    from assembly.errors import URDFError
-    from assembly.xmlio import parse_xml_bytes
-
-    try:  # the project's reader: a xacro file not expanded is told so (its macros would be ignored)
-        parse_xml_bytes(urdf.read_bytes(), str(urdf))
-    except URDFError as exc:
-        if "a xacro file" in str(exc):
-            raise GripperInitError(str(exc)) from None
 
 
 def _check_tree(robot, urdf: Path) -> None:

@@ -1047,13 +1047,11 @@ def _tip_faces(found: _Found, q: dict, report: list[str]) -> None:
     tips = [p[(zz >= hi - TIP_BAND) & (zz <= hi)] for p, zz in ((pa, za), (pb, zb))]
     if any(len(t) < 3 for t in tips):  # a face with no surface in the band: leave both whole
         return
-    from sim_eval.grippers.pads import FACE_MARGIN
+    from sim_eval.grippers.pads import face_around
 
     T = found.hand.transforms(q)
     for ln, tip in zip((a, b), tips):
-        local = (tip - T[ln][:3, 3]) @ T[ln][:3, :3]  # root -> link frame
-        found.faces[ln] = {"box": np.stack([local.min(0) - FACE_MARGIN, local.max(0) + FACE_MARGIN]),
-                           "normal": found.faces[ln]["normal"]}
+        found.faces[ln] = face_around((tip - T[ln][:3, 3]) @ T[ln][:3, :3], found.faces[ln]["normal"])  # link frame
     report.append(f"measured: the pads' faces turn as the jaws close and overlap by {(hi - lo) * 1000:.0f} mm along "
                   f"the approach, so they open as a V and hold an object near their tips: the faces are taken as "
                   f"their last {TIP_BAND * 1000:.0f} mm toward the fingertips")
@@ -1095,15 +1093,17 @@ def _clear_faces(found: _Found, rows: list[dict], report: list[str]) -> None:
         y = np.cross(z, x)
         w = hand.world(r, hull=True)
         foot = max(float((pa @ z).min()), float((pb @ z).min()))
+        # between the faces: along the closing axis, along the approach above the feet, across both
+        x0, x1 = (pa @ x).max() + BETWEEN_TOL, (pb @ x).min() - BETWEEN_TOL
+        z0, z1 = foot + BETWEEN_TOL, min(float((pa @ z).max()), float((pb @ z).max()))
+        y0, y1 = max((pa @ y).min(), (pb @ y).min()), min((pa @ y).max(), (pb @ y).max())
         for ln in others:
             p = w[ln]
-            inside = ((p @ x > (pa @ x).max() + BETWEEN_TOL) & (p @ x < (pb @ x).min() - BETWEEN_TOL)
-                      & (p @ z > foot + BETWEEN_TOL) & (p @ z <= min(float((pa @ z).max()), float((pb @ z).max()))))
-            for f, g in ((pa, pb), (pb, pa)):
-                inside &= (p @ y >= max((f @ y).min(), (g @ y).min())) & (p @ y <= min((f @ y).max(), (g @ y).max()))
+            px, pz, py = p @ x, p @ z, p @ y
+            inside = (px > x0) & (px < x1) & (pz > z0) & (pz <= z1) & (py >= y0) & (py <= y1)
             if not inside.any():
                 continue
-            level = float((p[inside] @ z).max())
+            level = float(pz[inside].max())
             standing.add(ln)
             if level - foot >= rise:
                 rise, axis = level - foot, z
@@ -1112,20 +1112,18 @@ def _clear_faces(found: _Found, rows: list[dict], report: list[str]) -> None:
             blocked = low if blocked is None else [u | v for u, v in zip(blocked, low)]
     if blocked is None:
         return
-    from sim_eval.grippers.pads import FACE_MARGIN, face_points
+    from sim_eval.grippers.pads import face_around, face_points
 
-    T = hand.transforms(rows[0])
     kept = {}
     for ln, cut in zip((a, b), blocked):
         local = face_points(*hand.face_mesh(ln), found.faces[ln])[~cut]
-        if len(local) < 3 or float(np.ptp((local @ T[ln][:3, :3].T) @ axis)) < MIN_CLEAR_FACE:
+        if len(local) < 3 or float(np.ptp((local @ T0[ln][:3, :3].T) @ axis)) < MIN_CLEAR_FACE:
             report.append(f"measured: {_some(standing, 4)} stand(s) between the pads' faces up to {rise * 1000:.1f} mm "
                           "above their foot, leaving too little of them free; the faces are kept whole")
             return
         kept[ln] = local
     for ln, local in kept.items():
-        found.faces[ln] = {"box": np.stack([local.min(0) - FACE_MARGIN, local.max(0) + FACE_MARGIN]),
-                           "normal": found.faces[ln]["normal"]}
+        found.faces[ln] = face_around(local, found.faces[ln]["normal"])
     report.append(f"measured: {_some(standing, 4)} stand(s) between the pads' faces up to {rise * 1000:.1f} mm above "
                   "their foot, where an object cannot reach them: the faces are taken from "
                   f"{CLEAR_ABOVE * 1000:.0f} mm above it, toward the fingertips")

@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["FACE_EDGE", "FACING_COS", "FALL_SHARE", "FACE_ROWS", "subdivided", "facing_gaps", "closing_rate",
+__all__ = ["FACE_EDGE", "FACING_COS", "FALL_SHARE", "FACE_ROWS", "subdivided", "facing_gaps", "closing_rate", "face_around",
            "face_box", "nearest_faces", "face_points", "face_angle"]
 
 FACE_EDGE = 0.003  # m: collision geometry subdivided to this edge length
@@ -175,8 +175,13 @@ def _face(V: np.ndarray, F: np.ndarray, keep: np.ndarray) -> dict | None:
     mean = (nrm * area[:, None]).sum(0)
     if np.linalg.norm(mean) < 1e-12:
         return None
-    pts = V[F[keep]].reshape(-1, 3)
-    return {"box": np.stack([pts.min(0) - FACE_MARGIN, pts.max(0) + FACE_MARGIN]), "normal": mean / np.linalg.norm(mean)}
+    return face_around(V[F[keep]].reshape(-1, 3), mean / np.linalg.norm(mean))
+
+
+def face_around(points: np.ndarray, normal: np.ndarray) -> dict:
+    """``{"box", "normal"}``: the facing surface of ``points`` (link frame), the box around them
+    grown by :data:`FACE_MARGIN` on every side."""
+    return {"box": np.stack([points.min(0) - FACE_MARGIN, points.max(0) + FACE_MARGIN]), "normal": normal}
 
 
 def face_points(V: np.ndarray, F: np.ndarray, face) -> np.ndarray:

@@ -107,10 +107,9 @@ def result_key(job: dict[str, Any]) -> str:
     """The key of a job's result (see the module docstring); ``job`` holds ``object_sha256``,
     ``scale``, ``gripper_sha256``, ``approach``, ``top_k``, ``n_sample`` and ``configs``."""
     from graspkit import __version__
-
-    scale = job["scale"] if np.isscalar(job["scale"]) else [float(s) for s in job["scale"]]
     from sim_eval.physics.config import TRIAL_MODEL_VERSION
 
+    scale = job["scale"] if np.isscalar(job["scale"]) else [float(s) for s in job["scale"]]
     payload = {"version": RESULT_KEY_VERSION, "graspkit": __version__, "model": TRIAL_MODEL_VERSION,
                "object": job["object_sha256"],
                "urdf_scale": str(job["mesh"]).lower().endswith(".urdf"), "scale": scale,

@@ -10,8 +10,8 @@ from graspkit.config import check_int, check_positive, configclass
 from graspkit.errors import ConfigError
 
 __all__ = ["GraspTrialCfg", "OUTCOMES", "SHAKE_MODES", "SUPPORTS", "DATASET_PROTOCOL", "DATASET_FAST", "MOUNT_KP_LINEAR",
-           "MOUNT_KV_LINEAR", "MOUNT_KP_ANGULAR", "MOUNT_KV_ANGULAR", "FINGER_KP", "FINGER_KV", "FINGER_ARMATURE_ANGULAR", "TRIAL_MODEL_VERSION",
-           "FINGER_ACCEL_LINEAR"]
+           "MOUNT_KV_LINEAR", "MOUNT_KP_ANGULAR", "MOUNT_KV_ANGULAR", "FINGER_KP", "FINGER_KV", "FINGER_ARMATURE_ANGULAR",
+           "FINGER_ACCEL_LINEAR", "TRIAL_MODEL_VERSION"]
 
 # Tuned constants of the scene's servos (not per-trial settings: they are part of the robot model).
 # Servo gains of the floating mount, tuned for a ~1 kg hand at a 2 ms step: stiff enough that a

@@ -17,6 +17,8 @@ link) and the simulator (drive joints, opening table, TCP, actuation).
       speed: 1.9                      # joint units per s
       jaw_force: 100.0                # N, the equivalent squeeze of the pads (reported)
       coupled: true                   # several driven joints move together (default); false: independent jaws
+      held: [left_tip_joint, ...]     # optional: joints held at 0 and locked there in the simulation (a
+                                      # finger's distal joint whose URDF has no <mimic> for it; init finds them)
     pads: [left_inner_finger_pad, right_inner_finger_pad]   # links that touch the object
     pad_faces:                        # optional: each pad's facing surface (link frame, m; init measures it)
       left_inner_finger_pad: {box: [[-0.011, -0.001, -0.019], [0.011, 0.004, 0.019]], normal: [0, 1, 0]}
@@ -194,6 +196,9 @@ class GripperDescription:
     #: (``*_sc``): the simulation and the box model leave it out (empty: none)
     collision_proxies: tuple[str, ...] = ()
     mimics: tuple[str, ...] = ()
+    #: joints held at 0 (their URDF pose) and locked there in the simulation: a finger's distal joints
+    #: that the URDF gives no <mimic> (empty: none)
+    held: tuple[str, ...] = ()
     coupled: bool = False  # several driven joints move together (one motor): the sim couples them
     file_frame: FileFrame | None = None  # the frame grasp files use (None: built from the tcp, see FileFrame)
 
@@ -708,6 +713,10 @@ def _parse_v2(data: Mapping[str, Any], path: Path, box_model: GripperBoxModel, t
     if not joints:
         raise GripperError(f"{where}: 'drive.joints' must name at least one driven joint.")
     mimics = _names(drive.get("mimics", []), "drive.mimics", where)
+    held = _names(drive.get("held", []), "drive.held", where)
+    if set(held) & set(joints):
+        raise GripperError(f"{where}: 'drive.held' names driven joint(s) {sorted(set(held) & set(joints))}: a "
+                           "held joint stays at 0, a driven one moves; name each in one list.")
     force = _number(drive, "force", where + ": drive", positive=True)
     speed = _number(drive, "speed", where + ": drive", positive=True)
     pads = _names(data.get("pads"), "pads", where, count=2)
@@ -757,7 +766,7 @@ def _parse_v2(data: Mapping[str, Any], path: Path, box_model: GripperBoxModel, t
         opening_offset=0.0, opening_range=(lo, hi),
         actuation=GripperActuation(max_finger_force=jaw_force, speed=speed, force=force,
                                    jaw_speed=float(speed * share.min())),
-        table_q=q, table_opening=opening, table_tcp=ptcp, pads=pads, pad_faces=pad_faces, mimics=mimics,
+        table_q=q, table_opening=opening, table_tcp=ptcp, pads=pads, pad_faces=pad_faces, mimics=mimics, held=held,
         coupled=coupled, convex_pieces=convex_pieces, collision_proxies=tuple(proxies))
 
 

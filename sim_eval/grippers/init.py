@@ -65,6 +65,7 @@ MIN_CLEAR_FACE = 0.005  # m: ... where as much as this of each face is left (els
 MAX_JAW_FORCE = 1000.0  # N: an effort giving more than this at the jaws is not a real limit
 GUESS_JAW_FORCE = 100.0  # N
 GUESS_JAW_SPEED = 0.05  # m/s
+FINGER_JOINTS = 2  # actuated joints of a finger above its last one (proximal, medial): more is an arm
 ROOT_LINK_HINT = 30  # links: a URDF this big without root_link gets a warning that naming it narrows the search
 
 #: ``progress(message)``: told at the start of each stage of a measurement (also logged at info)
@@ -99,6 +100,7 @@ class MeasuredGripper:
     pad_faces: dict = field(default_factory=dict)  # pad link -> {"box", "normal"}: its facing surface, link frame
     convex_pieces: dict = field(default_factory=dict)  # pad link -> collision indices collided as convex pieces
     collision_proxies: list = field(default_factory=list)  # links whose collision geometry is left out
+    held: list = field(default_factory=list)  # joints held at 0 (locked in the simulation): distal joints without <mimic>
 
 
 HULL_EDGE = 0.004  # m: spacing of the points on each collision geom's convex hull
@@ -540,7 +542,31 @@ def hand_roots(robot) -> list[str]:
             r = lowest_common(r, p)
         if r not in roots:
             roots.append(r)
-    return roots
+
+    def actuated_between(top: str, link: str) -> int:  # actuated joints on the path down from top to link
+        n = 0
+        while link != top:
+            n += above[link].name in actuated
+            link = above[link].parent
+        return n
+
+    # fingers of two or more joints each without <mimic> (the Kinova Gen3 lite's proximal and
+    # distal joints): each finger's last joint is a group of its own, under its proximal link; two
+    # groups that meet a few finger joints up (not an arm's) are one hand, under the palm they meet at
+    merged = True
+    while merged:
+        merged = False
+        for a in range(len(roots)):
+            for b in range(a + 1, len(roots)):
+                top = lowest_common(roots[a], roots[b])
+                if max(actuated_between(top, roots[a]), actuated_between(top, roots[b])) <= FINGER_JOINTS:
+                    roots = [r for k, r in enumerate(roots) if k not in (a, b) and top != r]
+                    roots.insert(a, top)
+                    merged = True
+                    break
+            if merged:
+                break
+    return list(dict.fromkeys(roots))
 
 
 @dataclass
@@ -560,6 +586,7 @@ class _Found:
     x: np.ndarray
     faces: dict = field(default_factory=dict)  # pad link -> {"box", "normal"}: its facing surface (pads.py)
     held: list = field(default_factory=list)  # continuous joints beside the drive (a servo horn), held at 0
+    locked: list = field(default_factory=list)  # distal finger joints without <mimic>, held at 0 (the simulator locks them)
     #: the opening table once made (:func:`_opening_table`): rows, worlds, openings and its report lines
     table: tuple | None = None
 
@@ -704,6 +731,8 @@ def _search(robot, root: str, urdf: Path, progress: Progress | None) -> _Found:
                                "not prismatic or revolute with limits; a parallel gripper's drive cannot be told")
     mimics = sorted(n for n, j in robot.joint_map.items() if j.mimic is not None and n in inside)
     _check_fixed_mimics(robot, urdf, mimics)
+    locked = _distal_joints(robot, urdf, root, driven)
+    driven = [n for n in driven if n not in locked]
     lims = {}
     for n in driven:
         rng = joint_range(robot.joint_map[n])
@@ -783,7 +812,34 @@ def _search(robot, root: str, urdf: Path, progress: Progress | None) -> _Found:
         faces = _nearest_faces(hand, a, b, x, open_q, closed_q, faces, rates)
         fixed_x = _fixed_jaw_axis(hand, a, b, open_q, closed_q, faces)
         x = x if fixed_x is None else fixed_x
-    return _Found(root, sub, driven, mimics, lims, hand, open_q, closed_q, a, b, x, faces, held)
+    return _Found(root, sub, driven, mimics, lims, hand, open_q, closed_q, a, b, x, faces, held, locked)
+
+
+def _distal_joints(robot, urdf: Path, root: str, driven: list[str]) -> list[str]:
+    """The driven joints below another driven or mimic joint (a finger's distal joint on its
+    proximal one) with no ``<mimic>`` saying how they move with it (Kinova's Gen3 lite gripper as shipped with
+    its mimics commented out): held at 0, their URDF pose, when 0 is inside their limits; refused
+    otherwise.  Every driven joint in order when the drive is one joint per jaw."""
+    parent = {j.child: j for j in robot.joint_map.values()}
+    dset = set(driven) | {n for n, j in robot.joint_map.items() if j.mimic is not None}  # a mimic finger moves too
+    out = []
+    for n in driven:
+        link, above = robot.joint_map[n].parent, None
+        while link != root and link in parent:
+            if parent[link].name in dset:
+                above = parent[link].name
+                break
+            link = parent[link].parent
+        if above is None:
+            continue
+        lo, hi = joint_range(robot.joint_map[n]) or (0.0, 0.0)
+        if not lo <= 0.0 <= hi:
+            raise GripperInitError(
+                f"{urdf}: joint {n!r} moves below the finger joint {above!r} with no <mimic> saying how it moves "
+                f"with it, and its URDF pose 0 is outside its limits [{lo:g}, {hi:g}]: add <mimic joint={above!r} "
+                "multiplier=... offset=...> to it (its coupling to the drive), or make it type=\"fixed\"")
+        out.append(n)
+    return out
 
 
 def _check_fixed_mimics(robot, urdf: Path, mimics: list[str]) -> None:
@@ -896,9 +952,14 @@ def _find_hand(robot, urdf: Path, progress: Progress | None) -> tuple[_Found, li
         raise GripperInitError(f"{urdf}: a robot; the hand under {r!r} (the only candidate root) does not "
                                f"measure as a parallel gripper: {m}")
     if not found:
-        why = "; ".join(f"under {r!r}: {m}" for r, m in failed.items())
+        # the hand most likely ends the longest chain of actuated joints (an arm's): its own cause first
+        chain = {r: _actuated_above(robot, r) for r in failed}
+        first = max(chain, key=chain.get)
+        others = "; ".join(f"under {r!r}: {m}" for r, m in failed.items() if r != first)
         raise GripperInitError(f"{urdf}: a robot (its actuated joints carry others), and no subtree below them "
-                               f"measures as a parallel gripper ({why}); give --root-link of the hand")
+                               f"measures as a parallel gripper; the one at the end of the longest chain, under "
+                               f"{first!r} ({chain[first]} actuated joints above): {failed[first]} (the others: "
+                               f"{others}); mend that hand, or give --root-link of the hand")
     # a robot's head (pan and tilt) measures like a rotating jaw: the hand ends the arm, the longest
     # chain of actuated joints from the base (a mobile manipulator's torso, arm and wrist: 8; its head: 1-2)
     depth = [_actuated_above(robot, f.root) for f in found]
@@ -1158,6 +1219,10 @@ def _report_measured(report: list[str], found: _Found, openings: np.ndarray, ptc
     if found.held:
         report.append(f"guessed: the continuous joint(s) {found.held} (a servo horn?) are not part of the drive; "
                       "held at 0, the simulator leaves them unactuated")
+    if found.locked:
+        report.append(f"guessed: the joint(s) {found.locked} move below another driven joint with no <mimic> saying how "
+                      "they follow the drive (a finger's distal joint?); held at 0, their URDF pose, and locked there in "
+                      "the simulation (drive.held); add a <mimic> to each and run init again if they move with the drive")
     if found.faces:
         report.append("measured: the pads' facing surfaces (the collision geometry that faces the other jaw and "
                       "closes on it; pad_faces, boxes in each link's frame): " + "; ".join(
@@ -1250,7 +1315,8 @@ def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, 
         speed=round(float(speed), 6), jaw_force=round(float(jaw_force), 3),
         jaw_speed=round(float(speed * ratio.min()), 6), pads=(a, b), units=units, report=report,
         pad_faces={ln: {"box": np.round(f["box"], 6), "normal": np.round(f["normal"], 6)}
-                   for ln, f in found.faces.items()}, convex_pieces=pieces, collision_proxies=list(hand.proxies))
+                   for ln, f in found.faces.items()}, convex_pieces=pieces, collision_proxies=list(hand.proxies),
+        held=list(found.locked))
 
 
 def _wedges(hand: _Hand, found: _Found, report: list[str], progress: Progress | None) -> dict[str, list[int]]:
@@ -1499,7 +1565,7 @@ def description_yaml(m: MeasuredGripper, out_dir: Path) -> str:
                  "closing": [round(float(v), 9) + 0.0 for v in m.tcp[:3, 0]]},
         "drive": {"joints": list(m.drive), "mimics": list(m.mimics), "force": m.force, "speed": m.speed,
                   "units": m.units, "jaw_force": m.jaw_force, "jaw_speed": m.jaw_speed,
-                  **({"coupled": True} if len(m.drive) > 1 else {})},
+                  **({"coupled": True} if len(m.drive) > 1 else {}), **({"held": list(m.held)} if m.held else {})},
         "pads": list(m.pads),
         **({"pad_faces": {ln: {"box": [[float(v) + 0.0 for v in r] for r in f["box"]],
                                "normal": [float(v) + 0.0 for v in f["normal"]]} for ln, f in m.pad_faces.items()}}

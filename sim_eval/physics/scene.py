@@ -558,6 +558,14 @@ def _add_couplings(spec, gripper, cfg) -> None:
         data = np.zeros(len(eq.data))
         data[:2] = c0, c1
         eq.data = data
+    # held joints (a finger's distal joint without <mimic>): locked at 0, their URDF pose, where init
+    # measured them; MuJoCo's joint equality without a second joint holds the first at data[0]
+    for name in gripper.held:
+        if spec.joint(name) is None:
+            raise SimulationError(f"held joint {name!r} of gripper {gripper.name!r} is not in its URDF")
+        eq = spec.add_equality(type=mujoco.mjtEq.mjEQ_JOINT, name1=name)
+        eq.name = f"held_{name}"
+        eq.data = np.zeros(len(eq.data))
     # mimic couplings (MuJoCo turns URDF <mimic> into joint equalities) as stiff as the contacts:
     # the default 20 ms would let a squeezed linkage bend away from its kinematics
     for eq in spec.equalities:

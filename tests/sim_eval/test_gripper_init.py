@@ -632,3 +632,16 @@ def test_a_distal_joint_whose_limits_exclude_zero_is_refused_naming_it(tmp_path,
     err = capsys.readouterr().err
     assert "joint 'left_tip_joint' moves below the finger joint 'left_joint' with no <mimic>" in err
     assert "outside its limits [0.1, 0.5]: add <mimic joint='left_joint'" in err and not (tmp_path / "g").exists()
+
+
+def test_a_missing_effort_is_guessed_and_said(tmp_path):
+    """``effort="0"`` (Koch v1.1's and mani-skill's SO-100's URDFs): init writes the stated guess,
+    100 N at the jaws, says it guessed, and the driven joint's force is that times its ratio (a
+    mimic pair: 2 m of opening per m of travel, so 200 N on the one driven joint, by virtual work)."""
+    urdf = tmp_path / "jaws.urdf"
+    urdf.write_text(_sliding_jaws("jaws", _RAIL_FINGER, _RAIL_FINGER, 0.01, 0.02).replace('effort="40"', 'effort="0"'))
+    path = _init(tmp_path, urdf)
+    g = load_gripper(path)
+    assert g.actuation.max_finger_force == pytest.approx(100.0) and g.actuation.force == pytest.approx(200.0)
+    assert ("guessed: the URDF effort (0 N) gives 0 N at the jaws, not a real limit; using 100 N (edit drive.force "
+            "if the datasheet says otherwise)") in path.read_text()

@@ -88,6 +88,13 @@ def _urdf_checks(g) -> list[Check]:
         j = robot.joint_map.get(name)
         if j is None or j.mimic is None:
             problems.append(f"drive.mimics: {name!r} is not a <mimic> joint of {g.urdf_path}")
+    for name in g.held:  # held at 0 and locked there in the simulation
+        j = robot.joint_map.get(name)
+        rng = joint_range(j) if j is not None and j.type in ("prismatic", "revolute") else None
+        if j is None or j.child not in sub:
+            problems.append(f"drive.held: {name!r} is not a joint below root_link {g.root_link!r} of {g.urdf_path}")
+        elif rng is None or not rng[0] - 1e-9 <= 0.0 <= rng[1] + 1e-9:
+            problems.append(f"drive.held: {name!r} is held at 0, outside its limits {list(rng) if rng else None}")
     out.append(Check("finger_joints", not problems, "; ".join(problems) or
                      f"{len(g.finger_joints)} driven joint(s) within their limits over {list(g.opening_range)} m"))
     moving = {j.child for j in robot.joint_map.values() if j.type != "fixed" and j.child in sub}

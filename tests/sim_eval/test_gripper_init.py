@@ -581,7 +581,7 @@ def _two_joint_fingers(tip_limits: str = 'lower="-0.5" upper="0.3"') -> str:
                          arm + side("left", 1) + side("right", -1))
 
 
-def test_fingers_with_distal_joints_and_no_mimic_hold_them_at_zero(tmp_path):
+def test_fingers_with_distal_joints_and_no_mimic_hold_them_at_zero(tmp_path, capsys):
     """Two-joint fingers under an arm, their distal joints without <mimic>: the hand is the palm
     both fingers meet at (each finger's last joint alone would make a "hand" of one finger), the
     drive is the proximal joint (its mimic follows), the distal joints are held at 0 (drive.held),
@@ -607,6 +607,10 @@ def test_fingers_with_distal_joints_and_no_mimic_hold_them_at_zero(tmp_path):
     bad.write_text(text.replace("held: [left_tip_joint, right_tip_joint]", "held: [left_joint]"))
     with pytest.raises(GripperError, match=r"'drive.held' names driven joint\(s\) \['left_joint'\]"):
         load_gripper(bad)
+    bad.write_text(text.replace("held: [left_tip_joint, right_tip_joint]", "held: [left_tip]"))  # a link's name
+    capsys.readouterr()
+    assert main(["gripper", "check", str(bad)]) == 1
+    assert "drive.held: 'left_tip' is not a joint below root_link 'palm'" in capsys.readouterr().out
     assert main(["gripper", "check", str(path), "-q"]) == 0
     v, f = self_test_box(g)
     ev = GraspEvaluator(v, f, gripper=g)

@@ -818,8 +818,9 @@ def _search(robot, root: str, urdf: Path, progress: Progress | None) -> _Found:
 def _distal_joints(robot, urdf: Path, root: str, driven: list[str]) -> list[str]:
     """The driven joints below another driven or mimic joint (a finger's distal joint on its
     proximal one) with no ``<mimic>`` saying how they move with it (Kinova's Gen3 lite gripper as shipped with
-    its mimics commented out): held at 0, their URDF pose, when 0 is inside their limits; refused
-    otherwise.  Every driven joint in order when the drive is one joint per jaw."""
+    its mimics commented out): held at 0, their URDF pose, when 0 is inside their limits (or the
+    joint has none); refused otherwise.  In ``driven``'s order; empty when every driven joint hangs
+    from the root's rigid part."""
     parent = {j.child: j for j in robot.joint_map.values()}
     dset = set(driven) | {n for n, j in robot.joint_map.items() if j.mimic is not None}  # a mimic finger moves too
     out = []
@@ -1220,7 +1221,7 @@ def _report_measured(report: list[str], found: _Found, openings: np.ndarray, ptc
         report.append(f"guessed: the continuous joint(s) {found.held} (a servo horn?) are not part of the drive; "
                       "held at 0, the simulator leaves them unactuated")
     if found.locked:
-        report.append(f"guessed: the joint(s) {found.locked} move below another driven joint with no <mimic> saying how "
+        report.append(f"guessed: the joint(s) {found.locked} move below another finger joint with no <mimic> saying how "
                       "they follow the drive (a finger's distal joint?); held at 0, their URDF pose, and locked there in "
                       "the simulation (drive.held); add a <mimic> to each and run init again if they move with the drive")
     if found.faces:

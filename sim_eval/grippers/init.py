@@ -553,20 +553,19 @@ def hand_roots(robot) -> list[str]:
     # fingers of two or more joints each without <mimic> (the Kinova Gen3 lite's proximal and
     # distal joints): each finger's last joint is a group of its own, under its proximal link; two
     # groups that meet a few finger joints up (not an arm's) are one hand, under the palm they meet at
-    merged = True
-    while merged:
-        merged = False
+    def one_hand() -> tuple[int, int, str] | None:  # the first two roots that meet that close, and where
         for a in range(len(roots)):
             for b in range(a + 1, len(roots)):
                 top = lowest_common(roots[a], roots[b])
                 if max(actuated_between(top, roots[a]), actuated_between(top, roots[b])) <= FINGER_JOINTS:
-                    roots = [r for k, r in enumerate(roots) if k not in (a, b) and top != r]
-                    roots.insert(a, top)
-                    merged = True
-                    break
-            if merged:
-                break
-    return list(dict.fromkeys(roots))
+                    return a, b, top
+        return None
+
+    while (pair := one_hand()) is not None:
+        a, b, top = pair
+        roots = [r for k, r in enumerate(roots) if k not in (a, b) and r != top]
+        roots.insert(a, top)
+    return roots
 
 
 @dataclass

@@ -358,8 +358,9 @@ def _build_scene(gripper, urdf: Path, hulls, object_pose, cfg, neighbours=(), mo
     jaw_force = float(np.max(drive_force[ratio > 0] / ratio[ratio > 0], initial=0.0))  # N at the jaws
     # one servo driving a mimic pair pushes its own finger with both jaws' force before the mimic
     # passes half on: the slide joints are made light for the largest slide servo's force
+    # (_finger_groups has refused a finger joint missing from the spec)
     slide = [float(f) for fj, f in zip(gripper.finger_joints, drive_force)
-             if spec.joint(fj.name) is not None and spec.joint(fj.name).type == mujoco.mjtJoint.mjJNT_SLIDE]
+             if spec.joint(fj.name).type == mujoco.mjtJoint.mjJNT_SLIDE]
     _set_hand_contacts(spec, finger_groups, cfg, mount.hand, whole_robot=mount is not FLOATING,
                        jaw_force=max([jaw_force, *slide]))
     # "free": no floor to touch (bit 4 meets nothing; 0/0 would make MuJoCo discard it as a visual)

@@ -16,7 +16,7 @@ from assembly.inertia import MOVING_LINK_MASS
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Check", "check_gripper_description", "self_test_box", "self_test_cause"]
+__all__ = ["Check", "check_gripper_description", "self_test_box", "self_test_grasps", "self_test_cause"]
 
 
 @dataclass
@@ -185,7 +185,6 @@ def _kinematics_checks(g) -> list[Check]:
 def check_gripper_description(name_or_path, sim_trials: int = 10) -> list[Check]:
     """Run every check on a gripper (shipped name or gripper.yaml); stops early when a check
     makes the later ones meaningless (the yaml does not load, MuJoCo cannot compile it)."""
-    from graspkit import GraspGenerator
     from graspkit.errors import GraspkitError
     from graspkit.gripper import load_gripper
 
@@ -211,13 +210,11 @@ def check_gripper_description(name_or_path, sim_trials: int = 10) -> list[Check]
     v, f = self_test_box(g)
     ev = GraspEvaluator(v, f, gripper=g)
     checks.append(_grip_check(g, ev))
-    gen = GraspGenerator(v, f, gripper_collision_cfg=g.collision_cfg(), hulls=ev.hulls, use_cache=False)
-    gen.generate()
-    ok, P, W, _ = gen.get_valid_grasp_poses(ev.object_pose, [0, 0, -1])
-    if not ok:
+    grasps = self_test_grasps(g, v, f, ev, sim_trials)
+    if grasps is None:
         return checks + [Check("self_test", False, "no collision-free grasp on the self-test box "
                                f"({np.ptp(v, axis=0).round(3).tolist()} m) from above: is the box model right?")]
-    P, W = P[:sim_trials].cpu().numpy(), W[:sim_trials].cpu().numpy()
+    P, W = grasps
     results = ev.evaluate(P, W)
     held = sum(r.success for r in results)
     outcomes = sorted({r.outcome for r in results if not r.success})
@@ -228,6 +225,18 @@ def check_gripper_description(name_or_path, sim_trials: int = 10) -> list[Check]
     if held < len(results):
         msg += "; " + self_test_cause(g, outcomes, ev)
     return checks + [Check("self_test", held == len(results), msg)]
+
+
+def self_test_grasps(g, v: np.ndarray, f: np.ndarray, ev, n: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """The ``n`` best-ranked collision-free grasps ``(poses (n, 4, 4), open lengths (n,))``, world,
+    from above, of the self-test box ``(v, f)`` standing where ``ev`` (its evaluator) placed it, as
+    the self-test tries them; None when there is none."""
+    from graspkit import GraspGenerator
+
+    gen = GraspGenerator(v, f, gripper_collision_cfg=g.collision_cfg(), hulls=ev.hulls, use_cache=False)
+    gen.generate()
+    ok, P, W, _ = gen.get_valid_grasp_poses(ev.object_pose, [0, 0, -1])
+    return (P[:n].cpu().numpy(), W[:n].cpu().numpy()) if ok else None
 
 
 def _grip(g, ev) -> tuple[float, float]:

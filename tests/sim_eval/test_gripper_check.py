@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from graspkit_cli.main import main
-from sim_eval.grippers.check import check_gripper_description, self_test_box
+from sim_eval.grippers.check import check_gripper_description, self_test_box, self_test_grasps
 
 ROOT = Path(__file__).resolve().parents[2]
 PJ = ROOT / "data" / "grippers" / "parallel_jaw"
@@ -242,7 +242,6 @@ def test_light_mimic_fingers_hold_their_mimic_under_the_drive_force(tmp_path):
     fingers, missed 1 of 8), all hold and the fingers stay within 4 mm of symmetric."""
     from zoo import PADS_ONLY
 
-    from graspkit import GraspGenerator
     from graspkit.gripper import load_gripper
     from sim_eval import GraspEvaluator
     from sim_eval.physics.config import FINGER_ACCEL_LINEAR
@@ -259,10 +258,7 @@ def test_light_mimic_fingers_hold_their_mimic_under_the_drive_force(tmp_path):
     m = ev._runner.model
     dofs = [m.jnt_dofadr[m.joint(n).id] for n in ("panda_finger_joint1", "panda_finger_joint2")]
     assert m.dof_armature[dofs] == pytest.approx(100.0 / FINGER_ACCEL_LINEAR - 0.015)
-    gen = GraspGenerator(v, f, gripper_collision_cfg=g.collision_cfg(), hulls=ev.hulls, use_cache=False)
-    gen.generate()
-    ok, P, W, _ = gen.get_valid_grasp_poses(ev.object_pose, [0, 0, -1])
-    P, W = P[:10].cpu().numpy(), W[:10].cpu().numpy()
+    P, W = self_test_grasps(g, v, f, ev, 10)
     for pose, r in zip(P, ev.evaluate(P, W, record=True)):
         names, L = list(r.trajectory["link_names"]), np.asarray(r.trajectory["links"])
         hand, a, b = (names.index(n) for n in ("panda_hand", "panda_leftfinger", "panda_rightfinger"))

@@ -588,9 +588,8 @@ def test_fingers_with_distal_joints_and_no_mimic_hold_them_at_zero(tmp_path, cap
     so the pads are the distal bars: 10 -> 50 mm open, the pad middle at z = 70 mm.  In the
     simulation the held joints stay locked while the fingers squeeze the self-test box (free, a
     squeezed bar 20 mm up its hinge turns away)."""
-    from graspkit import GraspGenerator
     from graspkit.errors import GripperError
-    from sim_eval.grippers.check import self_test_box
+    from sim_eval.grippers.check import self_test_box, self_test_grasps
     from sim_eval.physics.evaluator import GraspEvaluator
 
     urdf = tmp_path / "fingers.urdf"
@@ -614,10 +613,8 @@ def test_fingers_with_distal_joints_and_no_mimic_hold_them_at_zero(tmp_path, cap
     assert main(["gripper", "check", str(path), "-q"]) == 0
     v, f = self_test_box(g)
     ev = GraspEvaluator(v, f, gripper=g)
-    gen = GraspGenerator(v, f, gripper_collision_cfg=g.collision_cfg(), hulls=ev.hulls, use_cache=False)
-    gen.generate()
-    _, P, W, _ = gen.get_valid_grasp_poses(ev.object_pose, [0, 0, -1])
-    r = ev.evaluate(P[:1].cpu().numpy(), W[:1].cpu().numpy(), record=True)[0]
+    P, W = self_test_grasps(g, v, f, ev, 1)
+    r = ev.evaluate(P, W, record=True)[0]
     assert r.outcome == "success"
     names = list(r.trajectory["link_names"])
     links = np.asarray(r.trajectory["links"])  # (T, L, 7): position and quaternion (w, x, y, z)

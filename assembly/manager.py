@@ -158,6 +158,9 @@ class URDFAssemblyManager:
         self.mujoco_compiler: dict[str, str] | None = dict(DEFAULT_MUJOCO_COMPILER)
         #: write meshes MuJoCo cannot read (COLLADA, PLY, GLB) as STL copies (for a simulation)
         self.mujoco_meshes: bool = False
+        #: a ``<visual>`` whose mesh or texture is not found: "error" (AssemblyError, the default)
+        #: or "drop" (left out with a warning: a simulation collides the collision geometry only)
+        self.missing_visuals: str = "error"
         self._components: dict[str, AssemblyComponent] = {}
         self._sensors: dict[str, AttachedSensor] = {}
         self._prefix: dict[str, str | None] = {
@@ -453,7 +456,10 @@ class URDFAssemblyManager:
         etree.SubElement(robot, "link", name=base)
         maps: dict[str, dict[str, str]] = {}
         inputs: list[dict[str, Any]] = []
-        ctx = _MergeContext(robot, planner, links_reg, joints_reg, misc_reg, materials, case, quiet)
+        if self.missing_visuals not in ("error", "drop"):
+            raise AssemblyError(f"missing_visuals must be 'error' or 'drop', got {self.missing_visuals!r}.")
+        ctx = _MergeContext(robot, planner, links_reg, joints_reg, misc_reg, materials, case, quiet,
+                            drop_missing_visuals=self.missing_visuals == "drop")
 
         for ctype in self.SUPPORTED_COMPONENTS:
             comp = self._components.get(ctype)
@@ -532,6 +538,7 @@ class URDFAssemblyManager:
             "name_case": self._name_case,
             "mujoco_compiler": self.mujoco_compiler,
             "mujoco_meshes": self.mujoco_meshes,
+            **({"missing_visuals": self.missing_visuals} if self.missing_visuals != "error" else {}),
             "inputs": inputs,
             "files": files,
         }
@@ -593,8 +600,9 @@ class _MergeContext:
 
     def __init__(self, robot: etree._Element, planner: MeshPlanner, links: NameRegistry,
                  joints: NameRegistry, misc: NameRegistry, materials: set[str],
-                 case: dict[str, str], quiet: bool = False) -> None:
+                 case: dict[str, str], quiet: bool = False, drop_missing_visuals: bool = False) -> None:
         self.robot, self.planner = robot, planner
+        self.drop_missing_visuals = drop_missing_visuals
         self.note = logger.debug if quiet else logger.warning  # a signature-only build stays quiet
         self.links, self.joints, self.misc = links, joints, misc
         self.materials, self.case = materials, case
@@ -661,6 +669,10 @@ class _MergeContext:
             for kind in ("visual", "collision"):
                 for geom_owner in out.findall(kind):
                     mesh = geom_owner.find("geometry/mesh")
+                    if kind == "visual" and self.drop_missing_visuals and not self._visual_found(
+                            geom_owner, urdf_dir, package_dirs, old, source):
+                        out.remove(geom_owner)
+                        continue
                     if mesh is not None:
                         self._rewrite_mesh(mesh, old, kind, folder, urdf_dir, package_dirs, source)
                     for mat in geom_owner.findall("material"):
@@ -718,6 +730,18 @@ class _MergeContext:
                            dropped)
         return link_map
 
+    def _visual_found(self, visual: etree._Element, urdf_dir: Path, package_dirs: PackageDirs,
+                      link: str, source: str) -> bool:
+        """Whether ``visual``'s mesh (if any) is found; where not, says so (a warning naming the
+        link and the file)."""
+        mesh = visual.find("geometry/mesh")
+        if mesh is None or resolve_mesh_path(mesh.get("filename", ""), urdf_dir, package_dirs) is not None:
+            return True
+        self.note("%s: link '%s': visual mesh '%s' not found; that <visual> is left out (the simulation "
+                  "collides the collision geometry; a recording shows no visual there)",
+                  source, link, mesh.get("filename", ""))
+        return False
+
     def _rewrite_mesh(self, mesh: etree._Element, link: str, kind: str, folder: str,
                       urdf_dir: Path, package_dirs: PackageDirs, source: str) -> None:
         filename = mesh.get("filename", "")
@@ -744,6 +768,11 @@ class _MergeContext:
         for tex in material.findall("texture"):
             filename = tex.get("filename", "")
             resolved = resolve_mesh_path(filename, urdf_dir, package_dirs) if filename else None
+            if resolved is None and self.drop_missing_visuals:
+                self.note("%s: %s: texture '%s' not found; left out (the material keeps its colour)",
+                          source, where, filename)
+                material.remove(tex)
+                continue
             if resolved is None:
                 raise AssemblyError(
                     f"{source}: {where}: texture '{filename}' was not found; fix the path."

@@ -26,6 +26,8 @@ link) and the simulator (drive joints, opening table, TCP, actuation).
                                       # collides as convex pieces, not as one hull (init finds them)
     collision_proxies: [hand_sc]      # optional: links whose collision geometry is a planner's
                                       # self-collision envelope; neither simulated nor boxed (init finds them)
+    collision_from_visual: [jaw]      # optional: links without <collision> that collide their <visual>
+                                      # geometry (fingers drawn but not given collision geometry; init finds them)
     kinematics:                       # forward kinematics, rows from open to closed
       q: [[0.0], [0.04], ...]         # drive joint values (one column per driven joint)
       opening: [0.0857, ...]          # m between the pads' contact surfaces
@@ -94,7 +96,8 @@ _PKG = "pkg://"
 
 #: Top-level keys a gripper.yaml may have (any version, then per version); others are warned about.
 _COMMON_KEYS = ("version", "name", "urdf", "root_link", "tcp", "box_model", "file_frame")
-_VERSION_KEYS = {1: ("fingers", "actuation"), 2: ("axes", "drive", "pads", "pad_faces", "convex_pieces", "collision_proxies", "kinematics",
+_VERSION_KEYS = {1: ("fingers", "actuation"), 2: ("axes", "drive", "pads", "pad_faces", "convex_pieces", "collision_proxies",
+                                                          "collision_from_visual", "kinematics",
                                                           "opening_range")}
 
 #: A gripper.yaml is a few levels deep; deeper nesting (or a YAML alias that contains itself) is refused,
@@ -195,6 +198,9 @@ class GripperDescription:
     #: links whose collision geometry is a motion planner's self-collision envelope of another link
     #: (``*_sc``): the simulation and the box model leave it out (empty: none)
     collision_proxies: tuple[str, ...] = ()
+    #: links without <collision> elements whose <visual> geometry the simulation and the box model
+    #: collide instead (empty: none)
+    collision_from_visual: tuple[str, ...] = ()
     mimics: tuple[str, ...] = ()
     #: joints held at 0 (their URDF pose) and locked there in the simulation: a finger's distal joints
     #: that the URDF gives no <mimic> (empty: none)
@@ -726,6 +732,10 @@ def _parse_v2(data: Mapping[str, Any], path: Path, box_model: GripperBoxModel, t
     if set(proxies) & set(pads):
         raise GripperError(f"{where}: 'collision_proxies' names the pad link(s) {sorted(set(proxies) & set(pads))}: "
                            "a pad's collision geometry is what touches the object.")
+    from_visual = _names(data.get("collision_from_visual", []), "collision_from_visual", where)
+    if set(proxies) & set(from_visual):
+        raise GripperError(f"{where}: 'collision_from_visual' and 'collision_proxies' both name "
+                           f"{sorted(set(proxies) & set(from_visual))}: a link's geometry is collided or left out, not both.")
     kin = _section(data, "kinematics", path)
     q = _matrix(kin.get("q"), "kinematics.q", where, cols=len(joints))
     opening = _matrix(kin.get("opening"), "kinematics.opening", where, cols=1)[:, 0]
@@ -767,7 +777,8 @@ def _parse_v2(data: Mapping[str, Any], path: Path, box_model: GripperBoxModel, t
         actuation=GripperActuation(max_finger_force=jaw_force, speed=speed, force=force,
                                    jaw_speed=float(speed * share.min())),
         table_q=q, table_opening=opening, table_tcp=ptcp, pads=pads, pad_faces=pad_faces, mimics=mimics, held=held,
-        coupled=coupled, convex_pieces=convex_pieces, collision_proxies=tuple(proxies))
+        coupled=coupled, convex_pieces=convex_pieces, collision_proxies=tuple(proxies),
+        collision_from_visual=tuple(from_visual))
 
 
 def _convex_pieces(raw, pads: tuple[str, ...], where: str) -> dict | None:

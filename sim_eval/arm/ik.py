@@ -82,6 +82,7 @@ def mujoco_copy(urdf: Path, folder: Path) -> Path:
     mgr.ROOT_LINK = "graspkit_mujoco_root"
     mgr.name_case = {"joint": "original", "link": "original"}
     mgr.mujoco_meshes = True
+    mgr.missing_visuals = "drop"  # a warning naming each: the arm's collision geometry is what is simulated
     quiet = logging.getLogger("assembly.manager")
     quiet.addFilter(_own_block)
     try:

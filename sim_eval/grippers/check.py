@@ -122,23 +122,52 @@ def _urdf_checks(g) -> list[Check]:
                 pads.append(f"pad link {p!r} is not in {g.urdf_path}")
             elif p not in sub:
                 pads.append(f"pad link {p!r} is not below root_link {g.root_link!r}")
-            elif not robot.link_map[p].collisions:
+            elif not robot.link_map[p].collisions and not (p in g.collision_from_visual and robot.link_map[p].visuals):
                 pads.append(f"pad link {p!r} has no collision geometry (a gripper body sold without fingertips?)")
     else:
         for fj in g.finger_joints:
             j = robot.joint_map.get(fj.name)
-            if j is not None and not any(robot.link_map[n].collisions for n in subtree_links(robot, j.child)):
+            if j is not None and not any(robot.link_map[n].collisions or n in g.collision_from_visual
+                                         for n in subtree_links(robot, j.child)):
                 pads.append(f"finger joint {fj.name!r}: no link at or below {j.child!r} has collision geometry "
                             "(a gripper body sold without fingertips?)")
     for ln in g.collision_proxies:
         if ln not in sub:
             pads.append(f"collision_proxies: link {ln!r} is not below root_link {g.root_link!r} in {g.urdf_path}")
+    for ln in g.collision_from_visual:
+        if ln not in sub:
+            pads.append(f"collision_from_visual: link {ln!r} is not below root_link {g.root_link!r} in {g.urdf_path}")
+        elif not robot.link_map[ln].visuals:
+            pads.append(f"collision_from_visual: link {ln!r} has no <visual> geometry in {g.urdf_path} to collide")
+        elif robot.link_map[ln].collisions:
+            pads.append(f"collision_from_visual: link {ln!r} has <collision> geometry in {g.urdf_path}, which is "
+                        "collided: remove it from collision_from_visual")
     out.append(Check("pads", not pads, "; ".join(pads) or "every pad has collision geometry" + (
-        f"; collision geometry of {list(g.collision_proxies)} left out (collision_proxies)" if g.collision_proxies else "")))
+        f"; collision geometry of {list(g.collision_proxies)} left out (collision_proxies)" if g.collision_proxies else "")
+        + (f"; {list(g.collision_from_visual)} collide their <visual> geometry (collision_from_visual)"
+           if g.collision_from_visual else "")))
     if problems or pads:
         return out
+    out += _visual_checks(g, robot, sub)
     out += _kinematics_checks(g)
     return out
+
+
+def _visual_checks(g, robot, sub: set[str]) -> list[Check]:
+    """A warning naming the visual meshes that are not found: the simulation leaves them out
+    (its trials collide the collision geometry), a recording shows no visual for them."""
+    from assembly.meshes import resolve_mesh_path
+
+    missing = sorted({(n, v.geometry.mesh.filename) for n in sub for v in robot.link_map[n].visuals
+                      if v.geometry is not None and v.geometry.mesh is not None
+                      and resolve_mesh_path(v.geometry.mesh.filename, g.urdf_path.parent) is None})
+    if not missing:
+        return []
+    shown = ", ".join(f"{n!r}: {f!r}" for n, f in missing[:4]) + (f" and {len(missing) - 4} more" if len(missing) > 4 else "")
+    return [Check("visuals", True, f"{len(missing)} visual mesh(es) of {g.urdf_path} not found ({shown}): the "
+                  "simulation leaves them out (its trials collide the collision geometry) and a recording shows "
+                  "no visual there; fix the paths (package:// is searched in ROS_PACKAGE_PATH and the folders "
+                  "above the URDF) to see them", warn=True)]
 
 
 KINEMATICS_TOL = 1e-3  # m: the table's openings against forward kinematics of the URDF

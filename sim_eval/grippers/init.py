@@ -101,26 +101,30 @@ class MeasuredGripper:
     convex_pieces: dict = field(default_factory=dict)  # pad link -> collision indices collided as convex pieces
     collision_proxies: list = field(default_factory=list)  # links whose collision geometry is left out
     held: list = field(default_factory=list)  # joints held at 0 (locked in the simulation): distal joints without <mimic>
+    collision_from_visual: list = field(default_factory=list)  # links collided through their <visual> geometry
 
 
 HULL_EDGE = 0.004  # m: spacing of the points on each collision geom's convex hull
 
 
-def _link_meshes(robot, link, urdf_dir: Path) -> list:
-    """Each collision geometry of a link as a trimesh in the link frame (primitives meshed)."""
+def _link_meshes(robot, link, urdf_dir: Path, visual: bool = False) -> list:
+    """Each collision geometry of a link as a trimesh in the link frame (primitives meshed); with
+    ``visual``, each of its ``<visual>`` geometries instead (``collision_from_visual``: the
+    simulation collides them, in their order, as the link's ``<collision>`` elements)."""
     import trimesh
 
     from assembly.meshes import resolve_mesh_path
     from sim_eval.assets import urdf_primitive_mesh
 
     out = []
-    for k, col in enumerate(robot.link_map[link].collisions):
+    kind = "visual" if visual else "collision"
+    for k, col in enumerate(robot.link_map[link].visuals if visual else robot.link_map[link].collisions):
         g = col.geometry
         m = urdf_primitive_mesh(g)
         if m is None and g.mesh is not None:
             path = resolve_mesh_path(g.mesh.filename, urdf_dir)
             if path is None:
-                raise GripperInitError(f"link {link!r}: collision mesh {g.mesh.filename!r} not found")
+                raise GripperInitError(f"link {link!r}: {kind} mesh {g.mesh.filename!r} not found")
             m = trimesh.load(str(path), force="mesh", process=False, skip_materials=True)
             if g.mesh.scale is not None:
                 m.apply_scale(np.broadcast_to(np.asarray(g.mesh.scale, float), (3,)))
@@ -329,10 +333,12 @@ class _Hand:
     The joints of the subtree are kept in an order where every joint comes after the one above
     it, so one pass gives every link's transform at a configuration (linear in the links)."""
 
-    def __init__(self, robot, root: str, urdf: Path, proxies=None):
+    def __init__(self, robot, root: str, urdf: Path, proxies=None, from_visual=()):
         """``proxies``: links whose collision geometry the hand leaves out (``collision_proxies``);
-        None: those :func:`collision_proxies` finds."""
+        None: those :func:`collision_proxies` finds.  ``from_visual``: links whose ``<visual>``
+        geometry stands for their collision geometry (``collision_from_visual``)."""
         self.robot, self.root, self.urdf = robot, root, urdf
+        self.from_visual = tuple(from_visual)
         kids: dict[str, list] = {}
         for j in robot.joint_map.values():
             kids.setdefault(j.parent, []).append(j)
@@ -364,7 +370,7 @@ class _Hand:
         """The link's collision geometry as trimesh meshes in its frame (read from disk once)."""
         m = self._meshes.get(link)
         if m is None:
-            m = self._meshes[link] = _link_meshes(self.robot, link, self.urdf.parent)
+            m = self._meshes[link] = _link_meshes(self.robot, link, self.urdf.parent, visual=link in self.from_visual)
         return m
 
     def _motion(self, joint, value: float) -> np.ndarray:
@@ -586,6 +592,7 @@ class _Found:
     faces: dict = field(default_factory=dict)  # pad link -> {"box", "normal"}: its facing surface (pads.py)
     held: list = field(default_factory=list)  # continuous joints beside the drive (a servo horn), held at 0
     locked: list = field(default_factory=list)  # distal finger joints without <mimic>, held at 0 (the simulator locks them)
+    from_visual: list = field(default_factory=list)  # links without <collision> collided through their <visual>
     #: the opening table once made (:func:`_opening_table`): rows, worlds, openings and its report lines
     table: tuple | None = None
 
@@ -744,16 +751,15 @@ def _search(robot, root: str, urdf: Path, progress: Progress | None) -> _Found:
         lims[n] = (lower, upper)
     _stage(progress, f"reading the collision geometry of the {len(sub)} link(s) under {root!r}")
     hand = _Hand(robot, root, urdf)
+    bare = _bare_fingers(robot, driven, hand.points)
+    from_visual = []
+    if bare and any(robot.link_map[k].visuals for ln in bare for k in subtree_links(robot, ln)):
+        # fingers drawn but not given collision geometry: the hand's drawn-only links collide their drawing
+        from_visual = sorted(ln for ln in sub if robot.link_map[ln].visuals and not robot.link_map[ln].collisions)
+        hand = _Hand(robot, root, urdf, from_visual=from_visual)
+        bare = _bare_fingers(robot, driven, hand.points)
     points = hand.points
-    bare = [robot.joint_map[n].child for n in driven
-            if not any(ln in points for ln in subtree_links(robot, robot.joint_map[n].child))]
     if bare:
-        seen = [ln for ln in bare if any(robot.link_map[k].visuals for k in subtree_links(robot, ln))]
-        if seen:
-            raise GripperInitError(
-                f"{urdf}: the finger link(s) {seen} moved by {driven} have <visual> but no <collision> geometry: the "
-                "simulation and the box model need it; add a <collision> to each (its <visual> geometry, or a box "
-                "around the pad) and run init again")
         raise GripperInitError(
             f"{urdf}: the finger link(s) {bare} moved by {driven} have no collision geometry: a gripper body sold "
             "without fingertips? Attach the fingertips' URDF to them (graspkit assemble, as sensors or parts) and run "
@@ -811,7 +817,13 @@ def _search(robot, root: str, urdf: Path, progress: Progress | None) -> _Found:
         faces = _nearest_faces(hand, a, b, x, open_q, closed_q, faces, rates)
         fixed_x = _fixed_jaw_axis(hand, a, b, open_q, closed_q, faces)
         x = x if fixed_x is None else fixed_x
-    return _Found(root, sub, driven, mimics, lims, hand, open_q, closed_q, a, b, x, faces, held, locked)
+    return _Found(root, sub, driven, mimics, lims, hand, open_q, closed_q, a, b, x, faces, held, locked, from_visual)
+
+
+def _bare_fingers(robot, driven: list[str], points: dict) -> list[str]:
+    """The child links of the ``driven`` joints with no collision geometry (``points``) at or below them."""
+    return [robot.joint_map[n].child for n in driven
+            if not any(ln in points for ln in subtree_links(robot, robot.joint_map[n].child))]
 
 
 def _distal_joints(robot, urdf: Path, root: str, driven: list[str]) -> list[str]:
@@ -1293,6 +1305,11 @@ def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, 
     hi_open = float(openings[0])
     lo_open = float(max(openings[-1], 0.0))
     _report_measured(report, found, openings, ptcp, tcp, z)
+    if found.from_visual:
+        report.append(f"guessed: the finger link(s) have <visual> but no <collision> geometry, so the links {found.from_visual} "
+                      "collide their <visual> geometry (collision_from_visual in gripper.yaml; the simulation gives them "
+                      "<collision> copies of it); add a <collision> to each in the URDF (a box around the pad will do) "
+                      "to choose what touches the object, and run init again")
     pieces = _wedges(hand, found, report, progress)
     for ln in hand.proxies:
         report.append(f"measured: link {ln!r} has collision geometry and no visual, and encloses its parent "
@@ -1316,7 +1333,7 @@ def measure_gripper(urdf_path: str | os.PathLike, root_link: str | None = None, 
         jaw_speed=round(float(speed * ratio.min()), 6), pads=(a, b), units=units, report=report,
         pad_faces={ln: {"box": np.round(f["box"], 6), "normal": np.round(f["normal"], 6)}
                    for ln, f in found.faces.items()}, convex_pieces=pieces, collision_proxies=list(hand.proxies),
-        held=list(found.locked))
+        held=list(found.locked), collision_from_visual=list(found.from_visual))
 
 
 def _wedges(hand: _Hand, found: _Found, report: list[str], progress: Progress | None) -> dict[str, list[int]]:
@@ -1481,7 +1498,8 @@ def fk_openings(gripper) -> tuple[np.ndarray, np.ndarray]:
     facing surfaces (``pad_faces``; the whole pad links where the file has none) along its
     closing axis (what the table should say)."""
     robot = _load(Path(gripper.urdf_path))
-    hand = _Hand(robot, gripper.root_link, Path(gripper.urdf_path), proxies=gripper.collision_proxies)
+    hand = _Hand(robot, gripper.root_link, Path(gripper.urdf_path), proxies=gripper.collision_proxies,
+                 from_visual=gripper.collision_from_visual)
     R = gripper.tcp[:3, :3]
     a, b = _pads_of(gripper, robot)
     faces = dict(gripper.pad_faces or {})
@@ -1529,7 +1547,8 @@ def box_model_coverage(gripper, tolerance: float = 0.001) -> dict:
     from graspkit.collision import gripper_boxes
 
     robot = _load(Path(gripper.urdf_path))
-    hand = _Hand(robot, gripper.root_link, Path(gripper.urdf_path), proxies=gripper.collision_proxies)
+    hand = _Hand(robot, gripper.root_link, Path(gripper.urdf_path), proxies=gripper.collision_proxies,
+                 from_visual=gripper.collision_from_visual)
     hand.set_pieces(gripper.convex_pieces)  # collided as the simulation collides them
     cfg = gripper.collision_cfg().replace(open_check_margin=0.0)
     worst_frac, worst_out, worst_link = 1.0, 0.0, ""
@@ -1572,6 +1591,7 @@ def description_yaml(m: MeasuredGripper, out_dir: Path) -> str:
            if m.pad_faces else {}),
         **({"convex_pieces": {ln: [int(i) for i in v] for ln, v in m.convex_pieces.items()}} if m.convex_pieces else {}),
         **({"collision_proxies": list(m.collision_proxies)} if m.collision_proxies else {}),
+        **({"collision_from_visual": list(m.collision_from_visual)} if m.collision_from_visual else {}),
         "kinematics": {"q": [[float(v) + 0.0 for v in r] for r in m.table_q],
                        "opening": [float(v) + 0.0 for v in m.table_opening],
                        "tcp": [[float(v) + 0.0 for v in r] for r in m.table_tcp]},

@@ -18,6 +18,7 @@ removing it) changes only what the simulation collides.
 """
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 import os
@@ -98,11 +99,13 @@ def convex_pieces(vertices: np.ndarray, faces: np.ndarray) -> list[tuple[np.ndar
     return parts
 
 
-def urdf_with_pieces(urdf: Path, pieces: dict[str, list[int]], meshes_of, root: Path, drop=()) -> Path:
-    """A copy of ``urdf`` where each ``<collision>`` named in ``pieces`` (link -> indices in the
-    link's ``<collision>`` order) is replaced by its convex pieces (STL files, link frame), the
-    links ``drop`` (``collision_proxies``) lose their ``<collision>`` elements, and every other
-    mesh is referred to by its absolute path.  ``meshes_of(link)``: the link's collision meshes
+def urdf_with_pieces(urdf: Path, pieces: dict[str, list[int]], meshes_of, root: Path, drop=(), from_visual=()) -> Path:
+    """A copy of ``urdf`` where the links ``from_visual`` (``collision_from_visual``) get a
+    ``<collision>`` copy of each ``<visual>`` (its origin and geometry, in order), each
+    ``<collision>`` named in ``pieces`` (link -> indices in the link's ``<collision>`` order) is
+    replaced by its convex pieces (STL files, link frame), the links ``drop``
+    (``collision_proxies``) lose their ``<collision>`` elements, and every other mesh is referred
+    to by its absolute path.  ``meshes_of(link)``: the link's collision meshes
     as :func:`~sim_eval.grippers.init._link_meshes` gives them.  Written once under
     ``root/<urdf stem>-pieces-<key>/`` (a content key of the URDF, ``pieces`` and ``drop``),
     built in a temporary folder and renamed into place."""
@@ -115,6 +118,7 @@ def urdf_with_pieces(urdf: Path, pieces: dict[str, list[int]], meshes_of, root: 
     raw = urdf.read_bytes()
     spec = {str(k): sorted(int(i) for i in v) for k, v in sorted((pieces or {}).items())}
     drop = sorted(set(map(str, drop)))
+    from_visual = sorted(set(map(str, from_visual)))
     tree = etree.fromstring(raw, etree.XMLParser(remove_blank_text=False, resolve_entities=False))
     stamps = []  # the cut meshes' files: a changed mesh gives another copy
     for link in tree.findall("link"):
@@ -124,7 +128,8 @@ def urdf_with_pieces(urdf: Path, pieces: dict[str, list[int]], meshes_of, root: 
                 if path is not None:
                     st = path.stat()
                     stamps.append([str(path), st.st_size, st.st_mtime_ns])
-    key = hashlib.sha256(raw + json.dumps([spec, str(urdf.parent), stamps, PIECES_VERSION] + ([drop] if drop else []))
+    extra = ([drop] if drop else []) + ([{"from_visual": from_visual}] if from_visual else [])
+    key = hashlib.sha256(raw + json.dumps([spec, str(urdf.parent), stamps, PIECES_VERSION] + extra)
                          .encode()).hexdigest()[:16]
     final = Path(root) / f"{urdf.stem[:40]}-pieces-{key}"
     out = final / urdf.name
@@ -139,6 +144,10 @@ def urdf_with_pieces(urdf: Path, pieces: dict[str, list[int]], meshes_of, root: 
                 mesh.set("filename", str(path))
         for link in tree.findall("link"):
             name = link.get("name")
+            if name in from_visual and not link.findall("collision"):  # drawn only: collide the drawing
+                for k, vis in enumerate(link.findall("visual")):
+                    col = etree.SubElement(link, "collision", name=f"{name}_visual{k}")
+                    col.extend(copy.deepcopy(el) for el in vis if el.tag in ("origin", "geometry"))
             if name in drop:  # a planner's self-collision envelope: nothing of it is simulated
                 for col in link.findall("collision"):
                     link.remove(col)

@@ -128,6 +128,7 @@ def _robot_manager(gripper: GripperDescription, hand_urdf: Path | None = None):
     mgr = URDFAssemblyManager(robot_name=f"floating_{gripper.name}")
     mgr.name_case = {"joint": "original", "link": "original"}
     mgr.mujoco_meshes = True  # a gripper's COLLADA/PLY/glTF collision meshes as STL
+    mgr.missing_visuals = "drop"  # trials collide the collision geometry; `gripper check` names them
     if not mgr.add_component("arm", MOUNT_URDF, attach_link="flange"):
         raise SimulationError(f"the mount URDF {MOUNT_URDF} was rejected (see the error log)")
     if not mgr.add_component("hand", hand_urdf or gripper.urdf_path, transform=np.linalg.inv(gripper.tcp),
@@ -186,11 +187,12 @@ def robot_urdf(gripper: GripperDescription, out_root: Path | None = None) -> Pat
 
 def hand_urdf(gripper: GripperDescription, root: Path, urdf: Path | None = None) -> Path:
     """The gripper's URDF (or ``urdf``, a robot holding the gripper's links) as the simulation
-    collides it: the URDF itself, or where the description names ``convex_pieces`` or
-    ``collision_proxies``, a copy under ``root`` with those meshes cut into convex pieces and the
-    proxies' collision geometry left out (:func:`sim_eval.grippers.pieces.urdf_with_pieces`)."""
+    collides it: the URDF itself, or where the description names ``convex_pieces``,
+    ``collision_proxies`` or ``collision_from_visual``, a copy under ``root`` with those meshes cut
+    into convex pieces, the proxies' collision geometry left out and the drawn-only links given
+    ``<collision>`` copies of their ``<visual>`` geometry (:func:`sim_eval.grippers.pieces.urdf_with_pieces`)."""
     path = Path(gripper.urdf_path if urdf is None else urdf)
-    if not gripper.convex_pieces and not gripper.collision_proxies:
+    if not gripper.convex_pieces and not gripper.collision_proxies and not gripper.collision_from_visual:
         return path
     from sim_eval.grippers.init import _link_meshes, _load
     from sim_eval.grippers.pieces import urdf_with_pieces
@@ -200,9 +202,10 @@ def hand_urdf(gripper: GripperDescription, root: Path, urdf: Path | None = None)
     def meshes_of(link: str) -> list:
         if not robot:
             robot.append(_load(path))
-        return _link_meshes(robot[0], link, path.parent)
+        return _link_meshes(robot[0], link, path.parent, visual=link in gripper.collision_from_visual)
 
-    return urdf_with_pieces(path, gripper.convex_pieces or {}, meshes_of, root, drop=gripper.collision_proxies)
+    return urdf_with_pieces(path, gripper.convex_pieces or {}, meshes_of, root, drop=gripper.collision_proxies,
+                            from_visual=gripper.collision_from_visual)
 
 
 def _safe(name: str) -> str:

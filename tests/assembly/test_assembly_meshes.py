@@ -147,6 +147,36 @@ def test_unresolvable_package_uri_is_an_error(tmp_path):
         mgr.merge_urdfs(tmp_path / "out" / "robot.urdf")
 
 
+def test_missing_visuals_drop_leaves_out_what_is_not_found_and_keeps_the_collision(tmp_path, caplog):
+    """A simulation needs no visual: with ``missing_visuals = "drop"`` a <visual> whose mesh is not
+    found is left out and a missing texture leaves its material's colour, each with a warning
+    naming the link and the file; the collision mesh is copied as ever.  The default refuses
+    (above), and so does a value other than "error" or "drop"."""
+    urdf = robot_with_meshes(tmp_path / "h.urdf", "package://nope/m.stl", collision="box.stl")
+    write_box(tmp_path / "box.stl")
+    text = urdf.read_text().replace(
+        "</link>", "<visual><geometry><box size='0.1 0.1 0.1'/></geometry><material name='skin'>"
+        "<color rgba='1 0 0 1'/><texture filename='gone.png'/></material></visual></link>")
+    urdf.write_text(text)
+    mgr = URDFAssemblyManager()
+    mgr.missing_visuals = "drop"
+    assert mgr.add_component("hand", urdf)
+    out = tmp_path / "out" / "robot.urdf"
+    with caplog.at_level("WARNING", logger="assembly.manager"):
+        mgr.merge_urdfs(out)
+    body = etree.parse(str(out)).getroot().find("link[@name='body']")
+    visuals = body.findall("visual")
+    assert len(visuals) == 1 and visuals[0].find("geometry/box") is not None  # the mesh visual is gone
+    assert visuals[0].find("material/texture") is None and visuals[0].find("material/color").get("rgba") == "1 0 0 1"
+    (col,) = body.findall("collision/geometry/mesh")
+    assert (out.parent / col.get("filename")).is_file()
+    said = caplog.text
+    assert "link 'body': visual mesh 'package://nope/m.stl' not found" in said and "texture 'gone.png' not found" in said
+    mgr.missing_visuals = "skip"
+    with pytest.raises(AssemblyError, match="missing_visuals must be 'error' or 'drop'"):
+        mgr.merge_urdfs(tmp_path / "out2" / "robot.urdf")
+
+
 def test_obj_material_and_texture_travel_and_unsafe_refs_are_rewritten(tmp_path):
     # mtllib points up and out of the mesh folder; the texture lives in a sub-folder of the mtl's
     src = tmp_path / "assets" / "objs"

@@ -288,19 +288,69 @@ def test_a_missing_limit_lower_is_the_urdf_default_0_and_an_empty_range_is_told(
     assert "no range (<limit lower=0 upper=0>)" in capsys.readouterr().err
 
 
-def test_fingers_with_only_visual_geometry_are_told_to_add_a_collision(tmp_path, capsys):
+def _visual_pads() -> str:
+    """The pads-only Franka of the zoo with each pad box a <visual> instead of a <collision>
+    (example-robot-data's SO-100 draws its jaws and gives them no collision geometry)."""
     from zoo import PADS_ONLY
 
     text = PADS_ONLY
-    for side in ("0.005", "-0.005"):  # each finger's pad box as a <visual> instead of a <collision>
+    for side in ("0.005", "-0.005"):
         old = f'<collision><origin xyz="0 {side} 0.045"/><geometry><box size="0.0176 0.01 0.0176"/></geometry></collision>'
         assert old in text
         text = text.replace(old, old.replace("collision>", "visual>"))
+    return text
+
+
+def test_fingers_drawn_without_collision_geometry_collide_their_visual_geometry(tmp_path, capsys):
+    """Fingers with <visual> and no <collision> (example-robot-data's SO-100) were refused; now the
+    hand's drawn-only links collide their <visual> geometry, said in the report and written as
+    `collision_from_visual`.  Written from the Franka's dimensions: the pad boxes' inner faces
+    at y = +-q give 80 -> 0 mm; the pad middle at z = 58.4 + 45 mm; check passes (its self-test in
+    MuJoCo, on the pads the merged robot now collides: a <collision> box copied from each <visual>)."""
+    from lxml import etree
+
+    from sim_eval.physics.scene import robot_urdf
+
     urdf = tmp_path / "hand.urdf"
-    urdf.write_text(text)
-    assert main(["gripper", "init", str(urdf), "--out", str(tmp_path / "g"), "--root-link", "panda_hand"]) == 2
-    err = capsys.readouterr().err
-    assert "have <visual> but no <collision> geometry" in err and "without fingertips" not in err
+    urdf.write_text(_visual_pads())
+    out = tmp_path / "g"
+    assert main(["gripper", "init", str(urdf), "--out", str(out), "--root-link", "panda_hand"]) == 0
+    said = capsys.readouterr().out
+    assert "guessed: the finger link(s) have <visual> but no <collision> geometry" in said
+    g = load_gripper(out / "gripper.yaml")
+    assert g.collision_from_visual == ("panda_leftfinger", "panda_rightfinger")
+    assert g.table_opening[-1] == pytest.approx(0.08, abs=1e-4) and g.table_opening[0] == pytest.approx(0.0, abs=1e-4)
+    assert g.table_tcp[:, 2] == pytest.approx(0.1034, abs=5e-4)
+    assert main(["gripper", "check", str(g.source), "-q"]) == 0
+    merged = etree.parse(str(robot_urdf(g, tmp_path / "robots")))
+    for side, y in (("left", "0.005"), ("right", "-0.005")):
+        col = merged.find(f"link[@name='panda_{side}finger']/collision")
+        assert col.find("geometry/box").get("size") == "0.0176 0.01 0.0176"
+        assert [float(v) for v in col.find("origin").get("xyz").split()] == [0.0, float(y), 0.045]
+
+
+def test_a_collision_from_visual_entry_that_does_not_fit_the_urdf_is_named_by_check(tmp_path, capsys):
+    """`collision_from_visual` naming a link that has <collision> geometry, or none to draw, is a
+    `check` failure naming the link; naming a collision proxy too is refused by the loader."""
+    import yaml
+
+    from graspkit.errors import GripperError
+
+    urdf = tmp_path / "hand.urdf"
+    urdf.write_text(_visual_pads())
+    out = tmp_path / "g"
+    assert main(["gripper", "init", str(urdf), "--out", str(out), "--root-link", "panda_hand", "-q"]) == 0
+    path = out / "gripper.yaml"
+    data = yaml.safe_load(path.read_text())
+    data["collision_from_visual"] = ["panda_leftfinger", "panda_hand"]  # the palm: nothing drawn
+    path.write_text(yaml.safe_dump(data))
+    capsys.readouterr()
+    assert main(["gripper", "check", str(path), "-q"]) == 1
+    assert "collision_from_visual: link 'panda_hand' has no <visual> geometry" in capsys.readouterr().out
+    data["collision_proxies"] = ["panda_hand"]
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(GripperError, match="'collision_from_visual' and 'collision_proxies' both name"):
+        load_gripper(path)
 
 
 def test_a_pan_tilt_head_is_not_taken_for_the_hand(tmp_path):
@@ -508,6 +558,37 @@ def test_capsule_fingers_are_measured_and_simulated_as_capsules(tmp_path):
     assert g.table_tcp[:, 2] == pytest.approx(0.058, abs=5e-4)
     assert g.collision_cfg().finger_length == pytest.approx(0.056, abs=5e-4)
     assert main(["gripper", "check", str(g.source), "-q"]) == 0
+
+
+def test_visual_meshes_that_are_not_found_are_left_out_of_the_simulation_and_named_by_check(tmp_path, capsys):
+    """mani-skill's panda_pinch names visual meshes its wheel does not ship: the trials need only
+    the collision geometry, so the simulation leaves such a <visual> out and `check` warns naming
+    it (it failed at the MuJoCo step before).  The capsule jaws with a palm visual mesh that is
+    nowhere: check passes with a `visuals` warning naming the file; the merged robot keeps the
+    palm's collision box and has no visual mesh; the assembly by itself still refuses it."""
+    from assembly import URDFAssemblyManager
+    from assembly.errors import AssemblyError
+    from sim_eval.physics.scene import robot_urdf
+
+    missing = '<visual><geometry><mesh filename="package://franka_description/meshes/visual/hand.dae"/></geometry></visual>'
+    urdf = tmp_path / "capsule_jaws.urdf"
+    urdf.write_text(CAPSULE_JAWS.replace('<link name="palm">', '<link name="palm">' + missing, 1))
+    g = load_gripper(_init(tmp_path, urdf))
+    capsys.readouterr()
+    assert main(["gripper", "check", str(g.source)]) == 0
+    out = capsys.readouterr().out
+    line = next(ln for ln in out.splitlines() if ln.split()[:2] == ["warn", "visuals"])
+    assert "'palm': 'package://franka_description/meshes/visual/hand.dae'" in line and "leaves them out" in line
+    from lxml import etree
+
+    palm = etree.parse(str(robot_urdf(g, tmp_path / "robots"))).find("link[@name='palm']")
+    assert [v.find("geometry/mesh") for v in palm.findall("visual")] == [None]  # the box visual stays
+    assert palm.find("collision/geometry/box").get("size") == "0.1 0.04 0.03"
+    mgr = URDFAssemblyManager()
+    mgr.add_component("hand", urdf)
+    with pytest.raises(AssemblyError, match="hand.dae', which was not found"):
+        mgr.merge_urdfs(str(tmp_path / "merged" / "robot.urdf"))
+    assert not (tmp_path / "merged").exists()
 
 
 def test_a_mimic_finger_moving_with_its_leader_is_refused_naming_it(tmp_path, capsys):

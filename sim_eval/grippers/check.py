@@ -93,8 +93,10 @@ def _urdf_checks(g) -> list[Check]:
         rng = joint_range(j) if j is not None and j.type in ("prismatic", "revolute") else None
         if j is None or j.child not in sub:
             problems.append(f"drive.held: {name!r} is not a joint below root_link {g.root_link!r} of {g.urdf_path}")
-        elif rng is None or not rng[0] - 1e-9 <= 0.0 <= rng[1] + 1e-9:
-            problems.append(f"drive.held: {name!r} is held at 0, outside its limits {list(rng) if rng else None}")
+        elif j.type not in ("prismatic", "revolute", "continuous"):
+            problems.append(f"drive.held: {name!r} is a {j.type} joint of {g.urdf_path}: only a moving joint is held")
+        elif rng is not None and not rng[0] - 1e-9 <= 0.0 <= rng[1] + 1e-9:  # a continuous joint has no limits
+            problems.append(f"drive.held: {name!r} is held at 0, outside its limits {list(rng)}")
     out.append(Check("finger_joints", not problems, "; ".join(problems) or
                      f"{len(g.finger_joints)} driven joint(s) within their limits over {list(g.opening_range)} m"))
     moving = {j.child for j in robot.joint_map.values() if j.type != "fixed" and j.child in sub}

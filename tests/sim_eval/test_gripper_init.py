@@ -692,6 +692,16 @@ def test_fingers_with_distal_joints_and_no_mimic_hold_them_at_zero(tmp_path, cap
     assert main(["gripper", "check", str(bad)]) == 1
     assert "drive.held: 'left_tip' is not a joint below root_link 'palm'" in capsys.readouterr().out
     assert main(["gripper", "check", str(path), "-q"]) == 0
+    # held by hand: a continuous joint (no limits) can be held at 0; a fixed one moves nothing
+    spun = tmp_path / "fingers_spun.urdf"
+    spun.write_text(urdf.read_text().replace('name="left_tip_joint" type="revolute"', 'name="left_tip_joint" type="continuous"')
+                    .replace('name="right_tip_joint" type="revolute"', 'name="right_tip_joint" type="fixed"'))
+    assert "fingers.urdf" in text
+    bad.write_text(text.replace("fingers.urdf", spun.name))
+    capsys.readouterr()
+    assert main(["gripper", "check", str(bad), "-q"]) == 1
+    said = capsys.readouterr().out
+    assert "drive.held: 'right_tip_joint' is a fixed joint" in said and "'left_tip_joint'" not in said
     v, f = self_test_box(g)
     ev = GraspEvaluator(v, f, gripper=g)
     P, W = self_test_grasps(g, v, f, ev, 1)

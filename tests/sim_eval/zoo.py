@@ -198,9 +198,10 @@ def _cli(*args, env=None) -> tuple[int, str]:
     return p.returncode, p.stdout + p.stderr
 
 
-def run_entry(entry: dict, folder: Path, objects=None) -> dict:
+def run_entry(entry: dict, folder: Path, objects=None, env: dict | None = None) -> dict:
     """``gripper init`` -> ``gripper check`` -> ``evaluate`` (top 5) of one entry, each as the user
-    runs it: ``{"init": rc, "check": rc, "message", "confirmed": [objects], "trials_per_s"}``."""
+    runs it (``env``: more environment variables for the commands): ``{"init": rc, "check": rc,
+    "message", "confirmed": [objects], "trials_per_s"}``."""
     import json
 
     folder = Path(folder)
@@ -209,7 +210,7 @@ def run_entry(entry: dict, folder: Path, objects=None) -> dict:
     row = {"name": entry["name"], "kind": entry["kind"], "source": entry["source"], "init": None, "check": None,
            "message": "", "confirmed": [], "tried": [], "trials_per_s": None, "convex_pieces": []}
     extra = ["--root-link", entry["root_link"]] if entry.get("root_link") else []
-    rc, out = _cli("gripper", "init", urdf, "--out", folder / "g", "-q", *extra)
+    rc, out = _cli("gripper", "init", urdf, "--out", folder / "g", "-q", *extra, env=env)
     row["init"] = rc
     if rc != 0:
         row["message"] = out.strip().splitlines()[-1] if out.strip() else ""
@@ -218,14 +219,14 @@ def run_entry(entry: dict, folder: Path, objects=None) -> dict:
     from graspkit.gripper import load_gripper
 
     row["convex_pieces"] = sorted(load_gripper(yaml_path).convex_pieces or {})  # pad links cut into pieces
-    rc, out = _cli("gripper", "check", yaml_path)
+    rc, out = _cli("gripper", "check", yaml_path, env=env)
     row["check"] = rc
     if rc != 0:
         row["message"] = "; ".join(line.strip() for line in out.splitlines() if line.startswith("FAIL"))
         return row
     objects = tuple(objects or entry.get("objects") or PROJECT_OBJECTS)
     paths = [ROOT / "data" / "objects" / f"{o}.obj" for o in objects]
-    _cli("evaluate", *paths, "--gripper", yaml_path, "--top-k", "5", "--out", folder / "ev", "-q")
+    _cli("evaluate", *paths, "--gripper", yaml_path, "--top-k", "5", "--out", folder / "ev", "-q", env=env)
     trials, sim = 0, 0.0
     for o in objects:
         rec_path = folder / "ev" / "objects" / o / "results.json"

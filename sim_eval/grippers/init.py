@@ -293,7 +293,10 @@ def _check_tree(robot, urdf: Path) -> None:
     for j in robot.joint_map.values():
         for end in (j.parent, j.child):
             if end not in links:
-                raise GripperInitError(f"{urdf}: joint {j.name!r} names the link {end!r}, which the URDF does not have")
+                raise GripperInitError(
+                    f"{urdf}: joint {j.name!r} names the link {end!r}, which the URDF does not have (a part cut out of a "
+                    f"larger robot?); add a <link name={end!r}/> or remove the joint"
+                    + (f", so that {j.child!r} is the root" if end == j.parent and j.child in links else ""))
         parents.setdefault(j.child, []).append(j.name)
     two = {ln: js for ln, js in parents.items() if len(js) > 1}
     if two:

@@ -29,8 +29,9 @@ leader, so the cost grows linearly with the links):
   links and the palm there (the finger boxes sized over the whole table), and its coverage of
   the collision geometry over the table is reported (:func:`box_model_coverage`);
 * the **drive** force and speed are the URDF's effort and velocity limits, with the jaw force
-  they are equivalent to; an effort that gives an implausible jaw force (Robotiq URDFs say
-  1000 N m) is replaced by 100 N at the jaws, and the report says so.
+  they are equivalent to; a missing effort, or one that gives an implausible jaw force (Robotiq
+  URDFs say 1000 N m), is replaced by a guess by the hand's size (:func:`guess_jaw_force`: 40 N
+  at the jaws up to 50 mm open, 100 N from 80 mm), and the report says so.
 """
 from __future__ import annotations
 
@@ -63,7 +64,8 @@ BETWEEN_TOL = 0.001  # m: another link's geometry this far inside both facing su
 CLEAR_ABOVE = 0.002  # m: ... and the faces are taken from this far above its top toward the fingertips ...
 MIN_CLEAR_FACE = 0.005  # m: ... where as much as this of each face is left (else they are left whole)
 MAX_JAW_FORCE = 1000.0  # N: an effort giving more than this at the jaws is not a real limit
-GUESS_JAW_FORCE = 100.0  # N
+#: (widest opening m, jaw force N): the guess where the URDF gives no usable effort, in proportion between
+GUESS_JAW_FORCE = ((0.05, 40.0), (0.08, 100.0))
 GUESS_JAW_SPEED = 0.05  # m/s
 FINGER_JOINTS = 2  # actuated joints of a finger above its last one (proximal, medial): more is an arm
 ROOT_LINK_HINT = 30  # links: a URDF this big without root_link gets a warning that naming it narrows the search
@@ -1255,6 +1257,17 @@ def _report_measured(report: list[str], found: _Found, openings: np.ndarray, ptc
                   f"approach {(np.round(z, 4) + 0.0).tolist()}, closing {(np.round(found.x, 4) + 0.0).tolist()}")
 
 
+def guess_jaw_force(widest: float) -> float:
+    """The jaw force (N) ``init`` writes where the URDF gives no usable effort, for a hand whose
+    widest opening is ``widest`` (m): :data:`GUESS_JAW_FORCE`, 40 N up to 50 mm (the hobby-servo
+    jaws of the low-cost arms: 20-50 N), 100 N from 80 mm (industrial grippers: Franka 70 N
+    continuous, Robotiq 2F-85 20-235 N), in proportion between.  By size, not pad area: PR2's
+    7 mm fingertips need 60 N or more to hold the box, a Koch's 14 x 16 mm jaws hold the bottle
+    at 40 N and push its lip out of the jaws at 100 N."""
+    (w0, f0), (w1, f1) = GUESS_JAW_FORCE
+    return round(float(np.interp(widest, [w0, w1], [f0, f1])), 1)
+
+
 def _drive_limits(robot, found: _Found, openings: np.ndarray,
                   report: list[str]) -> tuple[float, float, float, np.ndarray, str]:
     """Step 5: ``(force, speed, jaw_force, ratio, units)`` from the URDF's effort and velocity
@@ -1269,10 +1282,15 @@ def _drive_limits(robot, found: _Found, openings: np.ndarray,
     effort = float(lim0.effort) if lim0.effort else 0.0
     jaw_force = effort / ratio.max() if effort > 0 else 0.0
     if not 1.0 <= jaw_force <= MAX_JAW_FORCE:
-        report.append(f"guessed: the URDF effort ({effort:g} {units}) gives {jaw_force:.3g} N at the jaws, not a real "
-                      f"limit; using {GUESS_JAW_FORCE:g} N (edit drive.force if the datasheet says otherwise)")
-        jaw_force = GUESS_JAW_FORCE
-        force = GUESS_JAW_FORCE * float(ratio.max())
+        widest = float(np.max(openings))
+        jaw_force = guess_jaw_force(widest)
+        (w0, f0), (w1, f1) = GUESS_JAW_FORCE
+        report.append(f"guessed: the URDF effort ({effort:g} {units}) gives {effort / ratio.max() if effort > 0 else 0:.3g} N "
+                      f"at the jaws, not a real limit; using {jaw_force:.3g} N, the guess for a hand {widest * 1000:.0f} mm "
+                      f"open ({f0:g} N up to {w0 * 1000:g} mm, {f1:g} N from {w1 * 1000:g} mm, in proportion between: the "
+                      "servo jaws of a small arm squeeze less than an industrial gripper; edit drive.force if the "
+                      "datasheet says otherwise)")
+        force = jaw_force * float(ratio.max())
     else:
         force = effort
         report.append(f"from the URDF: {force:g} {units} per driven joint (<limit effort>) = {jaw_force:.3g} N at the "

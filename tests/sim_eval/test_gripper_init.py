@@ -740,14 +740,18 @@ def test_a_distal_joint_whose_limits_exclude_zero_is_refused_naming_it(tmp_path,
     assert "outside its limits [0.1, 0.5]: add <mimic joint='left_joint'" in err and not (tmp_path / "g").exists()
 
 
-def test_a_missing_effort_is_guessed_and_said(tmp_path):
-    """``effort="0"`` (Koch v1.1's and mani-skill's SO-100's URDFs): init writes the stated guess,
-    100 N at the jaws, says it guessed, and the driven joint's force is that times its ratio (a
-    mimic pair: 2 m of opening per m of travel, so 200 N on the one driven joint, by virtual work)."""
+@pytest.mark.parametrize("upper, widest, jaw", [(0.02, 50, 40.0), (0.0275, 65, 70.0), (0.04, 90, 100.0)])
+def test_a_missing_effort_is_guessed_by_the_hands_size_and_said(tmp_path, upper, widest, jaw):
+    """``effort="0"`` (Koch v1.1's and mani-skill's SO-100's URDFs): init writes the stated guess by
+    the hand's size, 40 N at the jaws up to 50 mm open, 100 N from 80 mm, in proportion between
+    (sliding jaws whose faces stand at y = +-(5 mm + q): 10 + 2 q mm open, so 50, 65 and 90 mm),
+    says it guessed, and the driven joint's force is that times its ratio (a mimic pair: 2 m of
+    opening per m of travel, so twice the jaw force on the one driven joint, by virtual work)."""
     urdf = tmp_path / "jaws.urdf"
-    urdf.write_text(_sliding_jaws("jaws", _RAIL_FINGER, _RAIL_FINGER, 0.01, 0.02).replace('effort="40"', 'effort="0"'))
+    urdf.write_text(_sliding_jaws("jaws", _RAIL_FINGER, _RAIL_FINGER, 0.01, upper).replace('effort="40"', 'effort="0"'))
     path = _init(tmp_path, urdf)
     g = load_gripper(path)
-    assert g.actuation.max_finger_force == pytest.approx(100.0) and g.actuation.force == pytest.approx(200.0)
-    assert ("guessed: the URDF effort (0 N) gives 0 N at the jaws, not a real limit; using 100 N (edit drive.force "
-            "if the datasheet says otherwise)") in path.read_text()
+    assert g.opening_range[1] == pytest.approx(widest / 1000, abs=2e-4)
+    assert g.actuation.max_finger_force == pytest.approx(jaw, abs=0.2) and g.actuation.force == pytest.approx(2 * jaw, abs=0.4)
+    assert (f"guessed: the URDF effort (0 N) gives 0 N at the jaws, not a real limit; using {jaw:g} N, the guess for a "
+            f"hand {widest} mm open (40 N up to 50 mm, 100 N from 80 mm") in path.read_text()

@@ -1053,6 +1053,11 @@ def _tabulate(found: _Found, urdf: Path, report: list[str],
     _clear_faces(found, rows, report)
     worlds = [found.pads_at(r) for r in rows]
     openings = np.array([_gap(pa, pb, x) for pa, pb in worlds])
+    if not openings.max() > 0:  # what the description's own check would refuse ('max_open_length' must be > 0)
+        raise GripperInitError(
+            f"{urdf}: the links {a!r} and {b!r} that {driven} move measure {openings.max() * 1000:.1f} mm apart at "
+            f"most: they do not face each other across the closing axis, so they are no gripper's jaws (an arm's "
+            f"last joint? then attach the hand first, graspkit assemble; or give --root-link of the hand)")
     step = np.diff(openings)
     if not np.all(step < 0):
         k = int(np.argmax(step >= 0))  # first row after which the opening stops falling

@@ -1267,8 +1267,9 @@ def guess_jaw_force(widest: float) -> float:
     widest opening is ``widest`` (m): :data:`GUESS_JAW_FORCE`, 40 N up to 50 mm (the hobby-servo
     jaws of the low-cost arms: 20-50 N), 100 N from 80 mm (industrial grippers: Franka 70 N
     continuous, Robotiq 2F-85 20-235 N), in proportion between.  By size, not pad area: PR2's
-    7 mm fingertips need 60 N or more to hold the box, a Koch's 14 x 16 mm jaws hold the bottle
-    at 40 N and push its lip out of the jaws at 100 N."""
+    7 mm fingertips need 60 N or more to hold the box, while a Koch's 14 x 16 mm jaws hold the
+    bottle at 20-30 N and push its lip out of the jaws at 100 N (below 40 N its turned jaw jams
+    on the self-test box's top edge: the floor)."""
     (w0, f0), (w1, f1) = GUESS_JAW_FORCE
     return round(float(np.interp(widest, [w0, w1], [f0, f1])), 1)
 

@@ -99,6 +99,17 @@ def _package_candidates(pkg: str, rest: str, urdf_dir: Path, package_dirs: Packa
     return cands
 
 
+def resolve_package_dir(pkg: str, urdf_dir: Path, package_dirs: PackageDirs = ()) -> Path | None:
+    """The folder of ROS package ``pkg`` as ``package://pkg/...`` is resolved (given package dirs,
+    then ``ROS_PACKAGE_PATH``, then the folders above ``urdf_dir``), or None."""
+    if not pkg:
+        return None
+    for cand in _package_candidates(pkg, "", urdf_dir, package_dirs):
+        if cand.is_dir():
+            return cand.absolute()
+    return None
+
+
 def resolve_mesh_path(filename: str, urdf_dir: Path, package_dirs: PackageDirs = ()) -> Path | None:
     """Resolve a URDF ``<mesh filename=...>`` to an existing file, or None when none is found.
 

@@ -21,12 +21,14 @@ def add_parser(sub) -> None:
                            formatter_class=Formatter, epilog="exit codes: 0 written; 2 bad arguments, or a URDF "
                            "that cannot be described automatically (the message says why and what to do)")
     i.add_argument("urdf", metavar="URDF", help="the gripper's URDF, or a robot's URDF (its hand is found; "
-                   "--root-link narrows the search)")
+                   "--root-link narrows the search); a xacro file is expanded into --out first")
     i.add_argument("--root-link", default=None, help="the hand's root link (default: the URDF's root; for a robot, "
                    "the root of the hand found in it)")
     i.add_argument("--name", default=None, help="gripper name (default: the URDF's file name)")
     i.add_argument("--out", default=None, help="folder for gripper.yaml (default out/gripper/<name>)")
-    i.add_argument("--force", action="store_true", help="replace an existing gripper.yaml")
+    i.add_argument("--force", action="store_true", help="replace an existing gripper.yaml (and expanded URDF)")
+    i.add_argument("--xacro-arg", action="append", default=[], metavar="NAME:=VALUE",
+                   help="a <xacro:arg> of a xacro URDF (repeatable), as `xacro FILE NAME:=VALUE` takes it")
     add_common(i, progress=True)
 
 
@@ -71,6 +73,7 @@ def _init_progress(args):
 
 
 def run_init(args) -> int:
+    import sys
     from pathlib import Path
 
     from .common import check_out
@@ -78,17 +81,35 @@ def run_init(args) -> int:
     from graspkit.paths import require_file
 
     urdf = require_file(args.urdf, "URDF")
-    name = args.name or urdf.stem
+    base = urdf.name.removesuffix(".xacro").removesuffix(".XACRO")
+    base = base[: -len(".urdf")] if base.lower().endswith(".urdf") else Path(base).stem
+    name = args.name or base
     out = check_out(args.out or Path("out") / "gripper" / name)
+    from sim_eval.grippers.expand import expand_xacro, is_xacro
     from sim_eval.grippers.init import GripperInitError, measure_gripper, write_description
 
     progress = _init_progress(args)
+    expanded, made_out = None, not out.exists()
     try:
+        mappings = _xacro_args(args.xacro_arg)
+        if is_xacro(urdf):
+            expanded = out / f"{base}.urdf"
+            for path in (out / "gripper.yaml", expanded):
+                if path.exists() and not args.force:
+                    raise GripperInitError(f"{path} exists; pass --force to replace it")
+            said = expand_xacro(urdf, expanded, mappings)
+            urdf = expanded
+        elif mappings:
+            raise GripperInitError(f"{urdf}: --xacro-arg is for a xacro file, and this one is a URDF")
         m = measure_gripper(urdf, root_link=args.root_link, name=name, progress=progress)
+        if expanded is not None:
+            m.report.insert(1, said)
         path = write_description(m, out, force=args.force, progress=progress)
     except GripperInitError as exc:
-        import sys
-
+        if expanded is not None and expanded.exists() and not (out / "gripper.yaml").exists():
+            expanded.unlink()  # nothing is left behind by a refusal
+            if made_out and not any(out.iterdir()):
+                out.rmdir()
         print(f"graspkit gripper init: {exc}", file=sys.stderr)
         return 2  # a URDF init cannot describe (the message says why and what to do) is a bad input
     if not getattr(args, "quiet", False):
@@ -96,3 +117,16 @@ def run_init(args) -> int:
             print(line)
         print(f"wrote {path}; check it with: graspkit gripper check {path}")
     return 0
+
+
+def _xacro_args(values: list[str]) -> dict[str, str]:
+    """``NAME:=VALUE`` strings as a mapping (:class:`GripperInitError` for one without ``:=``)."""
+    from sim_eval.grippers.init import GripperInitError
+
+    out = {}
+    for v in values:
+        key, sep, value = v.partition(":=")
+        if not sep or not key.strip():
+            raise GripperInitError(f"--xacro-arg {v!r}: give NAME:=VALUE, as xacro takes its arguments")
+        out[key.strip()] = value
+    return out

@@ -52,11 +52,17 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--markdown", action="store_true", help="also print the README table")
     ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--only", action="append", default=[], metavar="NAME",
+                    help="run only this row (repeatable; the names of tests/sim_eval/zoo.py)")
     a = ap.parse_args()
+    entries = zoo()
+    unknown = sorted(set(a.only) - {e["name"] for e in entries})
+    if unknown:
+        ap.error(f"--only: no zoo row {unknown}; rows: {[e['name'] for e in entries]}")
     t0 = time.perf_counter()
     rows = []
     with tempfile.TemporaryDirectory(prefix="graspkit-zoo-") as tmp:
-        for entry in zoo():
+        for entry in (e for e in entries if not a.only or e["name"] in a.only):
             print(f"[bench_zoo] {entry['name']} ...", file=sys.stderr, flush=True)
             rows.append(run_entry(entry, Path(tmp) / entry["name"].replace(" ", "_"), PROJECT_OBJECTS))
     rep = {"benchmark": "bench_zoo", "objects": list(PROJECT_OBJECTS), "rows": rows,

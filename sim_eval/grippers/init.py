@@ -1288,10 +1288,10 @@ def _drive_limits(robot, found: _Found, openings: np.ndarray,
     effort = float(lim0.effort) if lim0.effort else 0.0
     jaw_force = effort / ratio.max() if effort > 0 else 0.0
     if not 1.0 <= jaw_force <= MAX_JAW_FORCE:
-        widest = float(np.max(openings))
+        widest, urdf_jaw = float(np.max(openings)), jaw_force
         jaw_force = guess_jaw_force(widest)
         (w0, f0), (w1, f1) = GUESS_JAW_FORCE
-        report.append(f"guessed: the URDF effort ({effort:g} {units}) gives {effort / ratio.max() if effort > 0 else 0:.3g} N "
+        report.append(f"guessed: the URDF effort ({effort:g} {units}) gives {urdf_jaw:.3g} N "
                       f"at the jaws, not a real limit; using {jaw_force:.3g} N, the guess for a hand {widest * 1000:.0f} mm "
                       f"open ({f0:g} N up to {w0 * 1000:g} mm, {f1:g} N from {w1 * 1000:g} mm, in proportion between: the "
                       "servo jaws of a small arm squeeze less than an industrial gripper; edit drive.force if the "

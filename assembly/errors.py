@@ -6,7 +6,7 @@ a name) that the caller can fix. Messages say what was wrong, with which input, 
 
 from __future__ import annotations
 
-__all__ = ["AssemblyError", "URDFError"]
+__all__ = ["AssemblyError", "URDFError", "XacroFileError"]
 
 
 class AssemblyError(ValueError):
@@ -15,3 +15,7 @@ class AssemblyError(ValueError):
 
 class URDFError(AssemblyError):
     """An input URDF (or XML snippet) is unreadable, malformed or not a valid kinematic tree."""
+
+
+class XacroFileError(URDFError):
+    """The input is a xacro file, not yet expanded into a URDF (``graspkit gripper init`` expands one)."""

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from lxml import etree
 
-from assembly.errors import URDFError
+from assembly.errors import URDFError, XacroFileError
 
 __all__ = [
     "parse_xml_bytes",
@@ -195,7 +195,7 @@ def _reject_xacro(root: etree._Element, source: str) -> None:
     (a robot of its few plain links, the arm of ``<xacro:fr3_robot/>`` missing)."""
     macros = xacro_macros(root)
     if macros:
-        raise URDFError(
+        raise XacroFileError(
             f"{source}: a xacro file, not a URDF: it uses {', '.join(macros[:4])}"
             + (f" and {len(macros) - 4} more" if len(macros) > 4 else "")
             + "; expand it first: `pip install xacro`, then `xacro FILE -o robot.urdf` (NAME:=VALUE sets its "

@@ -27,16 +27,20 @@ class Check:
     warn: bool = False  # passed, with a warning the user should read
 
 
+#: the self-test box's depth over the largest opening: a 4 cm depth let a 50 mm jaw (Koch v1.1) grasp the box
+#: across it, where its turned jaw met the box's top edge: not the narrow-side grasp the test is for
+SELF_TEST_DEPTH = 1.25
 GRIP_MARGIN = 2.0  # x the test box's weight two pads' friction must carry: lift and shake accelerate it (~1.6 g)
 
 
 def self_test_box(gripper) -> tuple[np.ndarray, np.ndarray]:
     """A closed box mesh ``(vertices (8, 3), faces (12, 3))`` sized to ``gripper``: its narrow
-    side (x) half the largest opening, its depth (y) 4 cm, its height 1.5 finger lengths (at
-    least 6 cm), resting on z = 0."""
+    side (x) half the largest opening, its depth (y) 1.25 times the largest opening (at least
+    4 cm: wider than the jaws open, so every grasp is across the narrow side), its height 1.5
+    finger lengths (at least 6 cm), resting on z = 0."""
     box = gripper.box_model
     sx = 0.5 * gripper.max_opening
-    sy = 0.04
+    sy = max(SELF_TEST_DEPTH * gripper.max_opening, 0.04)
     sz = max(1.5 * box.finger_length, 0.06)
     v = np.array([[x, y, z] for x in (-sx / 2, sx / 2) for y in (-sy / 2, sy / 2) for z in (0.0, sz)])
     f = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],

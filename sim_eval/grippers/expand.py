@@ -19,18 +19,26 @@ _XACRO = threading.Lock()
 
 
 def is_xacro(path: Path) -> bool:
-    """Whether ``path`` is a xacro file: named ``*.xacro``, or XML using xacro's elements."""
-    from lxml import etree
-
-    from assembly.xmlio import xacro_macros
+    """Whether ``path`` is a xacro file: named ``*.xacro``, or XML using xacro's elements (as the
+    URDF reader tells them, :func:`assembly.xmlio.xacro_macros`)."""
+    from assembly.errors import URDFError, XacroFileError
+    from assembly.xmlio import parse_xml_bytes
 
     if path.suffix.lower() == ".xacro":
         return True
     try:
-        root = etree.parse(str(path), etree.XMLParser(resolve_entities=False, recover=True)).getroot()
-    except (etree.XMLSyntaxError, OSError):
+        data = path.read_bytes()
+    except OSError:
         return False  # the URDF reader says what is wrong with it
-    return root is not None and bool(xacro_macros(root))
+    if b"xacro" not in data:
+        return False
+    try:
+        parse_xml_bytes(data, str(path))  # the reader refuses a xacro file, naming its macros
+    except XacroFileError:
+        return True
+    except URDFError:  # malformed: the URDF reader says what is wrong with it
+        return False
+    return False
 
 
 def expand_xacro(path: Path, target: Path, mappings: dict[str, str] | None = None) -> str:

@@ -30,7 +30,7 @@ leader, so the cost grows linearly with the links):
   the collision geometry over the table is reported (:func:`box_model_coverage`);
 * the **drive** force and speed are the URDF's effort and velocity limits, with the jaw force
   they are equivalent to; a missing effort, or one that gives an implausible jaw force (Robotiq
-  URDFs say 1000 N m), is replaced by a guess by the hand's size (:func:`guess_jaw_force`: 40 N
+  URDFs say 1000 N m), is replaced by a guess by the hand's size (:func:`guess_jaw_force`: 25 N
   at the jaws up to 50 mm open, 100 N from 80 mm), and the report says so.
 """
 from __future__ import annotations
@@ -65,7 +65,7 @@ CLEAR_ABOVE = 0.002  # m: ... and the faces are taken from this far above its to
 MIN_CLEAR_FACE = 0.005  # m: ... where as much as this of each face is left (else they are left whole)
 MAX_JAW_FORCE = 1000.0  # N: an effort giving more than this at the jaws is not a real limit
 #: (widest opening m, jaw force N): the guess where the URDF gives no usable effort, in proportion between
-GUESS_JAW_FORCE = ((0.05, 40.0), (0.08, 100.0))
+GUESS_JAW_FORCE = ((0.05, 25.0), (0.08, 100.0))
 GUESS_JAW_SPEED = 0.05  # m/s
 FINGER_JOINTS = 2  # actuated joints of a finger above its last one (proximal, medial): more is an arm
 ROOT_LINK_HINT = 30  # links: a URDF this big without root_link gets a warning that naming it narrows the search
@@ -1264,12 +1264,11 @@ def _report_measured(report: list[str], found: _Found, openings: np.ndarray, ptc
 
 def guess_jaw_force(widest: float) -> float:
     """The jaw force (N) ``init`` writes where the URDF gives no usable effort, for a hand whose
-    widest opening is ``widest`` (m): :data:`GUESS_JAW_FORCE`, 40 N up to 50 mm (the hobby-servo
+    widest opening is ``widest`` (m): :data:`GUESS_JAW_FORCE`, 25 N up to 50 mm (the hobby-servo
     jaws of the low-cost arms: 20-50 N), 100 N from 80 mm (industrial grippers: Franka 70 N
     continuous, Robotiq 2F-85 20-235 N), in proportion between.  By size, not pad area: PR2's
     7 mm fingertips need 60 N or more to hold the box, while a Koch's 14 x 16 mm jaws hold the
-    bottle at 20-30 N and push its lip out of the jaws at 100 N (below 40 N its turned jaw jams
-    on the self-test box's top edge: the floor)."""
+    bottle at 20-30 N and push its lip out of the jaws at 40 N and more."""
     (w0, f0), (w1, f1) = GUESS_JAW_FORCE
     return round(float(np.interp(widest, [w0, w1], [f0, f1])), 1)
 

@@ -92,12 +92,15 @@ def test_a_weak_gripper_fails_the_self_test(tmp_path):
 
 
 def test_the_self_test_box_fits_the_gripper():
+    """Half the Franka's 80 mm across, 1.25 x 80 mm deep (wider than it opens: every grasp is
+    across the narrow side), on the floor, taller than its fingers."""
     from graspkit.gripper import load_gripper
 
     g = load_gripper("franka_hand")
     v, _ = self_test_box(g)
     size = v.max(0) - v.min(0)
-    assert size[0] == pytest.approx(0.04) and v[:, 2].min() == 0.0 and size[2] >= g.box_model.finger_length
+    assert size[0] == pytest.approx(0.04) and size[1] == pytest.approx(0.1) and size[1] > g.max_opening
+    assert v[:, 2].min() == 0.0 and size[2] >= g.box_model.finger_length
 
 
 # --- version 2 (the Robotiq 2F-85 description shipped from `gripper init`) -------------------
@@ -217,19 +220,20 @@ def test_a_failed_self_test_names_the_likely_cause_per_outcome():
 
 
 def test_check_warns_when_the_grip_cannot_carry_the_test_box_with_margin(tmp_path, capsys):
-    """The 0.94 N self-test box (parallel jaw) against two pads' friction (0.8) at 0.5 N each:
-    0.8 N, less than twice its weight: a warning line (not a failure of its own); at 60 N: ok."""
+    """The 2.94 N self-test box (parallel jaw: 50 x 125 x 120 mm at 400 kg/m^3) against two pads'
+    friction (0.8) at 0.5 N each: 0.8 N, less than twice its weight: a warning line (not a failure
+    of its own); at 60 N (96 N by friction): ok."""
     from sim_eval.grippers.check import check_gripper_description
 
     weak = _variant(tmp_path, yaml_edit=lambda t: t.replace("max_finger_force: 60.0", "max_finger_force: 0.5"))
     grip = {c.name: c for c in check_gripper_description(weak, sim_trials=2)}["grip"]
-    assert grip.ok and grip.warn and "hold 0.8 N by friction (0.8), 0.8x the self-test box's 0.94 N: less than 2x" in grip.message
+    assert grip.ok and grip.warn and "hold 0.8 N by friction (0.8), 0.3x the self-test box's 2.94 N: less than 2x" in grip.message
     main(["gripper", "check", str(weak), "--trials", "2"])
     assert "warn grip" in capsys.readouterr().out
     strong = {c.name: c for c in check_gripper_description("parallel_jaw", sim_trials=0)}
     assert "grip" not in strong  # only with the self-test (sim_trials > 0)
     ok = {c.name: c for c in check_gripper_description("parallel_jaw", sim_trials=1)}["grip"]
-    assert ok.ok and not ok.warn and "101.9x" in ok.message
+    assert ok.ok and not ok.warn and "32.6x" in ok.message
 
 
 def test_light_mimic_fingers_hold_their_mimic_under_the_drive_force(tmp_path):

@@ -54,3 +54,4 @@ def test_every_gripper_of_the_zoo_works_or_is_refused_with_its_cause(entry, zoo_
         return
     assert row["init"] == 0 and row["check"] == 0, row
     assert row["confirmed"], row  # a grasp that held on one of the objects
+    assert set(entry.get("must", ())) <= set(row["confirmed"]), row  # the objects a row is known to hold

@@ -27,7 +27,7 @@ def add_parser(sub) -> None:
     i.add_argument("--name", default=None, help="gripper name (default: the URDF's file name)")
     i.add_argument("--out", default=None, help="folder for gripper.yaml (default out/gripper/<name>)")
     i.add_argument("--force", action="store_true", help="replace an existing gripper.yaml (and expanded URDF)")
-    i.add_argument("--xacro-arg", action="append", default=[], metavar="NAME:=VALUE",
+    i.add_argument("--xacro-arg", action="append", default=None, metavar="NAME:=VALUE",
                    help="a <xacro:arg> of a xacro URDF (repeatable), as `xacro FILE NAME:=VALUE` takes it")
     add_common(i, progress=True)
 
@@ -91,7 +91,7 @@ def run_init(args) -> int:
     progress = _init_progress(args)
     expanded, made_out = None, not out.exists()
     try:
-        mappings = _xacro_args(args.xacro_arg)
+        mappings = _xacro_args(args.xacro_arg or [])
         if is_xacro(urdf):
             expanded = out / f"{base}.urdf"
             for path in (out / "gripper.yaml", expanded):

@@ -755,15 +755,16 @@ def _search(robot, root: str, urdf: Path, progress: Progress | None) -> _Found:
                                    "finger joint needs upper > lower; set the finger's travel")
         lims[n] = (lower, upper)
     _stage(progress, f"reading the collision geometry of the {len(sub)} link(s) under {root!r}")
-    hand = _Hand(robot, root, urdf)
-    bare = _bare_fingers(robot, driven, hand.points)
-    from_visual = []
-    if bare and any(robot.link_map[k].visuals for ln in bare for k in subtree_links(robot, ln)):
-        # fingers drawn but not given collision geometry: the hand's drawn-only links collide their drawing
-        from_visual = sorted(ln for ln in sub if robot.link_map[ln].visuals and not robot.link_map[ln].collisions)
-        hand = _Hand(robot, root, urdf, from_visual=from_visual)
-        bare = _bare_fingers(robot, driven, hand.points)
+    def drawn_only(n: str) -> bool:  # a finger with <visual> and no <collision> at or below it
+        links = [robot.link_map[k] for k in subtree_links(robot, robot.joint_map[n].child)]
+        return not any(ln.collisions for ln in links) and any(ln.visuals for ln in links)
+
+    # fingers drawn but not given collision geometry: the hand's drawn-only links collide their drawing
+    from_visual = (sorted(ln for ln in sub if robot.link_map[ln].visuals and not robot.link_map[ln].collisions)
+                   if any(drawn_only(n) for n in driven) else [])
+    hand = _Hand(robot, root, urdf, from_visual=from_visual)
     points = hand.points
+    bare = _bare_fingers(robot, driven, points)
     if bare:
         raise GripperInitError(
             f"{urdf}: the finger link(s) {bare} moved by {driven} have no collision geometry: a gripper body sold "

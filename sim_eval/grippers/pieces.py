@@ -107,7 +107,8 @@ def urdf_with_pieces(urdf: Path, pieces: dict[str, list[int]], meshes_of, root: 
     (``collision_proxies``) lose their ``<collision>`` elements, and every other mesh is referred
     to by its absolute path.  ``meshes_of(link)``: the link's collision meshes
     as :func:`~sim_eval.grippers.init._link_meshes` gives them.  Written once under
-    ``root/<urdf stem>-pieces-<key>/`` (a content key of the URDF, ``pieces`` and ``drop``),
+    ``root/<urdf stem>-pieces-<key>/`` (a content key of the URDF, ``pieces``, ``drop`` and
+    ``from_visual``),
     built in a temporary folder and renamed into place."""
     import trimesh
     from lxml import etree
